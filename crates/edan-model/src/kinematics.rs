@@ -19,8 +19,21 @@ pub enum ReferenceFrame {
 
 #[inline]
 fn joint_rotation(axis: &Vector3<f64>, q: f64) -> Matrix3<f64> {
-    // Rodrigues: R = 1 + sin q â + (1 − cos q) â².
     let (s, c) = q.sin_cos();
+    // Axis-aligned joints (all of EDAN's) get the rotation written out.
+    if axis.x == 0.0 && axis.y == 0.0 {
+        let s = s * axis.z;
+        return Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
+    }
+    if axis.x == 0.0 && axis.z == 0.0 {
+        let s = s * axis.y;
+        return Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c);
+    }
+    if axis.y == 0.0 && axis.z == 0.0 {
+        let s = s * axis.x;
+        return Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c);
+    }
+    // Rodrigues: R = 1 + sin q â + (1 − cos q) â².
     let k = skew(axis);
     Matrix3::identity() + k * s + k * k * (1.0 - c)
 }
@@ -143,5 +156,31 @@ pub fn compute_frame_jacobian_time_variation(model: &Model, data: &mut Data, fid
         };
         dj.set_column(i - 1, &col);
         i = model.joints[i].parent;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Rotation3, Unit};
+
+    #[test]
+    fn joint_rotation_matches_nalgebra_for_aligned_and_general_axes() {
+        let axes = [
+            Vector3::x(),
+            -Vector3::x(),
+            Vector3::y(),
+            -Vector3::y(),
+            Vector3::z(),
+            -Vector3::z(),
+            Vector3::new(0.3, -0.5, 0.8).normalize(),
+            Vector3::new(0.0, 0.6, 0.8),
+        ];
+        for a in axes {
+            for q in [-2.5, -0.3, 0.0, 0.7, 3.0] {
+                let expect = Rotation3::from_axis_angle(&Unit::new_normalize(a), q);
+                assert!((joint_rotation(&a, q) - expect.matrix()).amax() < 1e-15, "axis {a:?}, q {q}");
+            }
+        }
     }
 }
