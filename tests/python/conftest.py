@@ -1,7 +1,6 @@
 """Shared fixtures: the repository root, the packaged URDF, and a runner for the Rust
 oracle-dump example (built by `cargo test --release`, which builds examples)."""
 import json
-import os
 import pathlib
 import subprocess
 
@@ -13,11 +12,8 @@ URDF = ROOT / "assets" / "edan.urdf"
 
 def run_example(name, payload, package="edan-model"):
     """Run `cargo run --release --example NAME` with a JSON payload on stdin."""
-    exe = ROOT / "target" / "release" / "examples" / name
-    if exe.exists() and os.environ.get("EDAN_REBUILD") != "1":
-        cmd = [str(exe)]
-    else:
-        cmd = ["cargo", "run", "--release", "-q", "-p", package, "--example", name, "--"]
+    # `cargo run` rebuilds only when the sources changed (cargo test --release has built it).
+    cmd = ["cargo", "run", "--release", "-q", "-p", package, "--example", name, "--"]
     out = subprocess.run(cmd, input=json.dumps(payload), capture_output=True, text=True, cwd=ROOT)
     if out.returncode != 0:
         raise RuntimeError(f"{name} failed: {out.stderr}")
