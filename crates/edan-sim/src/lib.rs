@@ -1,3 +1,18 @@
-//! The simulated EDAN and its world on Rapier, behind the same traits as real drivers.
+//! The simulated EDAN and its world, on Rapier (rapier3d-f64), behind the same hardware
+//! traits a real driver implements.
 //!
-//! Not written yet: this crate is filled by the simulation issue (rapier3d-f64).
+//! The robot is one Rapier multibody built from `assets/edan.urdf` with edan-model's body
+//! structure ([`robot`]), so the simulator and the controller's model agree on every mass
+//! and frame by construction, and disagree only where physics does (contacts, friction,
+//! integration). The tests check that agreement against physics: model gravity torques hold
+//! the simulated arm still, the unforced arm conserves energy, odometry matches ground truth.
+
+#![warn(missing_docs)]
+
+pub mod arm_bench;
+pub mod convert;
+pub mod error;
+pub mod rng;
+pub mod robot;
+
+pub use error::{Result, SimError};
