@@ -26,6 +26,7 @@ impl ArmBench {
         world.integration_parameters.dt = dt;
         let spec = RobotSpec {
             fixed_root: true,
+            planar_root: false,
             root_pose: Se3::identity(),
             drive_wheel_radius_scale: 1.0,
             wheel_links: vec![],

@@ -11,8 +11,13 @@
 
 pub mod arm_bench;
 pub mod convert;
+pub mod door;
 pub mod error;
+pub mod power_module;
 pub mod rng;
+pub mod scene;
+pub mod tyre;
+pub mod world;
 pub mod robot;
 
 pub use error::{Result, SimError};

@@ -35,13 +35,18 @@ pub struct RobotBodies {
     pub joints: Vec<Option<MultibodyJointHandle>>,
     /// Joint axes in the child body frame (= edan-model's joint axis).
     pub axes: Vec<Vector3<f64>>,
+    /// The planar root joint, if any.
+    pub root_joint: Option<MultibodyJointHandle>,
 }
 
 /// How to build.
 #[derive(Clone, Debug)]
 pub struct RobotSpec {
-    /// Fixed root (arm on a bench) or a free, dynamic root (the chair on its wheels).
+    /// Fixed root (arm on a bench) or a dynamic root (the chair).
     pub fixed_root: bool,
+    /// With a dynamic root: attach it to the floor by a planar joint (x, y, yaw free; the
+    /// wheel–floor forces then come from the tyre model, not from Rapier contacts).
+    pub planar_root: bool,
     /// Pose of the root link in the world.
     pub root_pose: Se3,
     /// Scale of the drive wheels' collision radius (effective rolling radius / nominal).
@@ -116,11 +121,21 @@ pub fn build_robot(world: &mut PhysicsWorld, model: Model, urdf: &urdf_rs::Robot
         let is_wheel = spec.wheel_links.iter().any(|w| w == &f.name);
         let scale = if spec.drive_wheel_links.iter().any(|w| w == &f.name) { spec.drive_wheel_radius_scale } else { 1.0 };
         for c in &link.collision {
-            let (shape, align) = shape_of(&link.name, &c.geometry, scale)?;
+            let (mut shape, align) = shape_of(&link.name, &c.geometry, scale)?;
+            if is_wheel {
+                // A tyre touches the floor in a narrow patch; a full-width rigid cylinder
+                // would scrub (resist yaw) across its whole width. Keep the radius, narrow the
+                // contact to 1 cm.
+                if let urdf_rs::Geometry::Cylinder { radius, .. } = &c.geometry {
+                    shape = SharedShape::cylinder(0.005, radius * scale);
+                }
+            }
             let x_coll_in_link = Se3::from_xyz_rpy(c.origin.xyz.0, c.origin.rpy.0).mul(&align);
             let x = f.placement.mul(&x_coll_in_link);
-            let (member, filter) = if is_wheel {
+            let (member, filter) = if is_wheel && !spec.planar_root {
                 (groups::WHEELS, groups::FLOOR | groups::WORLD)
+            } else if is_wheel {
+                (groups::WHEELS, groups::WORLD)
             } else {
                 (groups::ROBOT, groups::WORLD)
             };
@@ -134,7 +149,14 @@ pub fn build_robot(world: &mut PhysicsWorld, model: Model, urdf: &urdf_rs::Robot
             world.colliders.insert_with_parent(col, bodies[f.parent], &mut world.bodies);
         }
     }
-    // Multibody joints.
+    // Multibody joints. A planar root: a fixed ground body and a joint free in x, y and yaw
+    // (coordinates: world x, y and θ of the root link).
+    let mut root_joint = None;
+    if !spec.fixed_root && spec.planar_root {
+        let ground = world.bodies.insert(RigidBodyBuilder::fixed());
+        let gj = GenericJointBuilder::new(JointAxesMask::LIN_Z | JointAxesMask::ANG_X | JointAxesMask::ANG_Y).build();
+        root_joint = world.multibody_joints.insert(ground, bodies[0], gj, true);
+    }
     let mut joints = vec![None; nb];
     let mut axes = vec![Vector3::z(); nb];
     for i in 1..nb {
@@ -155,13 +177,13 @@ pub fn build_robot(world: &mut PhysicsWorld, model: Model, urdf: &urdf_rs::Robot
     }
     // Rapier's multibodies damp every DoF by 0.1 and collide with themselves by default;
     // EDAN's damping is set by the caller, and its links are not checked against each other.
-    if let Some(h) = joints.iter().flatten().next() {
+    if let Some(h) = root_joint.as_ref().or_else(|| joints.iter().flatten().next()) {
         if let Some((mb, _)) = world.multibody_joints.get_mut(*h) {
             mb.damping_mut().fill(0.0);
             mb.set_self_contacts_enabled(false);
         }
     }
-    Ok(RobotBodies { model, bodies, joints, axes })
+    Ok(RobotBodies { model, bodies, joints, axes, root_joint })
 }
 
 impl RobotBodies {
@@ -177,9 +199,39 @@ impl RobotBodies {
         }
     }
 
+    /// Put the planar root at `xi = (x, y, θ)` and the joints at `q` (edan-model order, one
+    /// per movable joint), at rest.
+    pub fn set_state(&self, world: &mut PhysicsWorld, xi: [f64; 3], q: &[f64]) {
+        if let Some(rj) = self.root_joint {
+            if let Some((mb, id)) = world.multibody_joints.get_mut(rj) {
+                let mut disp = vec![0.0; mb.ndofs()];
+                if let Some(link) = mb.link(id) {
+                    let c = link.joint().coords();
+                    let a = link.assembly_id();
+                    disp[a] = xi[0] - c[0];
+                    disp[a + 1] = xi[1] - c[1];
+                    disp[a + 2] = xi[2] - c[5];
+                }
+                mb.apply_displacements(&disp);
+            }
+        }
+        self.set_configuration(world, q);
+    }
+
+    /// Planar root state: (x, y, θ) and (ẋ, ẏ, θ̇) in the floor frame.
+    pub fn root_state(&self, world: &PhysicsWorld) -> ([f64; 3], [f64; 3]) {
+        let Some(rj) = self.root_joint else { return ([0.0; 3], [0.0; 3]) };
+        let Some((mb, id)) = world.multibody_joints.get(rj) else { return ([0.0; 3], [0.0; 3]) };
+        let Some(link) = mb.link(id) else { return ([0.0; 3], [0.0; 3]) };
+        let c = link.joint().coords();
+        let v = mb.joint_velocity(link);
+        ([c[0], c[1], c[5]], [v[0], v[1], v[2]])
+    }
+
     /// Put the joints at `q` (edan-model order, one per movable joint) at rest.
     pub fn set_configuration(&self, world: &mut PhysicsWorld, q: &[f64]) {
         let Some(first) = self.joints.iter().flatten().next().copied() else { return };
+        let first = self.root_joint.unwrap_or(first);
         let links: Vec<(usize, usize)> = (1..self.joints.len())
             .filter_map(|i| self.joints[i].and_then(|h| world.multibody_joints.get(h)).map(|(_, id)| (i, id)))
             .collect();
@@ -214,6 +266,31 @@ impl RobotBodies {
         }
     }
 
+    /// Engage (`on`) or release the brakes of movable joints `joints` (edan-model indices): a
+    /// braked joint has a velocity motor at zero speed with a holding torque far above the
+    /// joint's torque limit.
+    pub fn set_brakes(&self, world: &mut PhysicsWorld, joints: &[usize], on: bool) {
+        let links: Vec<(usize, f64)> = joints
+            .iter()
+            .filter_map(|&i| {
+                let lim = self.model.joints[i].effort_limit;
+                let hold = if lim.is_finite() { 10.0 * lim } else { 1e4 };
+                self.joints[i].and_then(|h| world.multibody_joints.get(h)).map(|(_, id)| (id, hold))
+            })
+            .collect();
+        let Some(mb) = self.multibody_mut(world) else { return };
+        for (id, hold) in links {
+            if let Some(link) = mb.link_mut(id) {
+                if on {
+                    link.joint.data.set_motor_velocity(JointAxis::AngX, 0.0, 1e4);
+                    link.joint.data.set_motor_max_force(JointAxis::AngX, hold);
+                } else {
+                    link.joint.data.set_motor_max_force(JointAxis::AngX, 0.0);
+                }
+            }
+        }
+    }
+
     /// Clear user forces and torques on every robot body (Rapier keeps them until reset,
     /// and `reset_forces` does not clear torques).
     pub fn reset_forces(&self, world: &mut PhysicsWorld) {
@@ -226,7 +303,7 @@ impl RobotBodies {
 
     /// The multibody (for damping and friction settings).
     pub fn multibody_mut<'a>(&self, world: &'a mut PhysicsWorld) -> Option<&'a mut Multibody> {
-        let h = self.joints.iter().flatten().next()?;
+        let h = self.root_joint.as_ref().or_else(|| self.joints.iter().flatten().next())?;
         world.multibody_joints.get_mut(*h).map(|(mb, _)| mb)
     }
 

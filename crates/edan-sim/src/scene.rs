@@ -1,0 +1,430 @@
+//! Scene files (`assets/scenes/*.toml`): the room, the door, the robot's start, and the
+//! parameters of the simulated hardware. Unknown keys are errors; every value is checked,
+//! and errors name the file and the dotted key.
+
+use crate::error::{Result, SimError};
+use edan_hw::{AnalogPortConfig, EncoderConfig};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// A whole scene.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Simulation settings.
+    #[serde(default)]
+    pub sim: SimConfig,
+    /// The robot.
+    #[serde(default)]
+    pub robot: RobotConfig,
+    /// Tyre–floor contact.
+    #[serde(default)]
+    pub tyres: TyreConfig,
+    /// The chair's power module behind the analog port.
+    #[serde(default)]
+    pub power_module: PowerModuleConfig,
+    /// The analog port's voltages.
+    #[serde(default)]
+    pub analog_port: AnalogPortConfig,
+    /// Wheel encoders.
+    #[serde(default)]
+    pub encoders: EncoderConfig,
+    /// Walls of the room.
+    #[serde(default)]
+    pub walls: Vec<WallConfig>,
+    /// The door, if any.
+    pub door: Option<DoorConfig>,
+    /// The depth camera.
+    #[serde(default)]
+    pub camera: CameraConfig,
+    /// Directory of the scene file (for relative paths); set by the loader.
+    #[serde(skip)]
+    pub dir: PathBuf,
+}
+
+/// Simulation settings.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimConfig {
+    /// Physics step, s (the control period; 0.001).
+    pub dt: f64,
+    /// Seed of every noise source.
+    pub seed: u64,
+    /// Rapier solver iterations per step (contacts and joints; 4–16).
+    pub solver_iterations: usize,
+    /// Contact penetration tolerated by the solver, m (Rapier's allowed linear error).
+    pub allowed_penetration: f64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig { dt: 0.001, seed: 1, solver_iterations: 4, allowed_penetration: 0.001 }
+    }
+}
+
+/// The robot in the scene.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobotConfig {
+    /// URDF path, relative to the scene file (default: the packaged EDAN).
+    pub urdf: Option<String>,
+    /// Start pose of C on the floor: x, y (m), theta (rad).
+    pub start: [f64; 3],
+    /// Start arm configuration A0..A7, rad.
+    pub arm_q: [f64; 8],
+    /// Coulomb friction per arm joint, N·m (LWR: 0.5–2).
+    pub joint_friction: [f64; 8],
+    /// Viscous friction per arm joint, N·m·s/rad.
+    pub joint_viscous: [f64; 8],
+    /// Joint torque sensor noise, standard deviation, N·m (0.1).
+    pub torque_noise_std: f64,
+    /// Link-side encoder resolution, degrees (0.01).
+    pub encoder_resolution_deg: f64,
+    /// Rolling resistance of each drive wheel, N·m (Coulomb, in the wheel bearing/motor).
+    pub wheel_rolling_resistance: f64,
+    /// Friction of the caster swivels, N·m.
+    pub caster_swivel_friction: f64,
+    /// Drive motor rotor inertia reflected to the wheel (rotor × gear ratio²), kg·m².
+    pub wheel_motor_inertia: f64,
+}
+
+impl Default for RobotConfig {
+    fn default() -> Self {
+        RobotConfig {
+            urdf: None,
+            start: [0.0; 3],
+            arm_q: [0.0, 0.5, 0.0, -1.6, 0.0, 1.0, 0.0, 0.0],
+            joint_friction: [1.0, 1.0, 0.8, 0.8, 0.5, 0.5, 0.3, 0.3],
+            joint_viscous: [0.5; 8],
+            torque_noise_std: 0.1,
+            encoder_resolution_deg: 0.01,
+            wheel_rolling_resistance: 1.5,
+            caster_swivel_friction: 0.3,
+            wheel_motor_inertia: 0.3,
+        }
+    }
+}
+
+/// Tyre–floor contact.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TyreConfig {
+    /// Coulomb friction coefficient tyre–floor (dry indoor floor: 0.7–1.0).
+    pub friction: f64,
+    /// Effective rolling radius over nominal (pneumatic tyres under load: 0.995–0.999).
+    pub rolling_radius_scale: f64,
+    /// Longitudinal slip scale of the drive tyres, m/s: slip stiffness is μN over it
+    /// (0.05 gives 1–3 % slip at walking pace under the chair's traction forces).
+    pub slip_scale: f64,
+    /// Lateral slip scale of the drive tyres, m/s.
+    pub lateral_slip_scale: f64,
+    /// Slip scale of the caster tyres (both directions), m/s.
+    pub caster_slip_scale: f64,
+}
+
+impl Default for TyreConfig {
+    fn default() -> Self {
+        TyreConfig { friction: 0.9, rolling_radius_scale: 0.997, slip_scale: 0.05, lateral_slip_scale: 0.01, caster_slip_scale: 0.02 }
+    }
+}
+
+/// The chair's power module: what a Permobil F5's R-net does with the joystick signal.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PowerModuleConfig {
+    /// Deadband on the normalized input (≈ 0.08).
+    pub deadband: f64,
+    /// Input shaping exponent: shaped = x^exponent after the deadband (1 = linear).
+    pub shaping_exponent: f64,
+    /// Forward speed at full deflection, m/s.
+    pub max_forward: f64,
+    /// Reverse speed at full deflection, m/s.
+    pub max_reverse: f64,
+    /// Yaw rate at full deflection, standing still, rad/s.
+    pub max_turn: f64,
+    /// Fraction of `max_turn` left at full forward speed (turn reduction with speed).
+    pub turn_at_max_speed: f64,
+    /// Forward acceleration ramp, m/s².
+    pub accel: f64,
+    /// Forward deceleration ramp, m/s².
+    pub decel: f64,
+    /// Yaw acceleration ramp, rad/s².
+    pub turn_accel: f64,
+    /// Yaw deceleration ramp, rad/s².
+    pub turn_decel: f64,
+    /// Wheel speed loop gain at standstill, N·m per rad/s.
+    pub gain_low: f64,
+    /// Wheel speed loop gain at `max_forward`, N·m per rad/s (lower: sluggish at speed).
+    pub gain_high: f64,
+    /// Motor torque limit per wheel, N·m.
+    pub torque_limit: f64,
+    /// Deceleration of the fault stop, m/s².
+    pub fault_decel: f64,
+}
+
+impl Default for PowerModuleConfig {
+    fn default() -> Self {
+        PowerModuleConfig {
+            deadband: 0.08,
+            shaping_exponent: 1.5,
+            max_forward: 1.0,
+            max_reverse: 0.5,
+            max_turn: 1.2,
+            turn_at_max_speed: 0.5,
+            accel: 0.8,
+            decel: 1.2,
+            turn_accel: 2.0,
+            turn_decel: 3.0,
+            gain_low: 40.0,
+            gain_high: 12.0,
+            torque_limit: 60.0,
+            fault_decel: 2.5,
+        }
+    }
+}
+
+/// A wall: an axis-aligned box.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallConfig {
+    /// Centre, m.
+    pub center: [f64; 3],
+    /// Full size, m.
+    pub size: [f64; 3],
+}
+
+/// The door: a leaf on a hinge with friction, a lever handle with a return spring, a latch,
+/// an optional closer.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DoorConfig {
+    /// Hinge axis position on the floor, m.
+    pub hinge: [f64; 2],
+    /// Direction from the hinge along the closed leaf (unit-normalized), in the floor plane.
+    pub along: [f64; 2],
+    /// +1 when the door opens counter-clockwise seen from above, −1 otherwise.
+    pub opening_sign: f64,
+    /// Clear width, m (0.95).
+    pub width: f64,
+    /// Height, m.
+    pub height: f64,
+    /// Thickness, m.
+    pub thickness: f64,
+    /// Mass, kg (30).
+    pub mass: f64,
+    /// Largest opening angle, rad.
+    pub max_angle: f64,
+    /// Hinge friction, N·m (0.5–2).
+    pub hinge_friction: f64,
+    /// Closer torque near closed, N·m (0 = none; 10–25 typical).
+    pub closer_torque: f64,
+    /// Handle height above the floor, m.
+    pub handle_height: f64,
+    /// Handle distance from the leaf's free edge, m.
+    pub handle_inset: f64,
+    /// Lever length, m.
+    pub handle_length: f64,
+    /// Lever travel, degrees (45).
+    pub handle_travel_deg: f64,
+    /// Lever angle that releases the latch, degrees (30).
+    pub latch_release_deg: f64,
+    /// Return spring torque of the lever, N·m (≈ 1).
+    pub handle_spring: f64,
+}
+
+/// The depth camera.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraConfig {
+    /// Render depth images at all.
+    pub enabled: bool,
+    /// Width, px.
+    pub width: u32,
+    /// Height, px.
+    pub height: u32,
+    /// Frame rate, Hz.
+    pub rate_hz: f64,
+    /// Horizontal field of view, degrees.
+    pub hfov_deg: f64,
+    /// Vertical field of view, degrees.
+    pub vfov_deg: f64,
+    /// Minimum range, m.
+    pub min_range: f64,
+    /// Maximum range, m.
+    pub max_range: f64,
+    /// Range noise standard deviation at 1 m, m (grows with range squared).
+    pub noise_at_1m: f64,
+}
+
+impl Default for CameraConfig {
+    fn default() -> Self {
+        CameraConfig {
+            enabled: true,
+            width: 320,
+            height: 240,
+            rate_hz: 30.0,
+            hfov_deg: 58.0,
+            vfov_deg: 45.0,
+            min_range: 0.8,
+            max_range: 3.5,
+            noise_at_1m: 0.003,
+        }
+    }
+}
+
+impl Scene {
+    /// Read and validate a scene file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Scene> {
+        let path = path.as_ref();
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| SimError::Io { path: p.clone(), source })?;
+        let mut scene = Self::parse(&text, &p)?;
+        scene.dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        Ok(scene)
+    }
+
+    /// Parse and validate scene text; `name` is used in errors.
+    pub fn parse(text: &str, name: &str) -> Result<Scene> {
+        let scene: Scene = toml::from_str(text).map_err(|e| SimError::Parse { path: name.into(), what: e.to_string() })?;
+        scene.validate(name)?;
+        Ok(scene)
+    }
+
+    /// The URDF this scene uses.
+    pub fn urdf_path(&self) -> PathBuf {
+        match &self.robot.urdf {
+            Some(u) => self.dir.join(u),
+            None => edan_model::edan::default_urdf_path(),
+        }
+    }
+
+    fn validate(&self, name: &str) -> Result<()> {
+        let err = |key: &str, value: f64, expected: &str| {
+            Err(SimError::Invalid { path: name.into(), key: key.into(), value: format!("{value}"), expected: expected.into() })
+        };
+        let pos = |key: &str, v: f64| if v.is_finite() && v > 0.0 { Ok(()) } else { err(key, v, "a finite positive number") };
+        let nonneg = |key: &str, v: f64| if v.is_finite() && v >= 0.0 { Ok(()) } else { err(key, v, "a finite number ≥ 0") };
+        let finite = |key: &str, v: f64| if v.is_finite() { Ok(()) } else { err(key, v, "a finite number") };
+        if !(self.sim.dt.is_finite() && self.sim.dt > 0.0 && self.sim.dt <= 0.01) {
+            return err("sim.dt", self.sim.dt, "a step in (0, 0.01] s");
+        }
+        if !(1..=64).contains(&self.sim.solver_iterations) {
+            return err("sim.solver_iterations", self.sim.solver_iterations as f64, "an iteration count in 1..=64");
+        }
+        for (k, v) in self.robot.start.iter().enumerate() {
+            finite(&format!("robot.start[{k}]"), *v)?;
+        }
+        for k in 0..8 {
+            finite(&format!("robot.arm_q[{k}]"), self.robot.arm_q[k])?;
+            nonneg(&format!("robot.joint_friction[{k}]"), self.robot.joint_friction[k])?;
+            nonneg(&format!("robot.joint_viscous[{k}]"), self.robot.joint_viscous[k])?;
+        }
+        nonneg("robot.torque_noise_std", self.robot.torque_noise_std)?;
+        nonneg("robot.encoder_resolution_deg", self.robot.encoder_resolution_deg)?;
+        nonneg("robot.wheel_rolling_resistance", self.robot.wheel_rolling_resistance)?;
+        nonneg("robot.caster_swivel_friction", self.robot.caster_swivel_friction)?;
+        nonneg("robot.wheel_motor_inertia", self.robot.wheel_motor_inertia)?;
+        pos("tyres.friction", self.tyres.friction)?;
+        pos("tyres.slip_scale", self.tyres.slip_scale)?;
+        pos("tyres.lateral_slip_scale", self.tyres.lateral_slip_scale)?;
+        pos("tyres.caster_slip_scale", self.tyres.caster_slip_scale)?;
+        if !(self.tyres.rolling_radius_scale > 0.9 && self.tyres.rolling_radius_scale <= 1.1) {
+            return err("tyres.rolling_radius_scale", self.tyres.rolling_radius_scale, "a ratio in (0.9, 1.1]");
+        }
+        let pm = &self.power_module;
+        if !(pm.deadband >= 0.0 && pm.deadband < 0.5) {
+            return err("power_module.deadband", pm.deadband, "a fraction in [0, 0.5)");
+        }
+        if !(pm.turn_at_max_speed > 0.0 && pm.turn_at_max_speed <= 1.0) {
+            return err("power_module.turn_at_max_speed", pm.turn_at_max_speed, "a fraction in (0, 1]");
+        }
+        for (k, v) in [
+            ("power_module.shaping_exponent", pm.shaping_exponent),
+            ("power_module.max_forward", pm.max_forward),
+            ("power_module.max_reverse", pm.max_reverse),
+            ("power_module.max_turn", pm.max_turn),
+            ("power_module.accel", pm.accel),
+            ("power_module.decel", pm.decel),
+            ("power_module.turn_accel", pm.turn_accel),
+            ("power_module.turn_decel", pm.turn_decel),
+            ("power_module.gain_low", pm.gain_low),
+            ("power_module.gain_high", pm.gain_high),
+            ("power_module.torque_limit", pm.torque_limit),
+            ("power_module.fault_decel", pm.fault_decel),
+        ] {
+            pos(k, v)?;
+        }
+        self.analog_port.validate().map_err(|e| SimError::Invalid {
+            path: name.into(),
+            key: "analog_port".into(),
+            value: String::new(),
+            expected: e.to_string(),
+        })?;
+        if self.encoders.counts_per_rev == 0 {
+            return err("encoders.counts_per_rev", 0.0, "a positive count");
+        }
+        for k in 0..2 {
+            if self.encoders.sign[k] != 1 && self.encoders.sign[k] != -1 {
+                return err(&format!("encoders.sign[{k}]"), self.encoders.sign[k] as f64, "+1 or -1");
+            }
+        }
+        for (i, w) in self.walls.iter().enumerate() {
+            for k in 0..3 {
+                finite(&format!("walls[{i}].center[{k}]"), w.center[k])?;
+                pos(&format!("walls[{i}].size[{k}]"), w.size[k])?;
+            }
+        }
+        if let Some(d) = &self.door {
+            for (k, v) in [
+                ("door.width", d.width),
+                ("door.height", d.height),
+                ("door.thickness", d.thickness),
+                ("door.mass", d.mass),
+                ("door.max_angle", d.max_angle),
+                ("door.handle_height", d.handle_height),
+                ("door.handle_inset", d.handle_inset),
+                ("door.handle_length", d.handle_length),
+                ("door.handle_travel_deg", d.handle_travel_deg),
+                ("door.latch_release_deg", d.latch_release_deg),
+            ] {
+                pos(k, v)?;
+            }
+            nonneg("door.hinge_friction", d.hinge_friction)?;
+            nonneg("door.closer_torque", d.closer_torque)?;
+            nonneg("door.handle_spring", d.handle_spring)?;
+            finite("door.hinge[0]", d.hinge[0])?;
+            finite("door.hinge[1]", d.hinge[1])?;
+            let n = d.along[0].hypot(d.along[1]);
+            if !(n.is_finite() && n > 1e-9) {
+                return err("door.along", n, "a non-zero direction");
+            }
+            if d.opening_sign != 1.0 && d.opening_sign != -1.0 {
+                return err("door.opening_sign", d.opening_sign, "+1 or -1");
+            }
+            if d.latch_release_deg >= d.handle_travel_deg {
+                return err("door.latch_release_deg", d.latch_release_deg, "less than door.handle_travel_deg");
+            }
+            if d.handle_inset >= d.width {
+                return err("door.handle_inset", d.handle_inset, "less than door.width");
+            }
+        }
+        let c = &self.camera;
+        if c.width == 0 || c.height == 0 || (c.width as usize) * (c.height as usize) > edan_hw::DEPTH_MAX_PIXELS {
+            return err("camera.width", c.width as f64, "an image of at most 640×480 pixels");
+        }
+        for (k, v) in [("camera.rate_hz", c.rate_hz), ("camera.min_range", c.min_range), ("camera.max_range", c.max_range)] {
+            pos(k, v)?;
+        }
+        if !(c.hfov_deg > 0.0 && c.hfov_deg < 170.0) {
+            return err("camera.hfov_deg", c.hfov_deg, "an angle in (0, 170) degrees");
+        }
+        if !(c.vfov_deg > 0.0 && c.vfov_deg < 170.0) {
+            return err("camera.vfov_deg", c.vfov_deg, "an angle in (0, 170) degrees");
+        }
+        if c.min_range >= c.max_range {
+            return err("camera.min_range", c.min_range, "less than camera.max_range");
+        }
+        nonneg("camera.noise_at_1m", c.noise_at_1m)?;
+        Ok(())
+    }
+}

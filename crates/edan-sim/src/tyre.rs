@@ -1,0 +1,180 @@
+//! Tyre–floor forces: a slip-based tyre model on the planar chair, instead of rigid
+//! contacts (with Rapier's contacts the heavy chair on light wheels crept sideways by
+//! centimetres per second under the PGS solver, whatever the friction coefficient).
+//!
+//! Each of the four wheels has a contact point on the floor. Its slip velocity, from the
+//! chair's planar velocity, the wheel's spin and (for a caster) its swivel rate, is exactly
+//! the residual of the rolling and no-slip constraints of paper Eq. (6):
+//! longitudinal `s_l = e·v_Q − r φ̇`, lateral `s_t = n·v_Q`. The force is
+//! `F = −μN · tanh(|w|) · w/|w|`, `w = (s_l / v_l, s_t / v_t)`: linear in the slip for small
+//! slip (slip stiffness μN/v), saturating on the friction circle. The drive wheels' rolling
+//! direction is integrated linearly implicitly in the wheel's spin mode, so its physical slip
+//! stiffness holds at 1 ms; the other directions are explicit, with slip scales at least the
+//! stability bound `μN·dt / (½ m_eff)` of each contact direction. Normal loads follow the static
+//! weight distribution of the whole robot (arm included) over the four contacts; dynamic
+//! load transfer and the chair's pitch and roll are not modelled (the chair moves in the
+//! plane).
+
+use crate::world::JointMap;
+use edan_model::platform::PlatformParams;
+use rapier3d_f64::prelude::*;
+
+/// Tyre parameters.
+#[derive(Clone, Copy, Debug)]
+pub struct TyreParams {
+    /// Friction coefficient.
+    pub mu: f64,
+    /// Effective rolling radius of the drive wheels, m.
+    pub r_eff: f64,
+    /// Longitudinal slip scale of the drive wheels, m/s (slip stiffness μN/v).
+    pub v_long: f64,
+    /// Lateral slip scale of the drive wheels, m/s.
+    pub v_lat: f64,
+    /// Slip scale of the casters, m/s.
+    pub v_caster: f64,
+}
+
+/// Per-step tyre state, for ground truth and tests.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct TyreState {
+    /// Normal loads: right, left drive wheel, right, left caster, N.
+    pub normal: [f64; 4],
+    /// Longitudinal slip velocity per wheel, m/s.
+    pub slip_long: [f64; 4],
+    /// Lateral slip velocity per wheel, m/s.
+    pub slip_lat: [f64; 4],
+    /// Force per wheel in the wheel's (rolling, lateral) directions, N.
+    pub force: [[f64; 2]; 4],
+}
+
+/// The tyre model.
+#[derive(Clone, Debug)]
+pub struct Tyres {
+    /// Parameters.
+    pub p: TyreParams,
+    /// Platform geometry (nominal).
+    pub geom: PlatformParams,
+    /// Effective masses of the contact directions: drive rolling, caster rolling, caster
+    /// lateral (from the joint-space inertia about each axis), chair lateral.
+    pub m_eff: [f64; 4],
+    /// Last state.
+    pub state: TyreState,
+}
+
+fn slip_force(mu_n: f64, s: [f64; 2], v: [f64; 2]) -> [f64; 2] {
+    let w = [s[0] / v[0], s[1] / v[1]];
+    let n = w[0].hypot(w[1]);
+    if n < 1e-12 || mu_n <= 0.0 {
+        return [0.0, 0.0];
+    }
+    let k = -mu_n * n.tanh() / n;
+    [k * w[0], k * w[1]]
+}
+
+impl Tyres {
+    /// Normal loads by a rigid plate on four equal springs: `N_i = a + b x_i + c y_i`
+    /// carrying the weight `w` at the centre of mass `(xc, yc)` (chair frame).
+    pub fn normal_loads(&self, w: f64, xc: f64, yc: f64) -> [f64; 4] {
+        let g = &self.geom;
+        let pts = [
+            (0.0, -0.5 * g.track),
+            (0.0, 0.5 * g.track),
+            (g.casters[0].px, g.casters[0].py),
+            (g.casters[1].px, g.casters[1].py),
+        ];
+        let mut a = nalgebra::Matrix3::zeros();
+        for &(x, y) in &pts {
+            let r = nalgebra::Vector3::new(1.0, x, y);
+            a += r * r.transpose();
+        }
+        let rhs = nalgebra::Vector3::new(w, w * xc, w * yc);
+        let sol = a.lu().solve(&rhs).unwrap_or_else(|| nalgebra::Vector3::new(w / 4.0, 0.0, 0.0));
+        let mut n = [0.0; 4];
+        for (k, &(x, y)) in pts.iter().enumerate() {
+            n[k] = (sol[0] + sol[1] * x + sol[2] * y).max(0.0);
+        }
+        n
+    }
+
+    /// Compute and apply the tyre forces for this step.
+    /// `motor_torque` are the drive torques applied this step (right, left), N·m.
+    pub fn apply(&mut self, world: &mut PhysicsWorld, robot: &crate::robot::RobotBodies, map: &JointMap, motor_torque: [f64; 2], dt: f64) {
+        let (xi, xid) = robot.root_state(world);
+        let (s, c) = xi[2].sin_cos();
+        let vx = c * xid[0] + s * xid[1];
+        let vy = -s * xid[0] + c * xid[1];
+        let w = xid[2];
+        // Weight and centre of mass of the whole robot, in the chair frame.
+        let (mut m, mut mc) = (0.0, Vector::ZERO);
+        for h in &robot.bodies {
+            let b = &world.bodies[*h];
+            m += b.mass();
+            mc += b.center_of_mass() * b.mass();
+        }
+        let com = mc / m.max(1e-9);
+        let dx = com.x - xi[0];
+        let dy = com.y - xi[1];
+        let (xc, yc) = (c * dx + s * dy, -s * dx + c * dy);
+        let weight = m * edan_model::urdf::STANDARD_GRAVITY;
+        let normal = self.normal_loads(weight, xc, yc);
+        let g = self.geom;
+        let mu = self.p.mu;
+        let bound = |n: f64, meff: f64| mu * n * dt / (0.5 * meff);
+        let mut st = TyreState { normal, ..Default::default() };
+        let world_dir = |bx: f64, by: f64| Vector::new(c * bx - s * by, s * bx + c * by, 0.0);
+        for k in 0..4 {
+            let n = normal[k];
+            let (e, nn, q, spin, radius, body, v_s);
+            if k < 2 {
+                let y = if k == 0 { -0.5 * g.track } else { 0.5 * g.track };
+                let phid = robot.joint_state(world, map.wheels[k]).1;
+                e = (1.0, 0.0);
+                nn = (0.0, 1.0);
+                q = (0.0, y);
+                spin = phid;
+                radius = self.p.r_eff;
+                body = robot.bodies[map.wheels[k]];
+                v_s = [self.p.v_long.max(bound(n, self.m_eff[0])), self.p.v_lat.max(bound(n, self.m_eff[3]))];
+                let vq = (vx - w * q.1, vy + w * q.0);
+                st.slip_long[k] = vq.0 * e.0 + vq.1 * e.1 - radius * spin;
+                st.slip_lat[k] = vq.0 * nn.0 + vq.1 * nn.1;
+            } else {
+                let ck = &g.casters[k - 2];
+                let (beta, betad) = robot.joint_state(world, map.swivels[k - 2]);
+                let phid = robot.joint_state(world, map.caster_wheels[k - 2]).1;
+                let (sb, cb) = beta.sin_cos();
+                e = (cb, sb);
+                nn = (-sb, cb);
+                q = (ck.px - ck.trail * cb, ck.py - ck.trail * sb);
+                spin = phid;
+                radius = ck.radius;
+                body = robot.bodies[map.caster_wheels[k - 2]];
+                v_s = [self.p.v_caster.max(bound(n, self.m_eff[1])), self.p.v_caster.max(bound(n, self.m_eff[2]))];
+                // Contact velocity: chair motion at Q plus the swivel carrying Q around P.
+                let vq = (vx - w * q.1 + ck.trail * betad * sb, vy + w * q.0 - ck.trail * betad * cb);
+                st.slip_long[k] = vq.0 * e.0 + vq.1 * e.1 - radius * spin;
+                st.slip_lat[k] = vq.0 * nn.0 + vq.1 * nn.1;
+            }
+            let mut f = slip_force(mu * n, [st.slip_long[k], st.slip_lat[k]], v_s);
+            if k < 2 && n > 0.0 {
+                // Drive wheels, rolling direction: linearly implicit in the wheel's own spin
+                // mode (backward Euler on s' = −r(τ_m − r F)/J), so the physical slip stiffness
+                // μN/v_long holds at 1 ms without the explicit bound.
+                let j = self.m_eff[0] * radius * radius;
+                let cs = mu * n / self.p.v_long;
+                let s_pred = st.slip_long[k] - dt * radius * motor_torque[k] / j;
+                let f_lin = -cs * s_pred / (1.0 + cs * dt * radius * radius / j);
+                let lat = f[1];
+                let budget = ((mu * n).powi(2) - lat * lat).max(0.0).sqrt();
+                f = [budget * (f_lin / budget.max(1e-9)).tanh(), lat];
+            }
+            st.force[k] = f;
+            let fw = world_dir(e.0, e.1) * f[0] + world_dir(nn.0, nn.1) * f[1];
+            // Drive wheels roll on their effective radius: the contact is that far below the axle.
+            let z = if k < 2 { g.wheel_radius - self.p.r_eff } else { 0.0 };
+            let point = Vector::new(xi[0] + c * q.0 - s * q.1, xi[1] + s * q.0 + c * q.1, z);
+            world.bodies[body].add_force_at_point(fw, point, true);
+        }
+        self.state = st;
+    }
+}
