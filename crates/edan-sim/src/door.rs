@@ -31,6 +31,9 @@ pub struct Door {
     yaw0: f64,
     /// Grip point on the lever in the handle body frame.
     pub grip_in_handle: Vector,
+    /// Torques this model added to the handle and the leaf at the last step (taken back
+    /// before adding the new ones, so that other users' forces on these bodies survive).
+    applied: [Vector; 2],
 }
 
 fn yaw(q: &Rotation) -> f64 {
@@ -47,7 +50,9 @@ impl Door {
         let rot = Rotation::from_rotation_z(yaw0);
         let clear = 0.01;
         let hinge_pt = Vector::new(d.hinge[0], d.hinge[1], 0.0);
-        let frame = world.bodies.insert(RigidBodyBuilder::fixed().translation(hinge_pt));
+        // Same orientation as the closed leaf: the hinge angle (and its limits) is measured
+        // between the two joint frames.
+        let frame = world.bodies.insert(RigidBodyBuilder::fixed().pose(Pose::from_parts(hinge_pt, rot)));
         let leaf_center = hinge_pt + a * (0.5 * d.width) + Vector::Z * (clear + 0.5 * d.height);
         let izz = d.mass * d.width * d.width / 12.0;
         let leaf = world.bodies.insert(
@@ -67,15 +72,14 @@ impl Door {
             &mut world.bodies,
         );
         let hinge_local = Vector::new(-0.5 * d.width, 0.0, -(clear + 0.5 * d.height));
-        let limits = if d.opening_sign > 0.0 { [0.0, d.max_angle] } else { [-d.max_angle, 0.0] };
         let hinge_joint = RevoluteJointBuilder::new(Vector::Z)
             .local_anchor1(Vector::ZERO)
             .local_anchor2(hinge_local)
             .limits([0.0, 0.0])
-            .motor_velocity(0.0, 1.0)
+            // Dry friction: a stiff zero-velocity motor whose torque saturates at the friction.
+            .motor_velocity(0.0, 1e3)
             .motor_max_force(d.hinge_friction)
             .build();
-        let _ = limits;
         let hinge = world.impulse_joints.insert(frame, leaf, hinge_joint, true);
         // The lever: pivot on the push side of the leaf, lever pointing toward the hinge.
         let side = -d.opening_sign;
@@ -118,6 +122,7 @@ impl Door {
             latched: true,
             yaw0,
             grip_in_handle: Vector::new(-0.7 * d.handle_length, 0.0, 0.0),
+            applied: [Vector::ZERO; 2],
         };
         door.apply_latch(world);
         Ok(door)
@@ -174,15 +179,18 @@ impl Door {
         }
         // Return spring of the lever: preload plus a small rate, about the lever axis.
         let axis = *world.bodies[self.leaf].rotation() * (-Vector::Y);
-        let t_spring = -(self.cfg.handle_spring + 0.5 * lever.max(0.0));
-        world.bodies[self.handle].reset_torques(false);
-        world.bodies[self.handle].add_torque(axis * t_spring, true);
-        world.bodies[self.leaf].reset_torques(false);
-        world.bodies[self.leaf].add_torque(-axis * t_spring, true);
+        // Preload `handle_spring`, rate 2 N·m/rad: about 20 N at a 13 cm lever to reach full travel.
+        let t_spring = -(self.cfg.handle_spring + 2.0 * lever.max(0.0));
         // Closer: strongest near closed.
-        if self.cfg.closer_torque > 0.0 && angle > 0.0 {
-            let t = -self.cfg.closer_torque * (1.0 - 0.5 * (angle / self.cfg.max_angle).min(1.0)) * self.cfg.opening_sign;
-            world.bodies[self.leaf].add_torque(Vector::Z * t, true);
+        let closer = if self.cfg.closer_torque > 0.0 && angle > 0.0 {
+            -self.cfg.closer_torque * (1.0 - 0.5 * (angle / self.cfg.max_angle).min(1.0)) * self.cfg.opening_sign
+        } else {
+            0.0
+        };
+        let new = [axis * t_spring, -axis * t_spring + Vector::Z * closer];
+        for (k, body) in [self.handle, self.leaf].into_iter().enumerate() {
+            world.bodies[body].add_torque(new[k] - self.applied[k], true);
         }
+        self.applied = new;
     }
 }
