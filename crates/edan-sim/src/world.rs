@@ -2,7 +2,9 @@
 //! module, the door, the camera, and ground truth. One [`SimWorld::step`] is one control
 //! period.
 
+use crate::camera::DepthCameraSim;
 use crate::convert::se3;
+use edan_hw::GraspState;
 use crate::tyre::{TyreParams, Tyres};
 use crate::door::Door;
 use crate::error::{Result, SimError};
@@ -78,8 +80,19 @@ pub struct SimWorld {
     pub arm_tau: [f64; 8],
     /// Frame index of the end-effector in `robot.model`.
     pub ee_frame: usize,
+    /// The depth camera (if enabled in the scene).
+    pub camera: Option<DepthCameraSim>,
+    /// The hand's grasp state.
+    pub grasp: GraspState,
+    /// External forces (body, force, world point) applied at every step: a person pushing
+    /// the hand in the following-mode experiments, or a test's probe.
+    pub external_forces: Vec<(RigidBodyHandle, Vector, Vector)>,
+    grasp_joint: Option<ImpulseJointHandle>,
     tau_all: Vec<f64>,
 }
+
+/// The hand holds the handle when it closes within this distance of the grip point, m.
+pub const GRASP_RADIUS: f64 = 0.04;
 
 impl SimWorld {
     /// Build from a scene file.
@@ -216,6 +229,16 @@ impl SimWorld {
         let power = PowerModule::new(scene.power_module.clone(), scene.analog_port, params.wheel_radius, params.track);
         let nv = robot.model.nv();
         let rng = SimRng::new(scene.sim.seed);
+        let camera = if scene.camera.enabled {
+            let f = robot.model.frame_id(edan::FRAME_CAMERA)?;
+            let fr = &robot.model.frames[f];
+            if fr.parent != 0 {
+                return Err(SimError::Geometry { link: fr.name.clone(), what: "the camera must be fixed to the chair".into() });
+            }
+            Some(DepthCameraSim::new(scene.camera.clone(), fr.placement))
+        } else {
+            None
+        };
         let neutral = scene.analog_port.reference_volts;
         Ok(SimWorld {
             world,
@@ -230,6 +253,10 @@ impl SimWorld {
             analog_volts: [neutral; 2],
             arm_tau: [0.0; 8],
             ee_frame,
+            camera,
+            grasp: GraspState::Open,
+            external_forces: Vec::new(),
+            grasp_joint: None,
             tau_all: vec![0.0; nv],
         })
     }
@@ -259,10 +286,27 @@ impl SimWorld {
         self.robot.reset_forces(&mut self.world);
         self.robot.apply_joint_torques(&mut self.world, &self.tau_all);
         self.tyres.apply(&mut self.world, &self.robot, &self.map, wheel_tau, dt);
+        // External forces act for this step only: remember what the bodies carried before
+        // and restore it after the step (non-robot bodies are not reset every step).
+        let mut saved = Vec::with_capacity(self.external_forces.len());
+        for (b, f, p) in &self.external_forces {
+            if let Some(body) = self.world.bodies.get_mut(*b) {
+                saved.push((*b, body.user_force(), body.user_torque()));
+                body.add_force_at_point(*f, *p, true);
+            }
+        }
         if let Some(d) = &mut self.door {
             d.pre_step(&mut self.world);
         }
         self.world.step();
+        for (b, f, t) in saved.into_iter().rev() {
+            if let Some(body) = self.world.bodies.get_mut(b) {
+                body.reset_forces(false);
+                body.reset_torques(false);
+                body.add_force(f, false);
+                body.add_torque(t, false);
+            }
+        }
         self.steps += 1;
     }
 
@@ -270,8 +314,7 @@ impl SimWorld {
     pub fn ground_truth(&self) -> GroundTruth {
         let (xi, xid) = self.robot.root_state(&self.world);
         let theta = xi[2];
-        let ee_body = self.robot.model.frames[self.ee_frame].parent;
-        let x_ee = se3(self.world.bodies[self.robot.bodies[ee_body]].position()).mul(&self.robot.model.frames[self.ee_frame].placement);
+        let x_ee = self.ee_pose();
         let (door_angle, handle_angle, latched) = match &self.door {
             Some(d) => (d.angle(&self.world), d.handle_angle(&self.world), d.latched),
             None => (0.0, 0.0, false),
@@ -305,8 +348,61 @@ impl SimWorld {
         total
     }
 
+    /// World pose of the end-effector frame (tcp).
+    pub fn ee_pose(&self) -> Se3 {
+        let f = &self.robot.model.frames[self.ee_frame];
+        se3(self.world.bodies[self.robot.bodies[f.parent]].position()).mul(&f.placement)
+    }
+
+    /// Close (`true`) or open the hand. Closing within [`GRASP_RADIUS`] of the door handle's
+    /// grip point holds the handle rigidly; opening lets go.
+    pub fn set_hand(&mut self, close: bool) {
+        match (close, self.grasp) {
+            (true, GraspState::Open) => {
+                let ee = self.ee_pose().trans;
+                let near = self.door.as_ref().map(|d| {
+                    let g = d.grip_point(&self.world);
+                    ((g.x - ee.x).powi(2) + (g.y - ee.y).powi(2) + (g.z - ee.z).powi(2)).sqrt() < GRASP_RADIUS
+                });
+                if let (Some(true), Some(d)) = (near, self.door.as_ref()) {
+                    let hand_body = self.robot.bodies[self.robot.model.frames[self.ee_frame].parent];
+                    let x_hand = *self.world.bodies[hand_body].position();
+                    let x_handle = *self.world.bodies[d.handle].position();
+                    let joint = FixedJointBuilder::new().local_frame1(Pose::IDENTITY).local_frame2(x_handle.inverse() * x_hand).build();
+                    self.grasp_joint = Some(self.world.impulse_joints.insert(hand_body, d.handle, joint, true));
+                    self.grasp = GraspState::Holding;
+                } else {
+                    self.grasp = GraspState::ClosedEmpty;
+                }
+            }
+            (false, GraspState::Holding | GraspState::ClosedEmpty) => {
+                if let Some(j) = self.grasp_joint.take() {
+                    self.world.impulse_joints.remove(j, true);
+                }
+                self.grasp = GraspState::Open;
+            }
+            (true, GraspState::Holding | GraspState::ClosedEmpty) | (false, GraspState::Open) => {}
+        }
+    }
+
+    /// Render a depth image into `out` if one is due at this step (30 Hz by default).
+    pub fn render_depth_if_due(&mut self, out: &mut edan_hw::DepthImage) -> bool {
+        let dt = self.scene.sim.dt;
+        let steps = self.steps;
+        let x_c = self.chair_pose();
+        let stamp = edan_hw::Stamp::at_tick(steps, (dt * 1e9).round() as u64);
+        match &mut self.camera {
+            Some(cam) if cam.due(steps, dt) => {
+                cam.render(&self.world, &x_c, &mut self.rng, stamp, out);
+                true
+            }
+            Some(_) | None => false,
+        }
+    }
+
     /// Pose of C in the floor frame.
     pub fn chair_pose(&self) -> Se3 {
-        se3(self.world.bodies[self.robot.bodies[0]].position())
+        let (xi, _) = self.robot.root_state(&self.world);
+        Se3::new(*nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), xi[2]).matrix(), nalgebra::Vector3::new(xi[0], xi[1], 0.0))
     }
 }
