@@ -3,7 +3,8 @@
 //! `cargo bench -p edan-model --bench model`; the Pinocchio side is
 //! `scripts/bench_pinocchio.sh`, and BENCHMARKS.md holds both.
 
-use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, Criterion};
+use std::hint::black_box;
 use edan_model::whole_body::{WholeBody, NR, NY};
 use edan_model::*;
 use nalgebra::Matrix6xX;
