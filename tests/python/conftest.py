@@ -10,10 +10,24 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 URDF = ROOT / "assets" / "edan.urdf"
 
 
+def _fresh(exe, package):
+    """The example binary exists and is newer than every source it is built from."""
+    if not exe.exists():
+        return False
+    built = exe.stat().st_mtime
+    crate = ROOT / "crates" / package
+    return all(p.stat().st_mtime <= built for p in crate.rglob("*.rs"))
+
+
 def run_example(name, payload, package="edan-model"):
-    """Run `cargo run --release --example NAME` with a JSON payload on stdin."""
-    # `cargo run` rebuilds only when the sources changed (cargo test --release has built it).
-    cmd = ["cargo", "run", "--release", "-q", "-p", package, "--example", name, "--"]
+    """Run the example NAME (built by `cargo test --release --workspace`) with a JSON
+    payload on stdin. `cargo run -p` alone would resolve features for one package and
+    rebuild half the dependency tree, so the workspace build's binary is used when fresh."""
+    exe = ROOT / "target" / "release" / "examples" / name
+    if _fresh(exe, package):
+        cmd = [str(exe)]
+    else:
+        cmd = ["cargo", "run", "--release", "-q", "-p", package, "--example", name, "--"]
     out = subprocess.run(cmd, input=json.dumps(payload), capture_output=True, text=True, cwd=ROOT)
     if out.returncode != 0:
         raise RuntimeError(f"{name} failed: {out.stderr}")

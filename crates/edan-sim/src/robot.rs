@@ -285,7 +285,10 @@ impl RobotBodies {
                     link.joint.data.set_motor_velocity(JointAxis::AngX, 0.0, 1e4);
                     link.joint.data.set_motor_max_force(JointAxis::AngX, hold);
                 } else {
+                    // Remove the motor entirely (a zero-force motor still enters the solver).
+                    link.joint.data.set_motor_velocity(JointAxis::AngX, 0.0, 0.0);
                     link.joint.data.set_motor_max_force(JointAxis::AngX, 0.0);
+                    link.joint.data.motor_axes.remove(JointAxesMask::ANG_X);
                 }
             }
         }
