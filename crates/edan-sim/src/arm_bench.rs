@@ -15,8 +15,14 @@ pub struct ArmBench {
 }
 
 impl ArmBench {
-    /// Build from the packaged URDF, arm at `q0`, with time step `dt`.
+    /// Build from the packaged URDF, arm at `q0`, with time step `dt` and Rapier's default
+    /// 4 substeps (the setting of the physics validation tests).
     pub fn new(q0: &[f64], dt: f64) -> Result<ArmBench> {
+        Self::with_substeps(q0, dt, 4)
+    }
+
+    /// As [`Self::new`] with `substeps` solver substeps per step.
+    pub fn with_substeps(q0: &[f64], dt: f64, substeps: usize) -> Result<ArmBench> {
         let path = edan::default_urdf_path();
         let text = std::fs::read_to_string(&path).map_err(|source| crate::SimError::Io { path: path.display().to_string(), source })?;
         let model = Model::from_urdf_str_with(&text, &edan::arm_options())?;
@@ -24,6 +30,7 @@ impl ArmBench {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -edan_model::urdf::STANDARD_GRAVITY);
         world.integration_parameters.dt = dt;
+        world.integration_parameters.num_solver_iterations = substeps.max(1);
         let spec = RobotSpec {
             fixed_root: true,
             planar_root: false,

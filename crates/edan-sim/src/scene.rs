@@ -50,15 +50,18 @@ pub struct SimConfig {
     pub dt: f64,
     /// Seed of every noise source.
     pub seed: u64,
-    /// Rapier solver iterations per step (contacts and joints; 4–16).
+    /// Rapier solver substeps per step (1–4). Rapier rebuilds every multibody's dense mass
+    /// matrix at each substep, which dominates the step time: 1 substep is 3× faster than 4.
     pub solver_iterations: usize,
+    /// Projected Gauss–Seidel iterations inside each substep (4–8).
+    pub pgs_iterations: usize,
     /// Contact penetration tolerated by the solver, m (Rapier's allowed linear error).
     pub allowed_penetration: f64,
 }
 
 impl Default for SimConfig {
     fn default() -> Self {
-        SimConfig { dt: 0.001, seed: 1, solver_iterations: 4, allowed_penetration: 0.001 }
+        SimConfig { dt: 0.001, seed: 1, solver_iterations: 1, pgs_iterations: 4, allowed_penetration: 0.001 }
     }
 }
 
@@ -310,6 +313,9 @@ impl Scene {
         }
         if !(1..=64).contains(&self.sim.solver_iterations) {
             return err("sim.solver_iterations", self.sim.solver_iterations as f64, "an iteration count in 1..=64");
+        }
+        if !(1..=64).contains(&self.sim.pgs_iterations) {
+            return err("sim.pgs_iterations", self.sim.pgs_iterations as f64, "an iteration count in 1..=64");
         }
         for (k, v) in self.robot.start.iter().enumerate() {
             finite(&format!("robot.start[{k}]"), *v)?;

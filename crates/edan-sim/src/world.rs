@@ -129,6 +129,7 @@ impl SimWorld {
         // constraint per manifold that would resist wheels and casters turning on the spot.
         world.integration_parameters.friction_model = FrictionModel::Coulomb;
         world.integration_parameters.num_solver_iterations = scene.sim.solver_iterations;
+        world.integration_parameters.num_internal_pgs_iterations = scene.sim.pgs_iterations;
         // Contacts may penetrate by this much before being pushed apart; it shortens the
         // wheels' effective rolling radius, so keep it well below the tyre's own deflection.
         world.integration_parameters.normalized_allowed_linear_error = scene.sim.allowed_penetration;

@@ -45,7 +45,11 @@ fn energy(model: &edan_model::Model, data: &mut Data, q: &[f64], v: &[f64]) -> f
 /// Swing the unforced, frictionless arm for 2 s at step `dt`; returns (largest energy gain,
 /// largest energy loss, peak kinetic energy), energy from edan-model's M and potential.
 fn swing(dt: f64) -> (f64, f64, f64) {
-    let mut b = ArmBench::new(&Q0, dt).unwrap();
+    swing_with(dt, 4)
+}
+
+fn swing_with(dt: f64, substeps: usize) -> (f64, f64, f64) {
+    let mut b = ArmBench::with_substeps(&Q0, dt, substeps).unwrap();
     let model = b.robot.model.clone();
     let mut data = Data::new(&model);
     let (q, v) = b.state();
@@ -77,4 +81,14 @@ fn unforced_frictionless_arm_conserves_energy_within_the_integrators_dissipation
     assert!(gain < 0.005 * kmax, "the simulator injected {gain} J");
     assert!(loss < 0.25 * kmax, "energy lost {loss} J of {kmax} J");
     assert!(loss_half < 0.5 * loss, "dissipation should shrink with the step: {loss_half} vs {loss}");
+}
+
+#[test]
+fn dissipation_per_solver_substep_setting_is_reported() {
+    // The scenes run 1 substep (3× faster); this records what that costs in energy.
+    for n in [1usize, 2, 4] {
+        let (gain, loss, kmax) = swing_with(1e-3, n);
+        println!("{n} substep(s) at 1 ms: energy gain {gain:.3} J, loss {loss:.1} J of peak kinetic {kmax:.1} J ({:.0} %)", 100.0 * loss / kmax);
+        assert!(gain < 0.005 * kmax, "{n} substeps injected {gain} J");
+    }
 }
