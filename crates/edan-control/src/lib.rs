@@ -1,6 +1,13 @@
-//! Control laws of EDAN's whole-body controller (paper Eq. (8), (9), (18)-(24)), the
-//! momentum observer, mode and task state machines and the safety supervisor.
-//!
-//! Not written yet: this crate is filled by the control-laws issue. It will depend on
-//! `edan-model` and clarabel only, never on IPC, files, threads, clocks or Python, so that
-//! every law is a plain struct whose update takes time as an input.
+//! EDAN's control laws, each a plain struct: a documented `Config`, its state, and an update
+//! that takes time as an input (no I/O, clocks or allocation), following ros2_controllers'
+//! admittance rule and rapier's PID controller in shape.
+
+#![warn(missing_docs)]
+
+pub mod admittance;
+pub mod boundaries;
+pub mod velocity_control;
+
+pub use admittance::{Admittance, AdmittanceConfig};
+pub use boundaries::{h1, h2, platform_wrench, BoundaryConfig};
+pub use velocity_control::{AnalogMap, PiGains, VelocityControlConfig, VelocityController};
