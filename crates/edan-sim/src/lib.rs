@@ -23,3 +23,5 @@ pub mod world;
 pub mod robot;
 
 pub use error::{Result, SimError};
+/// The Rapier crate this simulator is built on (for tests and tools that poke the world).
+pub use rapier3d_f64 as rapier;

@@ -1,0 +1,250 @@
+//! The arm's whole-body control law, paper Eq. (18)-(20):
+//! `τ_m = τ_imp + τ_null + g_m` with the Cartesian impedance
+//! `τ_imp = −J_mᵀ (K x̃ + D ẋ)` at the end-effector (position error, and the orientation error
+//! as the rotation vector of `R R_dᵀ` on SO(3)), damping designed from the stiffness and the
+//! Cartesian inertia `Λ = (J M⁻¹ Jᵀ)⁻¹` by the factorization design
+//! `D = Λ^{½} ζ K^{½} + K^{½} ζ Λ^{½}` [Albu-Schäffer et al. 2003], and the elbow task
+//! `τ_null = −N J_elbowᵀ f_elbow` in the statically consistent null space
+//! `N = I − J_mᵀ (J_m M⁻¹ J_mᵀ)⁻¹ J_m M⁻¹` [Dietrich et al. 2015].
+//! Quantities are in the arm model's world, the chair frame C.
+
+use edan_model::{compute_all_terms, compute_frame_jacobian, frame_velocity, update_frame_placement, Data, FrameIndex, Model, ReferenceFrame, Se3};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Matrix6xX, Vector3, Vector6};
+use serde::Deserialize;
+
+/// Gains of the whole-body arm law.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImpedanceConfig {
+    /// Translational stiffness, N/m (typical 300–2000).
+    pub k_trans: f64,
+    /// Rotational stiffness, N·m/rad (typical 20–150).
+    pub k_rot: f64,
+    /// Damping ratio ζ of the factorization design (typical 0.7–1.0).
+    pub zeta: f64,
+    /// Elbow stiffness, N/m (typical 50–300).
+    pub k_elbow: f64,
+    /// Elbow damping, N·s/m.
+    pub d_elbow: f64,
+}
+
+/// The desired end-effector pose and elbow position, in C.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImpedanceTarget {
+    /// Desired end-effector pose.
+    pub x_ee_d: Se3,
+    /// Desired elbow position, m.
+    pub p_elbow_d: Vector3<f64>,
+}
+
+/// Outputs of one update.
+#[derive(Clone, Debug)]
+pub struct ImpedanceOutput {
+    /// `τ_imp`, N·m.
+    pub tau_imp: DVector<f64>,
+    /// `τ_null`, N·m.
+    pub tau_null: DVector<f64>,
+    /// `g_m`, N·m.
+    pub tau_g: DVector<f64>,
+    /// `τ_m = τ_imp + τ_null + g_m`, N·m.
+    pub tau: DVector<f64>,
+    /// End-effector pose error `x̃ = (p − p_d, log(R R_dᵀ))`.
+    pub x_err: Vector6<f64>,
+    /// Potential energy stored in the end-effector spring, J.
+    pub potential: f64,
+    /// Potential energy stored in the elbow spring, J.
+    pub potential_elbow: f64,
+}
+
+/// The law with its preallocated buffers (no allocation per update).
+#[derive(Clone, Debug)]
+pub struct WholeBodyImpedance {
+    /// Gains.
+    pub cfg: ImpedanceConfig,
+    /// End-effector frame.
+    pub ee: FrameIndex,
+    /// Elbow frame.
+    pub elbow: FrameIndex,
+    /// Model buffers.
+    pub data: Data,
+    j: Matrix6xX<f64>,
+    j_elbow: Matrix6xX<f64>,
+    minv: DMatrix<f64>,
+    chol_buf: DMatrix<f64>,
+    minv_jt: DMatrix<f64>,
+    nullspace: DMatrix<f64>,
+    tmp_n: DVector<f64>,
+    /// The last outputs.
+    pub out: ImpedanceOutput,
+}
+
+/// Symmetric positive (semi)definite square root via eigen-decomposition (static size, no
+/// allocation).
+fn sqrt_spd(a: &Matrix6<f64>) -> Matrix6<f64> {
+    let e = nalgebra::SymmetricEigen::new(*a);
+    let mut d = Matrix6::zeros();
+    for i in 0..6 {
+        d[(i, i)] = e.eigenvalues[i].max(0.0).sqrt();
+    }
+    e.eigenvectors * d * e.eigenvectors.transpose()
+}
+
+/// Rotation vector of a rotation matrix (angle · axis), robust near 0 and π.
+pub fn rotation_vector(r: &Matrix3<f64>) -> Vector3<f64> {
+    nalgebra::Rotation3::from_matrix_unchecked(*r).scaled_axis()
+}
+
+impl WholeBodyImpedance {
+    /// For `model` (the arm model, 8 joints) with end-effector and elbow frames.
+    pub fn new(model: &Model, cfg: ImpedanceConfig, ee: FrameIndex, elbow: FrameIndex) -> Self {
+        let n = model.nv();
+        WholeBodyImpedance {
+            cfg,
+            ee,
+            elbow,
+            data: Data::new(model),
+            j: Matrix6xX::zeros(n),
+            j_elbow: Matrix6xX::zeros(n),
+            minv: DMatrix::zeros(n, n),
+            chol_buf: DMatrix::zeros(n, n),
+            tmp_n: DVector::zeros(n),
+            minv_jt: DMatrix::zeros(n, 6),
+            nullspace: DMatrix::zeros(n, n),
+            out: ImpedanceOutput {
+                tau_imp: DVector::zeros(n),
+                tau_null: DVector::zeros(n),
+                tau_g: DVector::zeros(n),
+                tau: DVector::zeros(n),
+                x_err: Vector6::zeros(),
+                potential: 0.0,
+                potential_elbow: 0.0,
+            },
+        }
+    }
+
+    /// Stiffness matrix `K = diag(k_t I, k_r I)`.
+    pub fn stiffness(&self) -> Matrix6<f64> {
+        let mut k = Matrix6::zeros();
+        for i in 0..3 {
+            k[(i, i)] = self.cfg.k_trans;
+            k[(i + 3, i + 3)] = self.cfg.k_rot;
+        }
+        k
+    }
+
+    /// One update at measured `(q, q̇)` towards `target`. Returns `false` (and zero torque
+    /// apart from gravity) if the inertia matrix cannot be inverted.
+    pub fn update(&mut self, model: &Model, q: &[f64], v: &[f64], target: &ImpedanceTarget) -> bool {
+        let n = model.nv();
+        compute_all_terms(model, &mut self.data, q, v);
+        let x = update_frame_placement(model, &mut self.data, self.ee);
+        compute_frame_jacobian(model, &mut self.data, self.ee, ReferenceFrame::LocalWorldAligned, &mut self.j);
+        compute_frame_jacobian(model, &mut self.data, self.elbow, ReferenceFrame::LocalWorldAligned, &mut self.j_elbow);
+        let xdot = frame_velocity(model, &mut self.data, self.ee, ReferenceFrame::LocalWorldAligned);
+        // Pose error on SO(3): the rotation vector of R R_dᵀ (in C).
+        let e_p = x.trans - target.x_ee_d.trans;
+        let e_r = rotation_vector(&(x.rot * target.x_ee_d.rot.transpose()));
+        let x_err = Vector6::new(e_p.x, e_p.y, e_p.z, e_r.x, e_r.y, e_r.z);
+        self.out.tau_g.copy_from(&self.data.g);
+        // M⁻¹ by Cholesky, in preallocated buffers (Cholesky::new consumes its matrix: lend
+        // it the scratch buffer and take it back).
+        self.chol_buf.copy_from(&self.data.m);
+        let Some(chol) = nalgebra::Cholesky::new(std::mem::take(&mut self.chol_buf)) else {
+            self.chol_buf = DMatrix::zeros(n, n); // (only on failure)
+            self.out.tau_imp.fill(0.0);
+            self.out.tau_null.fill(0.0);
+            self.out.tau.copy_from(&self.data.g);
+            return false;
+        };
+        self.minv.fill_with_identity();
+        chol.solve_mut(&mut self.minv);
+        self.chol_buf = chol.unpack();
+        // Λ = (J M⁻¹ Jᵀ)⁻¹
+        // (loops: a transpose would allocate, and nalgebra's dynamic gemm allocates packing
+        // buffers)
+        for r in 0..n {
+            for c in 0..6 {
+                let mut acc = 0.0;
+                for k in 0..n {
+                    acc += self.minv[(r, k)] * self.j[(c, k)];
+                }
+                self.minv_jt[(r, c)] = acc;
+            }
+        }
+        let mut lambda_inv = Matrix6::zeros();
+        for r in 0..6 {
+            for c in 0..6 {
+                let mut acc = 0.0;
+                for k in 0..n {
+                    acc += self.j[(r, k)] * self.minv_jt[(k, c)];
+                }
+                lambda_inv[(r, c)] = acc;
+            }
+        }
+        let lambda = lambda_inv.try_inverse().unwrap_or_else(Matrix6::zeros);
+        let k = self.stiffness();
+        let a = sqrt_spd(&lambda);
+        let k1 = sqrt_spd(&k);
+        let d = (a * k1 + k1 * a) * self.cfg.zeta; // factorization damping design
+        let f = k * x_err + d * xdot;
+        // τ_imp = −Jᵀ (K x̃ + D ẋ), Eq. (19)
+        for c in 0..n {
+            let mut acc = 0.0;
+            for r in 0..6 {
+                acc += self.j[(r, c)] * f[r];
+            }
+            self.out.tau_imp[c] = -acc;
+        }
+        // Elbow wrench (translational) and N = I − Jᵀ Λ J M⁻¹, Eq. (20)
+        let pe = update_frame_placement(model, &mut self.data, self.elbow).trans;
+        let ve = frame_velocity(model, &mut self.data, self.elbow, ReferenceFrame::LocalWorldAligned);
+        let fe = (pe - target.p_elbow_d) * self.cfg.k_elbow + Vector3::new(ve[0], ve[1], ve[2]) * self.cfg.d_elbow;
+        let t_e = &mut self.tmp_n;
+        for c in 0..n {
+            t_e[c] = self.j_elbow[(0, c)] * fe.x + self.j_elbow[(1, c)] * fe.y + self.j_elbow[(2, c)] * fe.z;
+        }
+        // Jᵀ Λ J M⁻¹ (n×n), built from minv_jt = M⁻¹ Jᵀ: (M⁻¹ Jᵀ Λ J)ᵀ.
+        for r in 0..n {
+            for c in 0..n {
+                let mut acc = 0.0;
+                for i in 0..6 {
+                    let mut lj = 0.0;
+                    for l in 0..6 {
+                        lj += lambda[(i, l)] * self.minv_jt[(c, l)];
+                    }
+                    acc += self.j[(i, r)] * lj;
+                }
+                self.nullspace[(r, c)] = if r == c { 1.0 - acc } else { -acc };
+            }
+        }
+        for r in 0..n {
+            let mut acc = 0.0;
+            for c in 0..n {
+                acc += self.nullspace[(r, c)] * self.tmp_n[c];
+            }
+            self.out.tau_null[r] = -acc;
+        }
+        for r in 0..n {
+            self.out.tau[r] = self.out.tau_imp[r] + self.out.tau_null[r] + self.out.tau_g[r]; // Eq. (18)
+        }
+        self.out.x_err = x_err;
+        self.out.potential = 0.5 * (self.cfg.k_trans * e_p.norm_squared() + self.cfg.k_rot * e_r.norm_squared());
+        self.out.potential_elbow = 0.5 * self.cfg.k_elbow * (pe - target.p_elbow_d).norm_squared();
+        true
+    }
+
+    /// The last computed null-space projector `N` (n×n).
+    pub fn nullspace(&self) -> &DMatrix<f64> {
+        &self.nullspace
+    }
+
+    /// The last computed `M⁻¹`.
+    pub fn minv(&self) -> &DMatrix<f64> {
+        &self.minv
+    }
+
+    /// The last end-effector Jacobian (rows `[linear; angular]`, in C).
+    pub fn jacobian(&self) -> &Matrix6xX<f64> {
+        &self.j
+    }
+}

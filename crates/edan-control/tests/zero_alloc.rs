@@ -1,0 +1,57 @@
+//! The control laws allocate nothing per tick (counting global allocator).
+
+use edan_control::*;
+use edan_model::{edan, Model};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn no_allocation_in_the_control_laws_per_tick() {
+    let model = Model::from_urdf_file_with(edan::default_urdf_path(), &edan::arm_options()).unwrap();
+    let mut law = WholeBodyImpedance::new(
+        &model,
+        ImpedanceConfig { k_trans: 500.0, k_rot: 40.0, zeta: 0.8, k_elbow: 100.0, d_elbow: 20.0 },
+        model.frame_id(edan::FRAME_EE).unwrap(),
+        model.frame_id(edan::FRAME_ELBOW).unwrap(),
+    );
+    let target = ImpedanceTarget { x_ee_d: edan_model::Se3::identity(), p_elbow_d: nalgebra::Vector3::new(0.3, -0.4, 1.0) };
+    let gains = PiGains { kp: [1.0, 1.0], ki: [2.0, 2.0] };
+    let mut vel = VelocityController::new(VelocityControlConfig::fixed(gains, [1.2, 1.5], [0.4, 0.6]));
+    let mut adm = Admittance::new(AdmittanceConfig { m_adm: [120.0, 30.0], d_adm: [240.0, 45.0], eta_max: [1.0, 1.0], rate_max: [1.0, 2.0] });
+    let bounds = BoundaryConfig { r_x: 0.8, x_min: 0.1, y_min: -0.5, y_max: 0.3, k_wb: [200.0, 50.0] };
+    let mut q = [0.1, 0.5, 0.2, -1.3, 0.3, 0.9, -0.2, 0.4];
+    let v = [0.05; 8];
+    let before = ALLOCS.load(Ordering::SeqCst);
+    let mut acc = 0.0;
+    for k in 0..3000 {
+        q[0] = 0.1 + 0.001 * k as f64;
+        law.update(&model, &q, &v, &target);
+        let tau_b = platform_wrench(&bounds, law.out.x_err[0] + 0.9, law.out.x_err[1]);
+        let eta_d = adm.update(tau_b, 1e-3);
+        let u = vel.update(eta_d, [0.0, 0.0], 1e-3);
+        acc += law.out.tau[0] + u[0];
+    }
+    let after = ALLOCS.load(Ordering::SeqCst);
+    assert!(acc.is_finite());
+    assert_eq!(after - before, 0, "{} allocations in 3000 ticks", after - before);
+}
