@@ -7,9 +7,11 @@
 pub mod admittance;
 pub mod boundaries;
 pub mod impedance;
+pub mod observer;
 pub mod velocity_control;
 
 pub use admittance::{Admittance, AdmittanceConfig};
+pub use observer::{FollowingMap, MomentumObserver};
 pub use impedance::{ImpedanceConfig, ImpedanceTarget, WholeBodyImpedance};
 pub use boundaries::{h1, h2, platform_wrench, BoundaryConfig};
 pub use velocity_control::{AnalogMap, PiGains, VelocityControlConfig, VelocityController};

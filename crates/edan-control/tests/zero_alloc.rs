@@ -39,6 +39,8 @@ fn no_allocation_in_the_control_laws_per_tick() {
     let mut vel = VelocityController::new(VelocityControlConfig::fixed(gains, [1.2, 1.5], [0.4, 0.6]));
     let mut adm = Admittance::new(AdmittanceConfig { m_adm: [120.0, 30.0], d_adm: [240.0, 45.0], eta_max: [1.0, 1.0], rate_max: [1.0, 2.0] });
     let bounds = BoundaryConfig { r_x: 0.8, x_min: 0.1, y_min: -0.5, y_max: 0.3, k_wb: [200.0, 50.0] };
+    let mut obs = MomentumObserver::new(&model, 50.0);
+    let mut follow = FollowingMap::new(&model, model.frame_id(edan::FRAME_EE).unwrap(), 0.02);
     let mut q = [0.1, 0.5, 0.2, -1.3, 0.3, 0.9, -0.2, 0.4];
     let v = [0.05; 8];
     let before = ALLOCS.load(Ordering::SeqCst);
@@ -46,7 +48,10 @@ fn no_allocation_in_the_control_laws_per_tick() {
     for k in 0..3000 {
         q[0] = 0.1 + 0.001 * k as f64;
         law.update(&model, &q, &v, &target);
+        let r = obs.update(&model, &q, &v, law.out.tau.as_slice(), 1e-3);
+        let (tb_follow, _) = follow.platform_wrench(&model, &q, r);
         let tau_b = platform_wrench(&bounds, law.out.x_err[0] + 0.9, law.out.x_err[1]);
+        acc += tb_follow[0];
         let eta_d = adm.update(tau_b, 1e-3);
         let u = vel.update(eta_d, [0.0, 0.0], 1e-3);
         acc += law.out.tau[0] + u[0];
