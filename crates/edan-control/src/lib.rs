@@ -7,10 +7,12 @@
 pub mod admittance;
 pub mod boundaries;
 pub mod impedance;
+pub mod manual;
 pub mod observer;
 pub mod velocity_control;
 
 pub use admittance::{Admittance, AdmittanceConfig};
+pub use manual::{integrate_target, ManualCommand, ManualConfig, ManualMode, ManualTarget};
 pub use observer::{FollowingMap, MomentumObserver};
 pub use impedance::{ImpedanceConfig, ImpedanceTarget, WholeBodyImpedance};
 pub use boundaries::{h1, h2, platform_wrench, BoundaryConfig};
