@@ -96,7 +96,7 @@ impl Default for RobotConfig {
         RobotConfig {
             urdf: None,
             start: [0.0; 3],
-            arm_q: [0.0, 0.5, 0.0, -1.6, 0.0, 1.0, 0.0, 0.0],
+            arm_q: [0.0, 0.0, -0.2, 0.0, 1.9, 0.0, 0.8, 0.0],
             joint_friction: [1.0, 1.0, 0.8, 0.8, 0.5, 0.5, 0.3, 0.3],
             joint_viscous: [0.5; 8],
             torque_noise_std: 0.1,
