@@ -91,7 +91,11 @@ fn on_the_simulated_robot_the_arm_holds_its_pose_and_yields_to_a_push_with_its_s
     use edan_hw::*;
     let model = arm();
     let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenes/open_floor.toml");
-    let mut r = edan_sim::backend::SimRobot::new(edan_sim::world::SimWorld::from_scene_file(p).unwrap());
+    // Joint friction off: with it, the impedance has a dead band (about 8 mm in this pose)
+    // and the stiffness cannot be read off the deflection.
+    let mut scene = edan_sim::scene::Scene::load(p).unwrap();
+    scene.robot.joint_friction = [0.0; 8];
+    let mut r = edan_sim::backend::SimRobot::new(edan_sim::world::SimWorld::new(scene).unwrap());
     r.configure().unwrap();
     r.activate().unwrap();
     let ee = model.frame_id(edan::FRAME_EE).unwrap();
@@ -126,10 +130,10 @@ fn on_the_simulated_robot_the_arm_holds_its_pose_and_yields_to_a_push_with_its_s
     let pushed = ee_in_c(&r.read_arm().unwrap().q);
     let dy = pushed.y - held.y;
     println!("20 N push: {dy:.4} m sideways (K = 500 N/m gives {:.4} m)", 20.0 / 500.0);
-    assert!((dy - 0.04).abs() < 0.01, "deflection {dy} m");
+    assert!((dy - 0.04).abs() < 0.006, "deflection {dy} m");
     r.sim.external_forces.clear();
     run(&mut r, 2000);
     let back = ee_in_c(&r.read_arm().unwrap().q);
     println!("released: {:.4} m from the held pose", (back - held).norm());
-    assert!((back - held).norm() < 0.004, "returns to its pose");
+    assert!((back - held).norm() < 0.002, "returns to its pose");
 }
