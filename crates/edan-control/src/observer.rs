@@ -70,12 +70,16 @@ pub struct FollowingMap {
     pub ee: FrameIndex,
     /// Pseudo-inverse damping.
     pub damping: f64,
+    /// Deadband on the platform force and torque (N, N·m): the observer also sees the arm's
+    /// own inertia when the chair accelerates, and sensor noise; below these the chair
+    /// does not follow (typical 3–8 N, 1–3 N·m).
+    pub deadband: [f64; 2],
 }
 
 impl FollowingMap {
     /// For the arm `model`.
     pub fn new(model: &Model, ee: FrameIndex, damping: f64) -> Self {
-        FollowingMap { j: Matrix6xX::zeros(model.nv()), data: Data::new(model), ee, damping }
+        FollowingMap { j: Matrix6xX::zeros(model.nv()), data: Data::new(model), ee, damping, deadband: [0.0; 2] }
     }
 
     /// `τ_b` of Eq. (24) at configuration `q` for external joint torques `tau_ext`.
@@ -98,6 +102,7 @@ impl FollowingMap {
         let m = Vector3::new(w[3], w[4], w[5]);
         // The same wrench about C's origin: n_C = n + p × f.                      Eq. (24)
         let n_c = m + p.cross(&f);
-        ([f.x, n_c.z], w)
+        let db = |x: f64, d: f64| if x.abs() <= d { 0.0 } else { x - d * x.signum() };
+        ([db(f.x, self.deadband[0]), db(n_c.z, self.deadband[1])], w)
     }
 }
