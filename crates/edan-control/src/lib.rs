@@ -9,10 +9,12 @@ pub mod boundaries;
 pub mod impedance;
 pub mod manual;
 pub mod observer;
+pub mod safety;
 pub mod velocity_control;
 
 pub use admittance::{Admittance, AdmittanceConfig};
 pub use manual::{integrate_target, ManualCommand, ManualConfig, ManualMode, ManualTarget};
+pub use safety::{FaultReason, FilterOutcome, SafetyConfig, SafetyFilter, Source, Supervisor, SupervisorConfig};
 pub use observer::{FollowingMap, MomentumObserver};
 pub use impedance::{ImpedanceConfig, ImpedanceTarget, WholeBodyImpedance};
 pub use boundaries::{h1, h2, platform_wrench, BoundaryConfig};

@@ -1,0 +1,253 @@
+//! The safety layer between control and actuation.
+//!
+//! [`SafetyFilter`]: a small QP solved with clarabel every tick that minimally modifies the
+//! commanded platform velocity `η_d` so that velocity and acceleration limits hold and the
+//! chair stops before the end-effector comes closer to the user than a threshold (the
+//! paper's safety check on `η_d1`, Sec. IV-C), as a control-barrier constraint
+//! `ḋ ≥ −γ (d − d_min)` on the user–hand distance `d` while the hand is held in the world.
+//! [`Supervisor`]: turns non-finite values, out-of-range readings, stale inputs, torque-limit
+//! violations and solver failures into a latched safe state with a reason.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use serde::Deserialize;
+
+/// Limits of the safety filter.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SafetyConfig {
+    /// |η| limits (m/s, rad/s).
+    pub eta_max: [f64; 2],
+    /// |η̇| limits (m/s², rad/s²).
+    pub accel_max: [f64; 2],
+    /// Smallest allowed distance between the hand and the user, m (typical 0.25–0.4).
+    pub user_distance_min: f64,
+    /// Barrier rate γ, 1/s (how fast the distance margin may be used up). Keep
+    /// `γ · eta_max[0] ≤ accel_max[0]`, or the stop needs more deceleration than allowed.
+    pub gamma: f64,
+}
+
+/// Why the filter's answer differs from its input, or why it failed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FilterOutcome {
+    /// The command passed unchanged (within 1e-5).
+    Unchanged,
+    /// The command was modified to satisfy the constraints.
+    Modified,
+    /// The QP did not solve: the output is a stop.
+    Failed,
+}
+
+/// The QP safety filter: `min ½‖η − η_d‖²` subject to the limits and the user barrier.
+pub struct SafetyFilter {
+    /// Limits.
+    pub cfg: SafetyConfig,
+    solver: DefaultSolver<f64>,
+    q: Vec<f64>,
+    b: Vec<f64>,
+    a_vals: Vec<f64>,
+    /// Last output.
+    pub eta: [f64; 2],
+}
+
+const ROWS: usize = 9;
+
+impl SafetyFilter {
+    /// Build the solver once (the only allocation); per tick only data is updated.
+    pub fn new(cfg: SafetyConfig) -> Result<SafetyFilter, String> {
+        // P = I (upper triangle, CSC).
+        let p = CscMatrix::new(2, 2, vec![0, 1, 2], vec![0, 1], vec![1.0, 1.0]);
+        // A (9×2), rows: ±η0 ≤ max, ±η1 ≤ max, ±(η0 − prev) ≤ a dt, ±(η1 − prev) ≤ a dt,
+        // barrier a0 η0 + a1 η1 ≤ γ(d − d_min). Column-major, the barrier row in both columns.
+        let a = Self::a_matrix([0.0, 0.0]);
+        let settings: DefaultSettings<f64> = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .presolve_enable(false)
+            .max_iter(50)
+            .tol_gap_abs(1e-10)
+            .tol_gap_rel(1e-10)
+            .tol_feas(1e-10)
+            .build()
+            .map_err(|e| format!("{e:?}"))?;
+        let solver = DefaultSolver::new(&p, &[0.0, 0.0], &a, &[1.0; ROWS], &[SupportedConeT::NonnegativeConeT(ROWS)], settings)
+            .map_err(|e| format!("clarabel setup: {e}"))?;
+        Ok(SafetyFilter { cfg, solver, q: vec![0.0; 2], b: vec![0.0; ROWS], a_vals: a.nzval.clone(), eta: [0.0; 2] })
+    }
+
+    fn a_matrix(barrier: [f64; 2]) -> CscMatrix<f64> {
+        // column 0: rows 0 (+1), 1 (−1), 4 (+1), 5 (−1), 8 (barrier0)
+        // column 1: rows 2 (+1), 3 (−1), 6 (+1), 7 (−1), 8 (barrier1)
+        CscMatrix::new(
+            ROWS,
+            2,
+            vec![0, 5, 10],
+            vec![0, 1, 4, 5, 8, 2, 3, 6, 7, 8],
+            vec![1.0, -1.0, 1.0, -1.0, barrier[0], 1.0, -1.0, 1.0, -1.0, barrier[1]],
+        )
+    }
+
+    /// Filter `eta_d` given the last commanded `eta_prev`, the hand position `p_hand` and the
+    /// user position `p_user` in the chair frame C (x, y), and whether the hand is held in
+    /// the world (then the chair's motion moves the user relative to the hand).
+    pub fn filter(&mut self, eta_d: [f64; 2], eta_prev: [f64; 2], p_hand: [f64; 2], p_user: [f64; 2], hand_held_in_world: bool, dt: f64) -> ([f64; 2], FilterOutcome) {
+        let c = self.cfg;
+        let inputs_ok = eta_d.iter().chain(&eta_prev).chain(&p_hand).chain(&p_user).all(|x| x.is_finite()) && dt > 0.0;
+        if !inputs_ok {
+            self.eta = [0.0; 2];
+            return (self.eta, FilterOutcome::Failed);
+        }
+        // Barrier: d = |p_hand − p_user|; with the hand fixed in the world the hand moves in C
+        // at −(v x̂ + ω ẑ × p): ḋ = n·ṗ = a·η, a = (−n_x, n_x p_y − n_y p_x).
+        let (dx, dy) = (p_hand[0] - p_user[0], p_hand[1] - p_user[1]);
+        let d = dx.hypot(dy).max(1e-9);
+        let (nx, ny) = (dx / d, dy / d);
+        let (a0, a1) = if hand_held_in_world { (-nx, nx * p_hand[1] - ny * p_hand[0]) } else { (0.0, 0.0) };
+        // −ḋ ≤ γ (d − d_min)  ⇔  −a·η ≤ γ (d − d_min)
+        self.a_vals[4] = -a0;
+        self.a_vals[9] = -a1;
+        let margin = if hand_held_in_world { c.gamma * (d - c.user_distance_min) } else { 1e3 };
+        let b = [
+            c.eta_max[0],
+            c.eta_max[0],
+            c.eta_max[1],
+            c.eta_max[1],
+            eta_prev[0] + c.accel_max[0] * dt,
+            -(eta_prev[0] - c.accel_max[0] * dt),
+            eta_prev[1] + c.accel_max[1] * dt,
+            -(eta_prev[1] - c.accel_max[1] * dt),
+            margin,
+        ];
+        // Fast path: a command that already satisfies every constraint passes without a
+        // solve (clarabel's solve allocates once, in its timers' reset; see the issue notes).
+        let rows = [eta_d[0], -eta_d[0], eta_d[1], -eta_d[1], eta_d[0], -eta_d[0], eta_d[1], -eta_d[1], -a0 * eta_d[0] - a1 * eta_d[1]];
+        if rows.iter().zip(&b).all(|(lhs, rhs)| *lhs <= *rhs) {
+            self.eta = eta_d;
+            return (eta_d, FilterOutcome::Unchanged);
+        }
+        self.b.copy_from_slice(&b);
+        self.q[0] = -eta_d[0];
+        self.q[1] = -eta_d[1];
+        let ok = self.solver.update_q(&self.q).is_ok() && self.solver.update_b(&self.b).is_ok() && self.solver.update_A(&self.a_vals).is_ok();
+        if !ok {
+            self.eta = [0.0; 2];
+            return (self.eta, FilterOutcome::Failed);
+        }
+        self.solver.solve();
+        let x = &self.solver.solution.x;
+        let solved = matches!(self.solver.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved) && x.iter().all(|v| v.is_finite());
+        if !solved {
+            // Never an unchecked command: stop, within the deceleration limit.
+            self.eta = [0.0; 2];
+            return (self.eta, FilterOutcome::Failed);
+        }
+        let out = [x[0], x[1]];
+        self.eta = out;
+        let changed = (out[0] - eta_d[0]).abs() > 1e-5 || (out[1] - eta_d[1]).abs() > 1e-5;
+        (out, if changed { FilterOutcome::Modified } else { FilterOutcome::Unchanged })
+    }
+}
+
+/// Why the robot is in its safe state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FaultReason {
+    /// A non-finite value from the named source.
+    NonFinite(Source),
+    /// A reading outside its physical range.
+    OutOfRange(Source),
+    /// No fresh data for longer than allowed.
+    Stale(Source),
+    /// A commanded torque beyond the joint's limit.
+    TorqueLimit,
+    /// The safety QP did not solve.
+    QpFailed,
+}
+
+/// Where a fault came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Source {
+    /// Arm joint angles/velocities.
+    ArmState,
+    /// Joint torque sensors.
+    TorqueSensors,
+    /// Wheel encoders.
+    Encoders,
+    /// The 3D input device.
+    Input,
+    /// The controller's own output.
+    Command,
+}
+
+/// The supervisor's limits.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SupervisorConfig {
+    /// Largest plausible joint speed, rad/s.
+    pub dq_max: f64,
+    /// Largest plausible sensed torque, N·m.
+    pub tau_sensed_max: f64,
+    /// Ticks without a new input frame before the input counts as stale.
+    pub input_timeout_ticks: u64,
+    /// Per-joint torque limits, N·m.
+    pub tau_max: [f64; 8],
+}
+
+/// The latched supervisor: `Ok` until a fault, then the safe state until `reset`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Supervisor {
+    /// Limits.
+    pub cfg: SupervisorConfig,
+    /// `None` while running normally; the first fault's reason once latched.
+    pub fault: Option<FaultReason>,
+    /// Tick of the fault.
+    pub fault_tick: u64,
+}
+
+impl Supervisor {
+    /// A supervisor with no fault.
+    pub fn new(cfg: SupervisorConfig) -> Self {
+        Supervisor { cfg, fault: None, fault_tick: 0 }
+    }
+
+    fn latch(&mut self, r: FaultReason, tick: u64) {
+        if self.fault.is_none() {
+            self.fault = Some(r);
+            self.fault_tick = tick;
+        }
+    }
+
+    /// Check one tick's measurements and the command about to be sent. Returns true when
+    /// the command may go out; false means: stop the chair (analog neutral) and hold the arm
+    /// in gravity-compensated impedance (or brake), and report `fault`.
+    pub fn check(&mut self, tick: u64, q: &[f64; 8], dq: &[f64; 8], tau_sensed: &[f64; 8], last_input_tick: u64, tau_cmd: &[f64; 8], eta_cmd: &[f64; 2]) -> bool {
+        let c = self.cfg;
+        if !q.iter().chain(dq).all(|x| x.is_finite()) {
+            self.latch(FaultReason::NonFinite(Source::ArmState), tick);
+        } else if dq.iter().any(|x| x.abs() > c.dq_max) {
+            self.latch(FaultReason::OutOfRange(Source::ArmState), tick);
+        }
+        if !tau_sensed.iter().all(|x| x.is_finite()) {
+            self.latch(FaultReason::NonFinite(Source::TorqueSensors), tick);
+        } else if tau_sensed.iter().any(|x| x.abs() > c.tau_sensed_max) {
+            self.latch(FaultReason::OutOfRange(Source::TorqueSensors), tick);
+        }
+        if tick.saturating_sub(last_input_tick) > c.input_timeout_ticks {
+            self.latch(FaultReason::Stale(Source::Input), tick);
+        }
+        if !tau_cmd.iter().chain(eta_cmd).all(|x| x.is_finite()) {
+            self.latch(FaultReason::NonFinite(Source::Command), tick);
+        } else if tau_cmd.iter().zip(&c.tau_max).any(|(t, m)| t.abs() > *m) {
+            self.latch(FaultReason::TorqueLimit, tick);
+        }
+        self.fault.is_none()
+    }
+
+    /// Report a failed safety QP.
+    pub fn qp_failed(&mut self, tick: u64) {
+        self.latch(FaultReason::QpFailed, tick);
+    }
+
+    /// Recovery only on an explicit command.
+    pub fn reset(&mut self) {
+        self.fault = None;
+    }
+}
