@@ -37,7 +37,7 @@ fn no_allocation_in_the_control_laws_per_tick() {
     let target = ImpedanceTarget { x_ee_d: edan_model::Se3::identity(), p_elbow_d: nalgebra::Vector3::new(0.3, -0.4, 1.0) };
     let gains = PiGains { kp: [1.0, 1.0], ki: [2.0, 2.0] };
     let mut vel = VelocityController::new(VelocityControlConfig::fixed(gains, [1.2, 1.5], [0.4, 0.6]));
-    let mut adm = Admittance::new(AdmittanceConfig { m_adm: [120.0, 30.0], d_adm: [240.0, 45.0], eta_max: [1.0, 1.0], rate_max: [1.0, 2.0] });
+    let mut adm = Admittance::new(AdmittanceConfig { m_adm: [120.0, 30.0], d_adm: [240.0, 45.0], eta_max: [0.6, 0.6], rate_max: [0.8, 1.5] });
     let bounds = BoundaryConfig { r_x: 0.8, x_min: 0.1, y_min: -0.5, y_max: 0.3, k_wb: [200.0, 50.0] };
     let mut obs = MomentumObserver::new(&model, 50.0);
     let mut follow = FollowingMap::new(&model, model.frame_id(edan::FRAME_EE).unwrap(), 0.02);
@@ -68,10 +68,11 @@ fn no_allocation_in_the_control_laws_per_tick() {
     let after = ALLOCS.load(Ordering::SeqCst);
     assert!(acc.is_finite());
     assert_eq!(after - before, 0, "{} allocations in 3000 ticks", after - before);
+    // In the same test: the global counter would see other tests running in parallel.
+    active_safety_qp_solves();
 }
 
-#[test]
-fn an_active_safety_qp_solve_allocates_exactly_once_inside_clarabel() {
+fn active_safety_qp_solves() {
     // Known gap: clarabel 0.11's solve() re-creates its timer map (info.reset), one heap
     // allocation per solve. Counted here so that a change either way is noticed.
     let mut safety = SafetyFilter::new(SafetyConfig { eta_max: [0.8, 1.0], accel_max: [1.0, 2.0], user_distance_min: 0.3, gamma: 1.2 }).unwrap();
