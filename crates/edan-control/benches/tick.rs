@@ -1,0 +1,56 @@
+//! One full control tick of the whole-body controller: odometry, momentum observer,
+//! whole-body impedance (model update, Λ, damping design, null space), boundaries,
+//! admittance, the safety filter, the velocity PI and the supervisor.
+//! `cargo bench -p edan-control --bench tick`.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use edan_control::*;
+use edan_model::platform::{Odometry, PlatformParams};
+use edan_model::{edan, Model, Se3};
+use std::hint::black_box;
+
+fn bench(c: &mut Criterion) {
+    let model = Model::from_urdf_file_with(edan::default_urdf_path(), &edan::arm_options()).unwrap();
+    let ee = model.frame_id(edan::FRAME_EE).unwrap();
+    let mut law = WholeBodyImpedance::new(&model, ImpedanceConfig { k_trans: 800.0, k_rot: 60.0, zeta: 0.8, k_elbow: 80.0, d_elbow: 20.0 }, ee, model.frame_id(edan::FRAME_ELBOW).unwrap());
+    let mut obs = MomentumObserver::new(&model, 40.0);
+    let mut follow = FollowingMap::new(&model, ee, 0.02);
+    let bounds = BoundaryConfig { r_x: 0.8, x_min: 0.1, y_min: -0.6, y_max: 0.4, k_wb: [600.0, 100.0] };
+    let mut adm = Admittance::new(AdmittanceConfig { m_adm: [60.0, 15.0], d_adm: [150.0, 30.0], eta_max: [0.6, 0.6], rate_max: [0.8, 1.5] });
+    let mut safety = SafetyFilter::new(SafetyConfig { eta_max: [0.8, 1.0], accel_max: [1.0, 2.0], user_distance_min: 0.3, gamma: 1.2 }).unwrap();
+    let mut vel = VelocityController::new(VelocityControlConfig::fixed(PiGains { kp: [2.0, 2.0], ki: [6.0, 6.0] }, [1.2, 1.5], [0.4, 0.6]));
+    let mut sup = Supervisor::new(SupervisorConfig { dq_max: 4.0, tau_sensed_max: 250.0, input_timeout_ticks: 200, tau_max: [1e3; 8] });
+    let mut odo = Odometry::new(PlatformParams::from_model(&model).unwrap(), [0.0; 3], [0.0; 2]);
+    let q = [0.0, 0.0, -0.2, 0.0, 1.9, 0.0, 0.8, 0.0];
+    let v = [0.05, -0.02, 0.03, 0.0, 0.04, -0.01, 0.02, 0.0];
+    let mut target = ImpedanceTarget { x_ee_d: Se3::identity(), p_elbow_d: nalgebra::Vector3::new(0.4, -0.4, 1.1) };
+    target.x_ee_d.trans = nalgebra::Vector3::new(0.95, -0.4, 1.0);
+    let mut k = 0u64;
+    let mut tick = |active_qp: bool| {
+        k += 1;
+        let phi = k as f64 * 1e-3;
+        odo.update(phi, 0.98 * phi, 1e-3);
+        law.update(&model, &q, &v, &target);
+        let r = obs.update(&model, &q, &v, law.out.tau.as_slice(), 1e-3);
+        let (tb_follow, _) = follow.platform_wrench(&model, &q, r);
+        let p_w = [0.95 - 0.3 + law.out.x_err[0], law.out.x_err[1]];
+        let tau_b = platform_wrench(&bounds, p_w[0], p_w[1]);
+        let eta_d = adm.update([tau_b[0] + 0.0 * tb_follow[0], tau_b[1]], 1e-3);
+        let request = if active_qp { [2.0, 0.0] } else { eta_d };
+        let (eta, _) = safety.filter(request, eta_d, [0.95, -0.4], [-0.2, 0.0], true, 1e-3);
+        let u = vel.update(eta, odo.eta.into(), 1e-3);
+        let mut tau8 = [0.0; 8];
+        tau8.copy_from_slice(law.out.tau.as_slice());
+        let ok = sup.check(k, &q, &v, &tau8, k, &tau8, &eta);
+        black_box((u, ok));
+    };
+    c.bench_function("control_tick", |b| b.iter(|| tick(false)));
+    c.bench_function("control_tick_active_qp", |b| b.iter(|| tick(true)));
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().warm_up_time(std::time::Duration::from_millis(500)).measurement_time(std::time::Duration::from_secs(2));
+    targets = bench
+}
+criterion_main!(benches);
