@@ -282,7 +282,7 @@ impl RobotBodies {
         for (id, hold) in links {
             if let Some(link) = mb.link_mut(id) {
                 if on {
-                    link.joint.data.set_motor_velocity(JointAxis::AngX, 0.0, 1e4);
+                    link.joint.data.set_motor_velocity(JointAxis::AngX, 0.0, 1e6);
                     link.joint.data.set_motor_max_force(JointAxis::AngX, hold);
                 } else {
                     // Remove the motor entirely (a zero-force motor still enters the solver).
