@@ -66,7 +66,7 @@ fn track(cfg: VelocityControlConfig, secs: f64) -> (f64, f64) {
 
 #[test]
 fn synchronized_sinusoids_are_tracked_forward_within_the_papers_rms() {
-    // Measured here: forward 0.0035 m/s (paper 0.0071); angular 0.044 rad/s (paper 0.0163),
+    // Measured here: forward 0.0045 m/s (paper 0.0071); angular 0.052 rad/s (paper 0.0163),
     // not reached — open loop, the simulated chair yaws up to twice the power module's yaw
     // reference at 0.8 m/s (see the issue notes), which no PI of this structure removes. The
     // best fixed gains tie with the schedule here for the same reason. Both are reported.
