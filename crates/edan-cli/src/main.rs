@@ -1,7 +1,7 @@
 //! The `edan` binary. This first version inspects the robot model; the daemon, simulation
 //! and user commands arrive with their issues (see ARCHITECTURE.md).
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use edan_model::platform::PlatformParams;
 use edan_model::*;
@@ -39,7 +39,10 @@ enum Cmd {
 }
 
 fn model_cmd(urdf: Option<PathBuf>, q: Option<Vec<f64>>, as_json: bool) -> Result<()> {
-    let path = urdf.unwrap_or_else(|| { let p = edan::default_urdf_path(); p.canonicalize().unwrap_or(p) });
+    let path = urdf.unwrap_or_else(|| {
+        let p = edan::default_urdf_path();
+        p.canonicalize().unwrap_or(p)
+    });
     let arm = Model::from_urdf_file_with(&path, &edan::arm_options()).with_context(|| format!("loading {}", path.display()))?;
     let q = q.unwrap_or_else(|| vec![0.0; arm.nv()]);
     if q.len() != arm.nv() {

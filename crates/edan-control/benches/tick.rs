@@ -3,21 +3,28 @@
 //! admittance, the safety filter, the velocity PI and the supervisor.
 //! `cargo bench -p edan-control --bench tick`.
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{Criterion, criterion_group, criterion_main};
 use edan_control::*;
 use edan_model::platform::{Odometry, PlatformParams};
-use edan_model::{edan, Model, Se3};
+use edan_model::{Model, Se3, edan};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
     let model = Model::from_urdf_file_with(edan::default_urdf_path(), &edan::arm_options()).unwrap();
     let ee = model.frame_id(edan::FRAME_EE).unwrap();
-    let mut law = WholeBodyImpedance::new(&model, ImpedanceConfig { k_trans: 800.0, k_rot: 60.0, zeta: 0.8, k_elbow: 80.0, d_elbow: 20.0 }, ee, model.frame_id(edan::FRAME_ELBOW).unwrap());
+    let mut law = WholeBodyImpedance::new(
+        &model,
+        ImpedanceConfig { k_trans: 800.0, k_rot: 60.0, zeta: 0.8, k_elbow: 80.0, d_elbow: 20.0 },
+        ee,
+        model.frame_id(edan::FRAME_ELBOW).unwrap(),
+    );
     let mut obs = MomentumObserver::new(&model, 40.0);
     let mut follow = FollowingMap::new(&model, ee, 0.02);
     let bounds = BoundaryConfig { r_x: 0.8, x_min: 0.1, y_min: -0.6, y_max: 0.4, k_wb: [600.0, 100.0] };
-    let mut adm = Admittance::new(AdmittanceConfig { m_adm: [60.0, 15.0], d_adm: [150.0, 30.0], eta_max: [0.6, 0.6], rate_max: [0.8, 1.5] });
-    let mut safety = SafetyFilter::new(SafetyConfig { eta_max: [0.8, 1.0], accel_max: [1.0, 2.0], user_distance_min: 0.3, gamma: 1.2 }).unwrap();
+    let mut adm =
+        Admittance::new(AdmittanceConfig { m_adm: [60.0, 15.0], d_adm: [150.0, 30.0], eta_max: [0.6, 0.6], rate_max: [0.8, 1.5] });
+    let mut safety =
+        SafetyFilter::new(SafetyConfig { eta_max: [0.8, 1.0], accel_max: [1.0, 2.0], user_distance_min: 0.3, gamma: 1.2 }).unwrap();
     let mut vel = VelocityController::new(VelocityControlConfig::fixed(PiGains { kp: [2.0, 2.0], ki: [6.0, 6.0] }, [1.2, 1.5], [0.4, 0.6]));
     let mut sup = Supervisor::new(SupervisorConfig { dq_max: 4.0, tau_sensed_max: 250.0, input_timeout_ticks: 200, tau_max: [1e3; 8] });
     let mut odo = Odometry::new(PlatformParams::from_model(&model).unwrap(), [0.0; 3], [0.0; 2]);

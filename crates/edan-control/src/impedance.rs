@@ -8,7 +8,9 @@
 //! `N = I − J_mᵀ (J_m M⁻¹ J_mᵀ)⁻¹ J_m M⁻¹` [Dietrich et al. 2015].
 //! Quantities are in the arm model's world, the chair frame C.
 
-use edan_model::{compute_all_terms, compute_frame_jacobian, frame_velocity, update_frame_placement, Data, FrameIndex, Model, ReferenceFrame, Se3};
+use edan_model::{
+    Data, FrameIndex, Model, ReferenceFrame, Se3, compute_all_terms, compute_frame_jacobian, frame_velocity, update_frame_placement,
+};
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Matrix6xX, Vector3, Vector6};
 use serde::Deserialize;
 

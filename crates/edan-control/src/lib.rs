@@ -13,9 +13,9 @@ pub mod safety;
 pub mod velocity_control;
 
 pub use admittance::{Admittance, AdmittanceConfig};
-pub use manual::{integrate_target, ManualCommand, ManualConfig, ManualMode, ManualTarget};
-pub use safety::{FaultReason, FilterOutcome, SafetyConfig, SafetyFilter, Source, Supervisor, SupervisorConfig};
-pub use observer::{FollowingMap, MomentumObserver};
+pub use boundaries::{BoundaryConfig, h1, h2, platform_wrench};
 pub use impedance::{ImpedanceConfig, ImpedanceTarget, WholeBodyImpedance};
-pub use boundaries::{h1, h2, platform_wrench, BoundaryConfig};
+pub use manual::{ManualCommand, ManualConfig, ManualMode, ManualTarget, integrate_target};
+pub use observer::{FollowingMap, MomentumObserver};
+pub use safety::{FaultReason, FilterOutcome, SafetyConfig, SafetyFilter, Source, Supervisor, SupervisorConfig};
 pub use velocity_control::{AnalogMap, PiGains, VelocityControlConfig, VelocityController};

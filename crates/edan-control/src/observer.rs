@@ -6,7 +6,7 @@
 //! first-order lag of time constant `1/K_O`. It needs only measured `q, q̇` and the commanded
 //! (or sensed) `τ`, no acceleration.
 
-use edan_model::{compute_all_terms, compute_frame_jacobian, update_frame_placement, Data, FrameIndex, Model, ReferenceFrame};
+use edan_model::{Data, FrameIndex, Model, ReferenceFrame, compute_all_terms, compute_frame_jacobian, update_frame_placement};
 use nalgebra::{DVector, Matrix6, Matrix6xX, Vector3, Vector6};
 
 /// The observer with its buffers.
@@ -26,7 +26,14 @@ impl MomentumObserver {
     /// An observer for `model` with gain `K_O`.
     pub fn new(model: &Model, gain: f64) -> Self {
         let n = model.nv();
-        MomentumObserver { gain, r: DVector::zeros(n), integral: DVector::zeros(n), p0: DVector::zeros(n), started: false, data: Data::new(model) }
+        MomentumObserver {
+            gain,
+            r: DVector::zeros(n),
+            integral: DVector::zeros(n),
+            p0: DVector::zeros(n),
+            started: false,
+            data: Data::new(model),
+        }
     }
 
     /// One update with measured `q, q̇`, the joint torque `tau` acting this tick, step `dt`.

@@ -89,7 +89,15 @@ impl SafetyFilter {
     /// Filter `eta_d` given the last commanded `eta_prev`, the hand position `p_hand` and the
     /// user position `p_user` in the chair frame C (x, y), and whether the hand is held in
     /// the world (then the chair's motion moves the user relative to the hand).
-    pub fn filter(&mut self, eta_d: [f64; 2], eta_prev: [f64; 2], p_hand: [f64; 2], p_user: [f64; 2], hand_held_in_world: bool, dt: f64) -> ([f64; 2], FilterOutcome) {
+    pub fn filter(
+        &mut self,
+        eta_d: [f64; 2],
+        eta_prev: [f64; 2],
+        p_hand: [f64; 2],
+        p_user: [f64; 2],
+        hand_held_in_world: bool,
+        dt: f64,
+    ) -> ([f64; 2], FilterOutcome) {
         let c = self.cfg;
         let inputs_ok = eta_d.iter().chain(&eta_prev).chain(&p_hand).chain(&p_user).all(|x| x.is_finite()) && dt > 0.0;
         if !inputs_ok {
@@ -127,14 +135,16 @@ impl SafetyFilter {
         self.b.copy_from_slice(&b);
         self.q[0] = -eta_d[0];
         self.q[1] = -eta_d[1];
-        let ok = self.solver.update_q(&self.q).is_ok() && self.solver.update_b(&self.b).is_ok() && self.solver.update_A(&self.a_vals).is_ok();
+        let ok =
+            self.solver.update_q(&self.q).is_ok() && self.solver.update_b(&self.b).is_ok() && self.solver.update_A(&self.a_vals).is_ok();
         if !ok {
             self.eta = [0.0; 2];
             return (self.eta, FilterOutcome::Failed);
         }
         self.solver.solve();
         let x = &self.solver.solution.x;
-        let solved = matches!(self.solver.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved) && x.iter().all(|v| v.is_finite());
+        let solved =
+            matches!(self.solver.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved) && x.iter().all(|v| v.is_finite());
         if !solved {
             // Never an unchecked command: stop, within the deceleration limit.
             self.eta = [0.0; 2];
@@ -218,7 +228,16 @@ impl Supervisor {
     /// Check one tick's measurements and the command about to be sent. Returns true when
     /// the command may go out; false means: stop the chair (analog neutral) and hold the arm
     /// in gravity-compensated impedance (or brake), and report `fault`.
-    pub fn check(&mut self, tick: u64, q: &[f64; 8], dq: &[f64; 8], tau_sensed: &[f64; 8], last_input_tick: u64, tau_cmd: &[f64; 8], eta_cmd: &[f64; 2]) -> bool {
+    pub fn check(
+        &mut self,
+        tick: u64,
+        q: &[f64; 8],
+        dq: &[f64; 8],
+        tau_sensed: &[f64; 8],
+        last_input_tick: u64,
+        tau_cmd: &[f64; 8],
+        eta_cmd: &[f64; 2],
+    ) -> bool {
         let c = self.cfg;
         if !q.iter().chain(dq).all(|x| x.is_finite()) {
             self.latch(FaultReason::NonFinite(Source::ArmState), tick);

@@ -198,7 +198,8 @@ mod tests {
 
     #[test]
     fn analog_map_inverts_deadband_and_shaping() {
-        let m = AnalogMap { deadband: 0.08, shaping_exponent: 1.5, max_forward: 1.0, max_reverse: 0.5, max_turn: 1.2, turn_at_max_speed: 0.5 };
+        let m =
+            AnalogMap { deadband: 0.08, shaping_exponent: 1.5, max_forward: 1.0, max_reverse: 0.5, max_turn: 1.2, turn_at_max_speed: 0.5 };
         let n = m.to_normalized([0.5, 0.0], 0.0);
         // Forward through the chair's curve: ((n − db)/(1 − db))^1.5 · 1.0 = 0.5.
         let back = ((n[0] - 0.08) / 0.92).powf(1.5);

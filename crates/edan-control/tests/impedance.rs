@@ -3,7 +3,7 @@
 //! against gravity and a push with the stiffness it was given.
 
 use edan_control::{ImpedanceConfig, ImpedanceTarget, WholeBodyImpedance};
-use edan_model::{edan, forward_kinematics, update_frame_placement, Data, Model};
+use edan_model::{Data, Model, edan, forward_kinematics, update_frame_placement};
 use nalgebra::{DMatrix, DVector};
 
 fn arm() -> Model {
@@ -28,7 +28,8 @@ const Q: [f64; 8] = [0.1, 0.5, 0.2, -1.3, 0.3, 0.9, -0.2, 0.4];
 #[test]
 fn null_space_torque_produces_no_end_effector_acceleration() {
     let model = arm();
-    let mut law = WholeBodyImpedance::new(&model, cfg(), model.frame_id(edan::FRAME_EE).unwrap(), model.frame_id(edan::FRAME_ELBOW).unwrap());
+    let mut law =
+        WholeBodyImpedance::new(&model, cfg(), model.frame_id(edan::FRAME_EE).unwrap(), model.frame_id(edan::FRAME_ELBOW).unwrap());
     let t = target_at(&model, &Q, [0.05, -0.03, 0.02]);
     assert!(law.update(&model, &Q, &[0.1, -0.2, 0.3, 0.0, 0.1, -0.1, 0.2, 0.0], &t));
     let jminv = DMatrix::from_column_slice(6, 8, law.jacobian().as_slice()) * law.minv();

@@ -2,7 +2,7 @@
 //! following-mode mapping of Eq. (24) against a known force on the simulated hand.
 
 use edan_control::{FollowingMap, MomentumObserver};
-use edan_model::{edan, gravity, Data, Model};
+use edan_model::{Data, Model, edan, gravity};
 use edan_sim::arm_bench::ArmBench;
 
 fn arm() -> Model {

@@ -72,7 +72,12 @@ fn non_finite_inputs_give_a_stop_never_a_nan() {
 }
 
 fn sup() -> Supervisor {
-    Supervisor::new(SupervisorConfig { dq_max: 4.0, tau_sensed_max: 250.0, input_timeout_ticks: 200, tau_max: [176.0, 176.0, 176.0, 100.0, 100.0, 100.0, 38.0, 38.0] })
+    Supervisor::new(SupervisorConfig {
+        dq_max: 4.0,
+        tau_sensed_max: 250.0,
+        input_timeout_ticks: 200,
+        tau_max: [176.0, 176.0, 176.0, 100.0, 100.0, 100.0, 38.0, 38.0],
+    })
 }
 
 #[test]

@@ -7,7 +7,7 @@
 use edan_control::*;
 use edan_hw::*;
 use edan_model::platform::{Odometry, PlatformParams};
-use edan_model::{edan, forward_kinematics, update_frame_placement, Data, Model, Se3};
+use edan_model::{Data, Model, Se3, edan, forward_kinematics, update_frame_placement};
 use edan_sim::backend::SimRobot;
 use edan_sim::world::SimWorld;
 
@@ -26,9 +26,11 @@ fn run(whole_body: bool, secs: f64) -> Result {
     let ee = model.frame_id(edan::FRAME_EE).unwrap();
     let el = model.frame_id(edan::FRAME_ELBOW).unwrap();
     let w_frame = model.frame_id(edan::FRAME_ARM_BASE).unwrap();
-    let mut law = WholeBodyImpedance::new(&model, ImpedanceConfig { k_trans: 800.0, k_rot: 60.0, zeta: 0.8, k_elbow: 80.0, d_elbow: 20.0 }, ee, el);
+    let mut law =
+        WholeBodyImpedance::new(&model, ImpedanceConfig { k_trans: 800.0, k_rot: 60.0, zeta: 0.8, k_elbow: 80.0, d_elbow: 20.0 }, ee, el);
     let bounds = BoundaryConfig { r_x: 0.8, x_min: 0.1, y_min: -0.6, y_max: 0.4, k_wb: [600.0, 100.0] };
-    let mut adm = Admittance::new(AdmittanceConfig { m_adm: [60.0, 15.0], d_adm: [150.0, 30.0], eta_max: [0.6, 0.6], rate_max: [0.8, 1.5] });
+    let mut adm =
+        Admittance::new(AdmittanceConfig { m_adm: [60.0, 15.0], d_adm: [150.0, 30.0], eta_max: [0.6, 0.6], rate_max: [0.8, 1.5] });
     let mut vel = VelocityController::new(VelocityControlConfig {
         low: PiGains { kp: [1.5, 1.5], ki: [4.0, 4.0] },
         high: PiGains { kp: [4.0, 2.5], ki: [12.0, 8.0] },
@@ -38,7 +40,14 @@ fn run(whole_body: bool, secs: f64) -> Result {
         i_max: [0.4, 0.6],
     });
     let pm = r.sim.scene.power_module.clone();
-    let map = AnalogMap { deadband: pm.deadband, shaping_exponent: pm.shaping_exponent, max_forward: pm.max_forward, max_reverse: pm.max_reverse, max_turn: pm.max_turn, turn_at_max_speed: pm.turn_at_max_speed };
+    let map = AnalogMap {
+        deadband: pm.deadband,
+        shaping_exponent: pm.shaping_exponent,
+        max_forward: pm.max_forward,
+        max_reverse: pm.max_reverse,
+        max_turn: pm.max_turn,
+        turn_at_max_speed: pm.turn_at_max_speed,
+    };
     let port = r.sim.scene.analog_port;
     let params = PlatformParams::from_model(&model).unwrap();
     let mut dec = EncoderDecoder::new(r.sim.scene.encoders);
@@ -73,9 +82,19 @@ fn run(whole_body: bool, secs: f64) -> Result {
         }
         // Target in C from the odometry pose.
         let xi = odo.xi();
-        let x_c_in_f = Se3::new(*nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), xi[2]).matrix(), nalgebra::Vector3::new(xi[0], xi[1], 0.0));
-        let target_c = if whole_body { x_c_in_f.inverse().mul(&target_f) } else { *hold_target.get_or_insert(x_c_in_f.inverse().mul(&target_f)) };
-        let target_c = if whole_body { target_c } else { let mut t = target_c; t.trans.x += speed * (k as f64 * dt).min(8.0); t };
+        let x_c_in_f = Se3::new(
+            *nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), xi[2]).matrix(),
+            nalgebra::Vector3::new(xi[0], xi[1], 0.0),
+        );
+        let target_c =
+            if whole_body { x_c_in_f.inverse().mul(&target_f) } else { *hold_target.get_or_insert(x_c_in_f.inverse().mul(&target_f)) };
+        let target_c = if whole_body {
+            target_c
+        } else {
+            let mut t = target_c;
+            t.trans.x += speed * (k as f64 * dt).min(8.0);
+            t
+        };
         let s = r.read_arm().unwrap();
         law.update(&model, &s.q, &s.dq, &ImpedanceTarget { x_ee_d: target_c, p_elbow_d: pe0 });
         let mut cmd = ArmCommand::default();

@@ -1,7 +1,7 @@
 //! The control laws allocate nothing per tick (counting global allocator).
 
 use edan_control::*;
-use edan_model::{edan, Model};
+use edan_model::{Model, edan};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -37,11 +37,13 @@ fn no_allocation_in_the_control_laws_per_tick() {
     let target = ImpedanceTarget { x_ee_d: edan_model::Se3::identity(), p_elbow_d: nalgebra::Vector3::new(0.3, -0.4, 1.0) };
     let gains = PiGains { kp: [1.0, 1.0], ki: [2.0, 2.0] };
     let mut vel = VelocityController::new(VelocityControlConfig::fixed(gains, [1.2, 1.5], [0.4, 0.6]));
-    let mut adm = Admittance::new(AdmittanceConfig { m_adm: [120.0, 30.0], d_adm: [240.0, 45.0], eta_max: [0.6, 0.6], rate_max: [0.8, 1.5] });
+    let mut adm =
+        Admittance::new(AdmittanceConfig { m_adm: [120.0, 30.0], d_adm: [240.0, 45.0], eta_max: [0.6, 0.6], rate_max: [0.8, 1.5] });
     let bounds = BoundaryConfig { r_x: 0.8, x_min: 0.1, y_min: -0.5, y_max: 0.3, k_wb: [200.0, 50.0] };
     let mut obs = MomentumObserver::new(&model, 50.0);
     let mut follow = FollowingMap::new(&model, model.frame_id(edan::FRAME_EE).unwrap(), 0.02);
-    let mut safety = SafetyFilter::new(SafetyConfig { eta_max: [0.8, 1.0], accel_max: [1.0, 2.0], user_distance_min: 0.3, gamma: 1.2 }).unwrap();
+    let mut safety =
+        SafetyFilter::new(SafetyConfig { eta_max: [0.8, 1.0], accel_max: [1.0, 2.0], user_distance_min: 0.3, gamma: 1.2 }).unwrap();
     let mut sup = Supervisor::new(SupervisorConfig { dq_max: 4.0, tau_sensed_max: 250.0, input_timeout_ticks: 200, tau_max: [1e3; 8] });
     let mut eta_prev = [0.0; 2];
     let mut q = [0.1, 0.5, 0.2, -1.3, 0.3, 0.9, -0.2, 0.4];
@@ -75,7 +77,8 @@ fn no_allocation_in_the_control_laws_per_tick() {
 fn active_safety_qp_solves() {
     // Known gap: clarabel 0.11's solve() re-creates its timer map (info.reset), one heap
     // allocation per solve. Counted here so that a change either way is noticed.
-    let mut safety = SafetyFilter::new(SafetyConfig { eta_max: [0.8, 1.0], accel_max: [1.0, 2.0], user_distance_min: 0.3, gamma: 1.2 }).unwrap();
+    let mut safety =
+        SafetyFilter::new(SafetyConfig { eta_max: [0.8, 1.0], accel_max: [1.0, 2.0], user_distance_min: 0.3, gamma: 1.2 }).unwrap();
     safety.filter([3.0, 0.0], [0.0, 0.0], [0.8, -0.3], [-0.2, 0.0], false, 1e-3);
     let before = ALLOCS.load(Ordering::SeqCst);
     for _ in 0..100 {

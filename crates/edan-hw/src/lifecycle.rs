@@ -80,7 +80,9 @@ impl LifecycleMachine {
     pub fn check_write(&self, device: &'static str) -> Result<()> {
         match self.state {
             LifecycleState::Active => Ok(()),
-            LifecycleState::Unconfigured | LifecycleState::Inactive => Err(HwError::Lifecycle { device, action: "write", state: self.state }),
+            LifecycleState::Unconfigured | LifecycleState::Inactive => {
+                Err(HwError::Lifecycle { device, action: "write", state: self.state })
+            }
         }
     }
 }

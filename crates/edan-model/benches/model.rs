@@ -3,11 +3,11 @@
 //! `cargo bench -p edan-model --bench model`; the Pinocchio side is
 //! `scripts/bench_pinocchio.sh`, and BENCHMARKS.md holds both.
 
-use criterion::{criterion_group, criterion_main, Criterion};
-use std::hint::black_box;
-use edan_model::whole_body::{WholeBody, NR, NY};
+use criterion::{Criterion, criterion_group, criterion_main};
+use edan_model::whole_body::{NR, NY, WholeBody};
 use edan_model::*;
 use nalgebra::Matrix6xX;
+use std::hint::black_box;
 
 fn config() -> ([f64; 8], [f64; 8], [f64; 8]) {
     let q = [0.3, -0.5, 0.7, 1.1, -0.4, 0.9, -0.2, 0.6];
@@ -34,11 +34,31 @@ fn bench(c: &mut Criterion) {
             compute_frame_jacobian(&arm, &mut d, elbow, ReferenceFrame::LocalWorldAligned, &mut j2);
         })
     });
-    c.bench_function("crba", |b| b.iter(|| { crba(&arm, &mut d, black_box(&q)); }));
-    c.bench_function("gravity", |b| b.iter(|| { gravity(&arm, &mut d, black_box(&q)); }));
-    c.bench_function("coriolis_matrix", |b| b.iter(|| { coriolis_matrix(&arm, &mut d, black_box(&q), black_box(&v)); }));
-    c.bench_function("rnea", |b| b.iter(|| { rnea(&arm, &mut d, black_box(&q), black_box(&v), black_box(&a)); }));
-    c.bench_function("nonlinear_effects", |b| b.iter(|| { nonlinear_effects(&arm, &mut d, black_box(&q), black_box(&v)); }));
+    c.bench_function("crba", |b| {
+        b.iter(|| {
+            crba(&arm, &mut d, black_box(&q));
+        })
+    });
+    c.bench_function("gravity", |b| {
+        b.iter(|| {
+            gravity(&arm, &mut d, black_box(&q));
+        })
+    });
+    c.bench_function("coriolis_matrix", |b| {
+        b.iter(|| {
+            coriolis_matrix(&arm, &mut d, black_box(&q), black_box(&v));
+        })
+    });
+    c.bench_function("rnea", |b| {
+        b.iter(|| {
+            rnea(&arm, &mut d, black_box(&q), black_box(&v), black_box(&a));
+        })
+    });
+    c.bench_function("nonlinear_effects", |b| {
+        b.iter(|| {
+            nonlinear_effects(&arm, &mut d, black_box(&q), black_box(&v));
+        })
+    });
     c.bench_function("frame_jacobian_time_variation", |b| {
         forward_kinematics_vel(&arm, &mut d, &q, &v);
         b.iter(|| compute_frame_jacobian_time_variation(&arm, &mut d, ee, ReferenceFrame::LocalWorldAligned, &mut j1))

@@ -7,7 +7,7 @@
 
 use edan_model::*;
 use nalgebra::Matrix6xX;
-use serde_json::{json, Value};
+use serde_json::{Value, json};
 use std::io::Read;
 
 fn mat(m: &nalgebra::DMatrix<f64>) -> Value {
@@ -55,7 +55,9 @@ fn main() -> Result<()> {
             let x = data.o_mf[*id];
             let mut e = serde_json::Map::new();
             e.insert("placement".into(), json!(x.to_homogeneous()));
-            for (tag, rf) in [("local", ReferenceFrame::Local), ("world", ReferenceFrame::World), ("lwa", ReferenceFrame::LocalWorldAligned)] {
+            for (tag, rf) in
+                [("local", ReferenceFrame::Local), ("world", ReferenceFrame::World), ("lwa", ReferenceFrame::LocalWorldAligned)]
+            {
                 compute_frame_jacobian(&model, &mut data, *id, rf, &mut j);
                 e.insert(format!("J_{tag}"), mat6(&j));
                 compute_frame_jacobian_time_variation(&model, &mut data, *id, rf, &mut j);

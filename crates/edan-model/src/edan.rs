@@ -4,16 +4,8 @@
 use crate::model::{LoadOptions, RootJoint};
 
 /// Arm joints A0..A7, in chain order (the manipulator coordinates `q_m` of Eq. (3)).
-pub const ARM_JOINTS: [&str; 8] = [
-    "arm_joint_0",
-    "arm_joint_1",
-    "arm_joint_2",
-    "arm_joint_3",
-    "arm_joint_4",
-    "arm_joint_5",
-    "arm_joint_6",
-    "arm_joint_7",
-];
+pub const ARM_JOINTS: [&str; 8] =
+    ["arm_joint_0", "arm_joint_1", "arm_joint_2", "arm_joint_3", "arm_joint_4", "arm_joint_5", "arm_joint_6", "arm_joint_7"];
 /// Right drive wheel, `φ1` (the wheel whose faster rotation turns the chair left).
 pub const WHEEL_1: &str = "wheel_right_joint";
 /// Left drive wheel, `φ2`.

@@ -2,7 +2,7 @@
 
 use crate::data::Data;
 use crate::model::{FrameIndex, JointKind, Model};
-use crate::spatial::{ang, lin, motion_cross, skew, stack, Se3};
+use crate::spatial::{Se3, ang, lin, motion_cross, skew, stack};
 use nalgebra::{Matrix3, Matrix6xX, Vector3, Vector6};
 
 /// In which frame a Jacobian or twist is expressed (Pinocchio's `ReferenceFrame`).

@@ -35,8 +35,8 @@ pub use crba::crba;
 pub use data::Data;
 pub use error::{ModelError, Result};
 pub use kinematics::{
-    compute_frame_jacobian, compute_frame_jacobian_time_variation, forward_kinematics, forward_kinematics_vel,
-    frame_velocity, update_frame_placement, update_frame_placements, ReferenceFrame,
+    ReferenceFrame, compute_frame_jacobian, compute_frame_jacobian_time_variation, forward_kinematics, forward_kinematics_vel,
+    frame_velocity, update_frame_placement, update_frame_placements,
 };
 pub use model::{Frame, FrameIndex, FrameKind, Joint, JointIndex, JointKind, LoadOptions, Model, RootJoint};
 pub use rnea::{gravity, nonlinear_effects, rnea};

@@ -115,12 +115,11 @@ impl Model {
 
     /// Index of the joint named `name`.
     pub fn joint_id(&self, name: &str) -> Result<JointIndex> {
-        self.joints
-            .iter()
-            .skip(1)
-            .position(|j| j.name == name)
-            .map(|p| p + 1)
-            .ok_or_else(|| ModelError::UnknownName { kind: "joint", name: name.into(), model: self.name.clone() })
+        self.joints.iter().skip(1).position(|j| j.name == name).map(|p| p + 1).ok_or_else(|| ModelError::UnknownName {
+            kind: "joint",
+            name: name.into(),
+            model: self.name.clone(),
+        })
     }
 
     /// Index of the frame named `name` (links first, then joints, as in URDF order).

@@ -204,12 +204,7 @@ impl Odometry {
     /// Start at `ξ = (x, y, θ)` with casters at `beta` (their true angles are not measured;
     /// they converge to the direction of travel as the chair moves).
     pub fn new(params: PlatformParams, xi: [f64; 3], beta: [f64; 2]) -> Odometry {
-        Odometry {
-            params,
-            qb: [xi[0], xi[1], xi[2], beta[0], beta[1], 0.0, 0.0, 0.0, 0.0],
-            eta: Vector2::zeros(),
-            initialized: false,
-        }
+        Odometry { params, qb: [xi[0], xi[1], xi[2], beta[0], beta[1], 0.0, 0.0, 0.0, 0.0], eta: Vector2::zeros(), initialized: false }
     }
 
     /// Reset the pose (as a task does at its start), keeping the caster estimate.

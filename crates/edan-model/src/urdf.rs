@@ -25,8 +25,7 @@ impl Model {
     /// Load and validate a URDF file.
     pub fn from_urdf_file_with(path: impl AsRef<Path>, opts: &LoadOptions) -> Result<Model> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| ModelError::Io { path: path.display().to_string(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io { path: path.display().to_string(), source })?;
         Self::from_urdf_str_with(&text, opts)
     }
 
@@ -202,7 +201,10 @@ fn build(robot: &urdf_rs::Robot, opts: &LoadOptions) -> Result<Model> {
             T::Revolute | T::Continuous => (!locked, JointKind::Revolute),
             T::Prismatic => (!locked, JointKind::Prismatic),
             T::Floating | T::Planar | T::Spherical => {
-                return Err(joint_err(&j.name, format!("type {:?} is not supported (revolute, continuous, prismatic, fixed)", j.joint_type)));
+                return Err(joint_err(
+                    &j.name,
+                    format!("type {:?} is not supported (revolute, continuous, prismatic, fixed)", j.joint_type),
+                ));
             }
         };
         if j.joint_type != T::Fixed {
@@ -283,7 +285,12 @@ fn build(robot: &urdf_rs::Robot, opts: &LoadOptions) -> Result<Model> {
                 effort_limit: f64::INFINITY,
             });
             model.inertias.push(Inertia::zero());
-            model.frames.push(Frame { name: name.into(), kind: FrameKind::Joint, parent: model.joints.len() - 1, placement: Se3::identity() });
+            model.frames.push(Frame {
+                name: name.into(),
+                kind: FrameKind::Joint,
+                parent: model.joints.len() - 1,
+                placement: Se3::identity(),
+            });
         }
         root_body = model.joints.len() - 1;
     }
@@ -302,7 +309,12 @@ fn build(robot: &urdf_rs::Robot, opts: &LoadOptions) -> Result<Model> {
                 visited[link] = true;
                 let li = link_inertias[link].transformed(&x_link_in_body);
                 model.inertias[body] = model.inertias[body].add(&li);
-                model.frames.push(Frame { name: robot.links[link].name.clone(), kind: FrameKind::Link, parent: body, placement: x_link_in_body });
+                model.frames.push(Frame {
+                    name: robot.links[link].name.clone(),
+                    kind: FrameKind::Link,
+                    parent: body,
+                    placement: x_link_in_body,
+                });
                 // Push children in reverse so that they are visited in URDF order.
                 for &ji in children[link].iter().rev() {
                     let j = ujoints[ji].j;
@@ -346,7 +358,10 @@ fn build(robot: &urdf_rs::Robot, opts: &LoadOptions) -> Result<Model> {
         }
     }
     if let Some(i) = visited.iter().position(|v| !v) {
-        return Err(ModelError::Tree(format!("link '{}' is not connected to the root '{}' (cycle or separate tree)", robot.links[i].name, robot.links[root].name)));
+        return Err(ModelError::Tree(format!(
+            "link '{}' is not connected to the root '{}' (cycle or separate tree)",
+            robot.links[i].name, robot.links[root].name
+        )));
     }
     // Every movable joint must move some mass, or M is singular.
     let nb = model.joints.len();
@@ -359,7 +374,10 @@ fn build(robot: &urdf_rs::Robot, opts: &LoadOptions) -> Result<Model> {
     }
     for i in 1..nb {
         if subtree_mass[i] <= 0.0 {
-            return Err(joint_err(&model.joints[i].name, "moves no mass (every link it carries is massless): the inertia matrix would be singular"));
+            return Err(joint_err(
+                &model.joints[i].name,
+                "moves no mass (every link it carries is massless): the inertia matrix would be singular",
+            ));
         }
     }
     Ok(model)

@@ -9,9 +9,9 @@
 
 use crate::data::Data;
 use crate::error::{ModelError, Result};
-use crate::kinematics::{compute_frame_jacobian, update_frame_placement, ReferenceFrame};
+use crate::kinematics::{ReferenceFrame, compute_frame_jacobian, update_frame_placement};
 use crate::model::{FrameIndex, Model, RootJoint};
-use crate::platform::{platform_s, platform_s_dot, sigma, PlatformParams};
+use crate::platform::{PlatformParams, platform_s, platform_s_dot, sigma};
 use crate::spatial::skew;
 use nalgebra::{DMatrix, DVector, Matrix2, Matrix6, Matrix6xX, SMatrix, Vector2};
 use std::path::Path;
@@ -134,9 +134,7 @@ impl WholeBody {
             });
         }
         let params = PlatformParams::from_model(&model)?;
-        let names = [
-            "root_x", "root_y", "root_theta", CASTER_3.0, CASTER_4.0, WHEEL_1, WHEEL_2, CASTER_3.1, CASTER_4.1,
-        ];
+        let names = ["root_x", "root_y", "root_theta", CASTER_3.0, CASTER_4.0, WHEEL_1, WHEEL_2, CASTER_3.1, CASTER_4.1];
         let mut map = [0usize; NY];
         for (k, n) in names.iter().chain(ARM_JOINTS.iter()).enumerate() {
             map[k] = model.joint_id(n)? - 1;

@@ -137,7 +137,7 @@ fn frame_jacobians_match_finite_differences_of_placements() {
                     update_frame_placement(&model, data, fid)
                 };
                 let (xp, xm) = (place(&axpy(&q, h, &v), &mut data), place(&axpy(&q, -h, &v), &mut data));
-                                forward_kinematics(&model, &mut data, &q);
+                forward_kinematics(&model, &mut data, &q);
                 compute_frame_jacobian(&model, &mut data, fid, ReferenceFrame::LocalWorldAligned, &mut j);
                 let tw = &j * DVector::from_column_slice(&v);
                 let pdot = (xp.trans - xm.trans) / (2.0 * h);
@@ -155,7 +155,11 @@ fn frame_jacobians_match_finite_differences_of_placements() {
                     let fd = (jj(&axpy(&q, h, &v), &mut data) - jj(&axpy(&q, -h, &v), &mut data)) / (2.0 * h);
                     forward_kinematics_vel(&model, &mut data, &q, &v);
                     compute_frame_jacobian_time_variation(&model, &mut data, fid, rf, &mut dj);
-                    assert!((&fd - &dj).amax() < 1e-6, "{name}/{frame}/{rf:?}: J̇ differs from finite differences by {:e}", (&fd - &dj).amax());
+                    assert!(
+                        (&fd - &dj).amax() < 1e-6,
+                        "{name}/{frame}/{rf:?}: J̇ differs from finite differences by {:e}",
+                        (&fd - &dj).amax()
+                    );
                 }
             }
         }

@@ -1,7 +1,7 @@
 //! Malformed and inconsistent URDFs: each gives one clear error naming the element, and
 //! none panics.
 
-use edan_model::{edan, LoadOptions, Model, ModelError};
+use edan_model::{LoadOptions, Model, ModelError, edan};
 
 const LINK_OK: &str = r#"<inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>"#;
 
@@ -88,15 +88,22 @@ fn two_roots_and_cycles() {
 
 #[test]
 fn physically_impossible_links() {
-    let bad_mass = robot(r#"<link name="a"><inertial><mass value="-2"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>"#);
+    let bad_mass =
+        robot(r#"<link name="a"><inertial><mass value="-2"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>"#);
     assert_mentions(&err(&bad_mass), &["link 'a'", "positive mass"]);
-    let nan = robot(r#"<link name="a"><inertial><mass value="NaN"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>"#);
+    let nan = robot(
+        r#"<link name="a"><inertial><mass value="NaN"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>"#,
+    );
     assert_mentions(&err(&nan), &["link 'a'", "finite"]);
-    let not_pd = robot(r#"<link name="a"><inertial><mass value="1"/><inertia ixx="1" ixy="2" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>"#);
+    let not_pd =
+        robot(r#"<link name="a"><inertial><mass value="1"/><inertia ixx="1" ixy="2" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>"#);
     assert_mentions(&err(&not_pd), &["link 'a'", "positive definite"]);
-    let triangle = robot(r#"<link name="a"><inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="1"/></inertial></link>"#);
+    let triangle = robot(
+        r#"<link name="a"><inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="1"/></inertial></link>"#,
+    );
     assert_mentions(&err(&triangle), &["link 'a'", "triangle inequality"]);
-    let massless_with_inertia = robot(r#"<link name="a"><inertial><mass value="0"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>"#);
+    let massless_with_inertia =
+        robot(r#"<link name="a"><inertial><mass value="0"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>"#);
     assert_mentions(&err(&massless_with_inertia), &["link 'a'", "mass is 0"]);
 }
 

@@ -2,7 +2,7 @@
 //! over thousands of ticks (copper-rs's habit).
 
 use edan_model::platform::Odometry;
-use edan_model::whole_body::{whole_body_jacobian, WholeBody, WholeBodyJacobian, NR, NY};
+use edan_model::whole_body::{NR, NY, WholeBody, WholeBodyJacobian, whole_body_jacobian};
 use edan_model::*;
 use nalgebra::{Matrix2, Matrix6xX};
 use std::alloc::{GlobalAlloc, Layout, System};

@@ -1,7 +1,7 @@
 //! Step time of the simulated arm alone and of the full door scene, at 1 ms steps.
 //! `cargo bench -p edan-sim --bench sim`; the MuJoCo side is `scripts/bench_mujoco.py`.
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{Criterion, criterion_group, criterion_main};
 use edan_sim::arm_bench::ArmBench;
 use edan_sim::scene::Scene;
 use edan_sim::world::SimWorld;

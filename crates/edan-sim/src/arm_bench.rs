@@ -2,8 +2,8 @@
 //! model-versus-simulator cross-checks and of the arm step-time benchmark.
 
 use crate::error::Result;
-use crate::robot::{build_robot, RobotBodies, RobotSpec};
-use edan_model::{edan, Model, Se3};
+use crate::robot::{RobotBodies, RobotSpec, build_robot};
+use edan_model::{Model, Se3, edan};
 use rapier3d_f64::prelude::*;
 
 /// A Rapier world holding only the arm on a fixed root.
@@ -26,7 +26,8 @@ impl ArmBench {
         let path = edan::default_urdf_path();
         let text = std::fs::read_to_string(&path).map_err(|source| crate::SimError::Io { path: path.display().to_string(), source })?;
         let model = Model::from_urdf_str_with(&text, &edan::arm_options())?;
-        let urdf = urdf_rs::read_from_string(&text).map_err(|e| crate::SimError::Parse { path: path.display().to_string(), what: e.to_string() })?;
+        let urdf = urdf_rs::read_from_string(&text)
+            .map_err(|e| crate::SimError::Parse { path: path.display().to_string(), what: e.to_string() })?;
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -edan_model::urdf::STANDARD_GRAVITY);
         world.integration_parameters.dt = dt;

@@ -30,7 +30,16 @@ impl SimRobot {
         for k in 0..ARM_DOF {
             limits[k] = sim.robot.model.joints[sim.map.arm[k]].effort_limit;
         }
-        SimRobot { sim, life: LifecycleMachine::default(), arm_status: arm_status::BRAKED, braked: true, head_switch: false, input: [0.0; 3], applied_tau: [0.0; ARM_DOF], limits }
+        SimRobot {
+            sim,
+            life: LifecycleMachine::default(),
+            arm_status: arm_status::BRAKED,
+            braked: true,
+            head_switch: false,
+            input: [0.0; 3],
+            applied_tau: [0.0; ARM_DOF],
+            limits,
+        }
     }
 
     /// Advance one control period.

@@ -39,7 +39,12 @@ impl DepthCameraSim {
     pub fn render(&mut self, world: &PhysicsWorld, x_c_in_world: &Se3, rng: &mut SimRng, stamp: Stamp, out: &mut DepthImage) {
         let x = x_c_in_world.mul(&self.x_k_in_c);
         let p = pose(&x);
-        let qp = world.broad_phase.as_query_pipeline(world.narrow_phase.query_dispatcher(), &world.bodies, &world.colliders, QueryFilter::default());
+        let qp = world.broad_phase.as_query_pipeline(
+            world.narrow_phase.query_dispatcher(),
+            &world.bodies,
+            &world.colliders,
+            QueryFilter::default(),
+        );
         let (w, h) = (self.cfg.width, self.cfg.height);
         out.stamp = stamp;
         out.width = w;

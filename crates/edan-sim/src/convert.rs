@@ -3,8 +3,8 @@
 
 use edan_model::Se3;
 use nalgebra::{Matrix3, Vector3};
-use rapier3d_f64::math::{Pose, Rotation, Vector};
 use rapier3d_f64::glamx::{DMat3, DVec3};
+use rapier3d_f64::math::{Pose, Rotation, Vector};
 
 /// nalgebra vector → glam.
 pub fn v3(v: &Vector3<f64>) -> Vector {

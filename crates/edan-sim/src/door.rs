@@ -61,7 +61,11 @@ impl Door {
                 .additional_mass_properties(MassProperties::new(
                     Vector::ZERO,
                     d.mass,
-                    Vector::new(d.mass * (d.thickness.powi(2) + d.height.powi(2)) / 12.0, d.mass * (d.width.powi(2) + d.height.powi(2)) / 12.0, izz),
+                    Vector::new(
+                        d.mass * (d.thickness.powi(2) + d.height.powi(2)) / 12.0,
+                        d.mass * (d.width.powi(2) + d.height.powi(2)) / 12.0,
+                        izz,
+                    ),
                 ))
                 .can_sleep(false),
         );

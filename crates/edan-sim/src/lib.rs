@@ -17,10 +17,10 @@ pub mod door;
 pub mod error;
 pub mod power_module;
 pub mod rng;
+pub mod robot;
 pub mod scene;
 pub mod tyre;
 pub mod world;
-pub mod robot;
 
 pub use error::{Result, SimError};
 /// The Rapier crate this simulator is built on (for tests and tools that poke the world).

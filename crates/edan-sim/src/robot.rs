@@ -71,7 +71,9 @@ fn shape_of(link: &str, g: &urdf_rs::Geometry, radius_scale: f64) -> Result<(Sha
             }
             Ok((SharedShape::cuboid(0.5 * size[0], 0.5 * size[1], 0.5 * size[2]), Se3::identity()))
         }
-        G::Cylinder { radius, length } if ok(*radius) && ok(*length) => Ok((SharedShape::cylinder(0.5 * length, radius * radius_scale), z_from_y)),
+        G::Cylinder { radius, length } if ok(*radius) && ok(*length) => {
+            Ok((SharedShape::cylinder(0.5 * length, radius * radius_scale), z_from_y))
+        }
         G::Capsule { radius, length } if ok(*radius) && ok(*length) => Ok((SharedShape::capsule_y(0.5 * length, *radius), z_from_y)),
         G::Sphere { radius } if ok(*radius) => Ok((SharedShape::ball(*radius), Se3::identity())),
         G::Cylinder { .. } | G::Capsule { .. } | G::Sphere { .. } => {
@@ -90,9 +92,7 @@ pub fn build_robot(world: &mut PhysicsWorld, model: Model, urdf: &urdf_rs::Robot
     // Body poses at q = 0, from edan-model's kinematics.
     let mut data = edan_model::Data::new(&model);
     edan_model::forward_kinematics(&model, &mut data, &vec![0.0; model.nv()]);
-    let body_pose = |i: usize| -> Se3 {
-        if i == 0 { spec.root_pose } else { spec.root_pose.mul(&data.o_mi[i]) }
-    };
+    let body_pose = |i: usize| -> Se3 { if i == 0 { spec.root_pose } else { spec.root_pose.mul(&data.o_mi[i]) } };
     let mut bodies = Vec::with_capacity(nb);
     for i in 0..nb {
         let inertia = &model.inertias[i];
@@ -102,7 +102,15 @@ pub fn build_robot(world: &mut PhysicsWorld, model: Model, urdf: &urdf_rs::Robot
             let mp = if inertia.mass > 0.0 {
                 let ic = inertia.i_com();
                 let m = rapier3d_f64::glamx::DMat3::from_cols_array(&[
-                    ic[(0, 0)], ic[(1, 0)], ic[(2, 0)], ic[(0, 1)], ic[(1, 1)], ic[(2, 1)], ic[(0, 2)], ic[(1, 2)], ic[(2, 2)],
+                    ic[(0, 0)],
+                    ic[(1, 0)],
+                    ic[(2, 0)],
+                    ic[(0, 1)],
+                    ic[(1, 1)],
+                    ic[(2, 1)],
+                    ic[(0, 2)],
+                    ic[(1, 2)],
+                    ic[(2, 2)],
                 ]);
                 MassProperties::with_inertia_matrix(v3(&inertia.com()), inertia.mass, m)
             } else {
@@ -164,14 +172,12 @@ pub fn build_robot(world: &mut PhysicsWorld, model: Model, urdf: &urdf_rs::Robot
         let align = x_to(&j.axis);
         let frame1 = Se3::new(j.placement.rot * align, j.placement.trans);
         let frame2 = Se3::new(align, Vector3::zeros());
-        let gj = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
-            .local_frame1(pose(&frame1))
-            .local_frame2(pose(&frame2))
-            .build();
-        let h = world.multibody_joints.insert(bodies[j.parent], bodies[i], gj, true).ok_or_else(|| SimError::Geometry {
-            link: j.name.clone(),
-            what: "Rapier refused the multibody joint".into(),
-        })?;
+        let gj =
+            GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES).local_frame1(pose(&frame1)).local_frame2(pose(&frame2)).build();
+        let h = world
+            .multibody_joints
+            .insert(bodies[j.parent], bodies[i], gj, true)
+            .ok_or_else(|| SimError::Geometry { link: j.name.clone(), what: "Rapier refused the multibody joint".into() })?;
         joints[i] = Some(h);
         axes[i] = j.axis;
     }

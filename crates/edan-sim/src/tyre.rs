@@ -76,12 +76,7 @@ impl Tyres {
     /// carrying the weight `w` at the centre of mass `(xc, yc)` (chair frame).
     pub fn normal_loads(&self, w: f64, xc: f64, yc: f64) -> [f64; 4] {
         let g = &self.geom;
-        let pts = [
-            (0.0, -0.5 * g.track),
-            (0.0, 0.5 * g.track),
-            (g.casters[0].px, g.casters[0].py),
-            (g.casters[1].px, g.casters[1].py),
-        ];
+        let pts = [(0.0, -0.5 * g.track), (0.0, 0.5 * g.track), (g.casters[0].px, g.casters[0].py), (g.casters[1].px, g.casters[1].py)];
         let mut a = nalgebra::Matrix3::zeros();
         for &(x, y) in &pts {
             let r = nalgebra::Vector3::new(1.0, x, y);

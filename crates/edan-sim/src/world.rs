@@ -4,15 +4,15 @@
 
 use crate::camera::DepthCameraSim;
 use crate::convert::se3;
-use edan_hw::GraspState;
-use crate::tyre::{TyreParams, Tyres};
 use crate::door::Door;
 use crate::error::{Result, SimError};
 use crate::power_module::PowerModule;
 use crate::rng::SimRng;
-use crate::robot::{build_robot, groups, RobotBodies, RobotSpec};
+use crate::robot::{RobotBodies, RobotSpec, build_robot, groups};
 use crate::scene::Scene;
-use edan_model::{edan, Model, Se3};
+use crate::tyre::{TyreParams, Tyres};
+use edan_hw::GraspState;
+use edan_model::{Model, Se3, edan};
 use rapier3d_f64::prelude::*;
 
 /// Armature on the caster swivel and spin DoFs, kg·m² (see [`crate::tyre`]).
@@ -143,7 +143,11 @@ impl SimWorld {
         for w in &scene.walls {
             let b = world.bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(w.center[0], w.center[1], w.center[2])));
             let c = ColliderBuilder::cuboid(0.5 * w.size[0], 0.5 * w.size[1], 0.5 * w.size[2])
-                .collision_groups(InteractionGroups::new(groups::WORLD, groups::ROBOT | groups::WHEELS | groups::WORLD, InteractionTestMode::And))
+                .collision_groups(InteractionGroups::new(
+                    groups::WORLD,
+                    groups::ROBOT | groups::WHEELS | groups::WORLD,
+                    InteractionTestMode::And,
+                ))
                 .build();
             world.colliders.insert_with_parent(c, b, &mut world.bodies);
         }
@@ -338,10 +342,13 @@ impl SimWorld {
         let dt = self.scene.sim.dt;
         let mut total = 0.0;
         for pair in self.world.narrow_phase.contact_pairs() {
-            let (Some(c1), Some(c2)) = (self.world.colliders.get(pair.collider1), self.world.colliders.get(pair.collider2)) else { continue };
+            let (Some(c1), Some(c2)) = (self.world.colliders.get(pair.collider1), self.world.colliders.get(pair.collider2)) else {
+                continue;
+            };
             let g1 = c1.collision_groups().memberships;
             let g2 = c2.collision_groups().memberships;
-            let robot_world = (g1.intersects(groups::ROBOT) && g2.intersects(groups::WORLD)) || (g2.intersects(groups::ROBOT) && g1.intersects(groups::WORLD));
+            let robot_world = (g1.intersects(groups::ROBOT) && g2.intersects(groups::WORLD))
+                || (g2.intersects(groups::ROBOT) && g1.intersects(groups::WORLD));
             if robot_world {
                 total += pair.total_impulse_magnitude() / dt;
             }
@@ -404,6 +411,9 @@ impl SimWorld {
     /// Pose of C in the floor frame.
     pub fn chair_pose(&self) -> Se3 {
         let (xi, _) = self.robot.root_state(&self.world);
-        Se3::new(*nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), xi[2]).matrix(), nalgebra::Vector3::new(xi[0], xi[1], 0.0))
+        Se3::new(
+            *nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), xi[2]).matrix(),
+            nalgebra::Vector3::new(xi[0], xi[1], 0.0),
+        )
     }
 }

@@ -1,7 +1,7 @@
 //! The simulated arm against physics and against edan-model: model gravity torques hold it
 //! still; with zero torque and no friction it swings with its energy conserved.
 
-use edan_model::{crba, gravity, Data};
+use edan_model::{Data, crba, gravity};
 use edan_sim::arm_bench::ArmBench;
 
 const Q0: [f64; 8] = [0.3, 0.4, -0.2, 0.9, 0.1, -0.7, 0.5, 0.2];
@@ -88,7 +88,10 @@ fn dissipation_per_solver_substep_setting_is_reported() {
     // The scenes run 1 substep (3× faster); this records what that costs in energy.
     for n in [1usize, 2, 4] {
         let (gain, loss, kmax) = swing_with(1e-3, n);
-        println!("{n} substep(s) at 1 ms: energy gain {gain:.3} J, loss {loss:.1} J of peak kinetic {kmax:.1} J ({:.0} %)", 100.0 * loss / kmax);
+        println!(
+            "{n} substep(s) at 1 ms: energy gain {gain:.3} J, loss {loss:.1} J of peak kinetic {kmax:.1} J ({:.0} %)",
+            100.0 * loss / kmax
+        );
         assert!(gain < 0.005 * kmax, "{n} substeps injected {gain} J");
     }
 }

@@ -3,7 +3,7 @@
 //! bit-identical determinism.
 
 use edan_hw::*;
-use edan_model::{compute_frame_jacobian, forward_kinematics, update_frame_placement, Data, Model, ReferenceFrame};
+use edan_model::{Data, Model, ReferenceFrame, compute_frame_jacobian, forward_kinematics, update_frame_placement};
 use edan_sim::backend::SimRobot;
 use edan_sim::scene::Scene;
 use edan_sim::world::SimWorld;
@@ -219,7 +219,14 @@ fn trajectory(seed: u64) -> (Vec<[u64; 6]>, Vec<u32>) {
         }
         r.step();
         let g = r.sim.ground_truth();
-        out.push([g.chair[0].to_bits(), g.chair[1].to_bits(), g.chair[2].to_bits(), g.ee[0].to_bits(), g.ee[2].to_bits(), s.tau_sensed[0].to_bits()]);
+        out.push([
+            g.chair[0].to_bits(),
+            g.chair[1].to_bits(),
+            g.chair[2].to_bits(),
+            g.ee[0].to_bits(),
+            g.ee[2].to_bits(),
+            s.tau_sensed[0].to_bits(),
+        ]);
     }
     (out, depth_bits)
 }

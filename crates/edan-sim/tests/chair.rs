@@ -29,10 +29,7 @@ fn drive(u: impl Fn(f64) -> [f64; 2], secs: f64) -> (f64, f64, f64, SimWorld) {
         let (volts, _) = port.command_to_volts(u(t));
         w.analog_volts = volts;
         w.step();
-        let counts = [
-            angle_to_counts(w.joint(w.map.wheels[0]).0, &enc, 0),
-            angle_to_counts(w.joint(w.map.wheels[1]).0, &enc, 1),
-        ];
+        let counts = [angle_to_counts(w.joint(w.map.wheels[0]).0, &enc, 0), angle_to_counts(w.joint(w.map.wheels[1]).0, &enc, 1)];
         let phi = dec.update(counts);
         odo.update(phi[0], phi[1], w.scene.sim.dt);
         let gt = w.ground_truth();
@@ -55,7 +52,10 @@ fn odometry_drift_is_under_one_centimetre_per_metre() {
     ];
     for (name, u, secs) in cases {
         let (dist, e_final, worst, _) = drive(u, secs);
-        println!("{name}: {dist:.2} m travelled, odometry error {e_final:.4} m at the end, {worst:.4} m worst ({:.2} mm/m)", 1000.0 * worst / dist);
+        println!(
+            "{name}: {dist:.2} m travelled, odometry error {e_final:.4} m at the end, {worst:.4} m worst ({:.2} mm/m)",
+            1000.0 * worst / dist
+        );
         assert!(dist > 2.0, "{name}: the chair should travel (went {dist} m)");
         assert!(worst < 0.01 * dist, "{name}: drift {worst} m over {dist} m");
     }

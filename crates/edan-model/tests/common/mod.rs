@@ -1,7 +1,7 @@
 //! Shared test helpers: the packaged model and a small deterministic generator.
 #![allow(dead_code)]
 
-use edan_model::{edan, Model};
+use edan_model::{Model, edan};
 
 /// xorshift64*: deterministic, dependency-free random numbers for property tests.
 pub struct Rng(u64);
