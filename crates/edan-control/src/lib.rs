@@ -6,6 +6,7 @@
 
 pub mod admittance;
 pub mod boundaries;
+pub mod estimation;
 pub mod impedance;
 pub mod manual;
 pub mod observer;
@@ -14,6 +15,7 @@ pub mod velocity_control;
 
 pub use admittance::{Admittance, AdmittanceConfig};
 pub use boundaries::{BoundaryConfig, h1, h2, platform_wrench};
+pub use estimation::WheelVelocity;
 pub use impedance::{ImpedanceConfig, ImpedanceTarget, WholeBodyImpedance};
 pub use manual::{ManualCommand, ManualConfig, ManualMode, ManualTarget, integrate_target};
 pub use observer::{FollowingMap, MomentumObserver};

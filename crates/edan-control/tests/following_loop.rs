@@ -4,20 +4,16 @@
 //! drives the chair. A push forward moves the chair forward, and it stops when the push
 //! stops.
 
+mod common;
+use common::*;
 use edan_control::*;
 use edan_hw::*;
-use edan_model::platform::PlatformParams;
-use edan_model::{Data, Model, edan, forward_kinematics, update_frame_placement};
-use edan_sim::backend::SimRobot;
-use edan_sim::world::SimWorld;
+use edan_model::{Data, edan, forward_kinematics, update_frame_placement};
 
 #[test]
 fn a_push_on_the_hand_moves_the_chair_with_it_and_the_chair_stops_after() {
-    let model = Model::from_urdf_file_with(edan::default_urdf_path(), &edan::arm_options()).unwrap();
-    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenes/open_floor.toml");
-    let mut r = SimRobot::new(SimWorld::from_scene_file(p).unwrap());
-    r.configure().unwrap();
-    r.activate().unwrap();
+    let model = arm();
+    let mut r = open_floor_robot();
     let ee = model.frame_id(edan::FRAME_EE).unwrap();
     let el = model.frame_id(edan::FRAME_ELBOW).unwrap();
     let mut law =
@@ -27,33 +23,13 @@ fn a_push_on_the_hand_moves_the_chair_with_it_and_the_chair_stops_after() {
     follow.deadband = [6.0, 2.0];
     let mut adm =
         Admittance::new(AdmittanceConfig { m_adm: [80.0, 20.0], d_adm: [120.0, 40.0], eta_max: [0.6, 0.6], rate_max: [0.8, 1.5] });
-    let mut vel = VelocityController::new(VelocityControlConfig {
-        low: PiGains { kp: [1.5, 1.5], ki: [4.0, 4.0] },
-        high: PiGains { kp: [4.0, 2.5], ki: [12.0, 8.0] },
-        v_min: 0.15,
-        v_max: 0.85,
-        u_max: [1.2, 1.5],
-        i_max: [0.4, 0.6],
-    });
-    let pm = r.sim.scene.power_module.clone();
-    let map = AnalogMap {
-        deadband: pm.deadband,
-        shaping_exponent: pm.shaping_exponent,
-        max_forward: pm.max_forward,
-        max_reverse: pm.max_reverse,
-        max_turn: pm.max_turn,
-        turn_at_max_speed: pm.turn_at_max_speed,
-    };
-    let port = r.sim.scene.analog_port;
-    let params = PlatformParams::from_model(&model).unwrap();
-    let mut dec = EncoderDecoder::new(r.sim.scene.encoders);
+    let mut plat = Platform::new(&r, scheduled());
     let mut d = Data::new(&model);
     let q0 = r.read_arm().unwrap().q;
     forward_kinematics(&model, &mut d, &q0);
     let target =
         ImpedanceTarget { x_ee_d: update_frame_placement(&model, &mut d, ee), p_elbow_d: update_frame_placement(&model, &mut d, el).trans };
     let hand = r.sim.robot.bodies[r.sim.robot.model.frames[r.sim.ee_frame].parent];
-    let mut hist = [[0.0f64; 2]; 20];
     let dt = 1e-3;
     let start = r.sim.ground_truth().chair;
     let mut after_push = [0.0; 3];
@@ -75,15 +51,7 @@ fn a_push_on_the_hand_moves_the_chair_with_it_and_the_chair_stops_after() {
                 at,
             ));
         }
-        let phi = dec.update(r.read_encoders().unwrap().counts);
-        let old = hist[k % 20];
-        hist[k % 20] = phi;
-        let eta = if k >= 20 {
-            let e = params.eta_from_wheel_rates((phi[0] - old[0]) / 0.02, (phi[1] - old[1]) / 0.02);
-            [e[0], e[1]]
-        } else {
-            [0.0, 0.0]
-        };
+        let (_, eta) = plat.sense(&mut r, dt);
         let s = r.read_arm().unwrap();
         law.update(&model, &s.q, &s.dq, &target);
         let mut cmd = ArmCommand::default();
@@ -94,9 +62,7 @@ fn a_push_on_the_hand_moves_the_chair_with_it_and_the_chair_stops_after() {
         let (tau_b, _) = follow.platform_wrench(&model, &s.q, &tau_ext);
         peak_force = peak_force.max(tau_b[0]);
         let eta_d = adm.update(tau_b, dt);
-        let u = vel.update(eta_d, eta, dt);
-        let (volts, _) = port.command_to_volts(map.to_normalized(u, eta[0]));
-        r.write_analog(&AnalogCommand { stamp: r.stamp(), volts }).unwrap();
+        plat.drive(&mut r, eta_d, eta, dt);
         r.step();
         peak_speed = peak_speed.max(r.sim.ground_truth().chair_eta[0]);
         if (t - 6.0).abs() < 0.5 * dt {

@@ -4,12 +4,12 @@
 //! chair through the admittance (9) and the velocity controller (8), so the hand keeps
 //! following the command instead of saturating at the arm's reach.
 
+mod common;
+use common::*;
 use edan_control::*;
 use edan_hw::*;
 use edan_model::platform::{Odometry, PlatformParams};
-use edan_model::{Data, Model, Se3, edan, forward_kinematics, update_frame_placement};
-use edan_sim::backend::SimRobot;
-use edan_sim::world::SimWorld;
+use edan_model::{Data, Se3, edan, forward_kinematics, update_frame_placement};
 
 struct Result {
     hand_error_in_f: f64,
@@ -18,11 +18,8 @@ struct Result {
 }
 
 fn run(whole_body: bool, secs: f64) -> Result {
-    let model = Model::from_urdf_file_with(edan::default_urdf_path(), &edan::arm_options()).unwrap();
-    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenes/open_floor.toml");
-    let mut r = SimRobot::new(SimWorld::from_scene_file(p).unwrap());
-    r.configure().unwrap();
-    r.activate().unwrap();
+    let model = arm();
+    let mut r = open_floor_robot();
     let ee = model.frame_id(edan::FRAME_EE).unwrap();
     let el = model.frame_id(edan::FRAME_ELBOW).unwrap();
     let w_frame = model.frame_id(edan::FRAME_ARM_BASE).unwrap();
@@ -31,26 +28,8 @@ fn run(whole_body: bool, secs: f64) -> Result {
     let bounds = BoundaryConfig { r_x: 0.8, x_min: 0.1, y_min: -0.6, y_max: 0.4, k_wb: [600.0, 100.0] };
     let mut adm =
         Admittance::new(AdmittanceConfig { m_adm: [60.0, 15.0], d_adm: [150.0, 30.0], eta_max: [0.6, 0.6], rate_max: [0.8, 1.5] });
-    let mut vel = VelocityController::new(VelocityControlConfig {
-        low: PiGains { kp: [1.5, 1.5], ki: [4.0, 4.0] },
-        high: PiGains { kp: [4.0, 2.5], ki: [12.0, 8.0] },
-        v_min: 0.15,
-        v_max: 0.85,
-        u_max: [1.2, 1.5],
-        i_max: [0.4, 0.6],
-    });
-    let pm = r.sim.scene.power_module.clone();
-    let map = AnalogMap {
-        deadband: pm.deadband,
-        shaping_exponent: pm.shaping_exponent,
-        max_forward: pm.max_forward,
-        max_reverse: pm.max_reverse,
-        max_turn: pm.max_turn,
-        turn_at_max_speed: pm.turn_at_max_speed,
-    };
-    let port = r.sim.scene.analog_port;
+    let mut plat = Platform::new(&r, scheduled());
     let params = PlatformParams::from_model(&model).unwrap();
-    let mut dec = EncoderDecoder::new(r.sim.scene.encoders);
     let mut odo = Odometry::new(params, [0.0; 3], [0.0; 2]);
     // Start: the hand 0.55 m ahead of the mount; its target in F then moves forward.
     let mut d = Data::new(&model);
@@ -60,22 +39,13 @@ fn run(whole_body: bool, secs: f64) -> Result {
     let pe0 = update_frame_placement(&model, &mut d, el).trans;
     let mut target_f: Se3 = update_frame_placement(&model, &mut d, ee);
     let (dt, speed) = (1e-3, 0.12);
-    let mut hist = [[0.0f64; 2]; 20];
     let mut max_h1: f64 = 0.0;
     let x_c0 = r.sim.ground_truth().chair;
     let mut hold_target = None;
     for k in 0..(secs / dt) as usize {
         // Estimation: odometry and its velocity from the encoders.
-        let phi = dec.update(r.read_encoders().unwrap().counts);
+        let (phi, eta) = plat.sense(&mut r, dt);
         odo.update(phi[0], phi[1], dt);
-        let old = hist[k % 20];
-        hist[k % 20] = phi;
-        let eta = if k >= 20 {
-            let e = params.eta_from_wheel_rates((phi[0] - old[0]) / 0.02, (phi[1] - old[1]) / 0.02);
-            [e[0], e[1]]
-        } else {
-            [0.0, 0.0]
-        };
         // The user's command: the hand forward in F for the first 8 s.
         if k as f64 * dt < 8.0 {
             target_f.trans.x += speed * dt;
@@ -106,9 +76,7 @@ fn run(whole_body: bool, secs: f64) -> Result {
         max_h1 = max_h1.max(h1(&bounds, p_w.x, p_w.y));
         let tau_b = if whole_body { platform_wrench(&bounds, p_w.x, p_w.y) } else { [0.0; 2] };
         let eta_d = adm.update(tau_b, dt);
-        let u = vel.update(eta_d, eta, dt);
-        let (volts, _) = port.command_to_volts(map.to_normalized(u, eta[0]));
-        r.write_analog(&AnalogCommand { stamp: r.stamp(), volts }).unwrap();
+        plat.drive(&mut r, eta_d, eta, dt);
         r.step();
     }
     let gt = r.sim.ground_truth();

@@ -1,0 +1,79 @@
+//! Shared set-up of the closed-loop tests on the simulated EDAN.
+#![allow(dead_code)]
+
+use edan_control::*;
+use edan_hw::*;
+use edan_model::platform::PlatformParams;
+use edan_model::{Model, edan};
+use edan_sim::backend::SimRobot;
+use edan_sim::world::SimWorld;
+
+/// The arm model (root at C).
+pub fn arm() -> Model {
+    Model::from_urdf_file_with(edan::default_urdf_path(), &edan::arm_options()).unwrap()
+}
+
+/// The simulated robot on the open floor, configured and active.
+pub fn open_floor_robot() -> SimRobot {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenes/open_floor.toml");
+    let mut r = SimRobot::new(SimWorld::from_scene_file(p).unwrap());
+    r.configure().unwrap();
+    r.activate().unwrap();
+    r
+}
+
+/// The gain schedule tuned on the simulated chair (as in assets/control.toml).
+pub fn scheduled() -> VelocityControlConfig {
+    VelocityControlConfig {
+        low: PiGains { kp: [1.5, 1.5], ki: [4.0, 4.0] },
+        high: PiGains { kp: [4.0, 2.5], ki: [12.0, 8.0] },
+        v_min: 0.15,
+        v_max: 0.85,
+        u_max: [1.2, 1.5],
+        i_max: [0.4, 0.6],
+    }
+}
+
+/// The platform path of a tick: the velocity PI of Eq. (8) through the chair's inverted
+/// input map to the analog port, with the encoder velocity estimate.
+pub struct Platform {
+    pub vel: VelocityController,
+    pub est: WheelVelocity,
+    pub dec: EncoderDecoder,
+    pub map: AnalogMap,
+    pub port: AnalogPortConfig,
+}
+
+impl Platform {
+    /// For the robot `r` with velocity controller `cfg` and a 20-tick velocity window.
+    pub fn new(r: &SimRobot, cfg: VelocityControlConfig) -> Platform {
+        let pm = &r.sim.scene.power_module;
+        Platform {
+            vel: VelocityController::new(cfg),
+            est: WheelVelocity::new(PlatformParams::from_model(&r.sim.robot.model).unwrap(), 20),
+            dec: EncoderDecoder::new(r.sim.scene.encoders),
+            map: AnalogMap {
+                deadband: pm.deadband,
+                shaping_exponent: pm.shaping_exponent,
+                max_forward: pm.max_forward,
+                max_reverse: pm.max_reverse,
+                max_turn: pm.max_turn,
+                turn_at_max_speed: pm.turn_at_max_speed,
+            },
+            port: r.sim.scene.analog_port,
+        }
+    }
+
+    /// Read the encoders: wheel angles and the velocity estimate.
+    pub fn sense(&mut self, r: &mut SimRobot, dt: f64) -> ([f64; 2], [f64; 2]) {
+        let phi = self.dec.update(r.read_encoders().unwrap().counts);
+        (phi, self.est.update(phi, dt))
+    }
+
+    /// Track `eta_d` given the estimate `eta`: write the analog port.
+    pub fn drive(&mut self, r: &mut SimRobot, eta_d: [f64; 2], eta: [f64; 2], dt: f64) {
+        let u = self.vel.update(eta_d, eta, dt);
+        let (volts, _) = self.port.command_to_volts(self.map.to_normalized(u, eta[0]));
+        r.write_analog(&AnalogCommand { stamp: r.stamp(), volts }).unwrap();
+    }
+}
