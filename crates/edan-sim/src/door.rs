@@ -95,8 +95,12 @@ impl Door {
                 .pose(Pose::from_parts(pivot_world, rot))
                 .additional_mass_properties(MassProperties::new(
                     Vector::new(-0.5 * d.handle_length, 0.0, 0.0),
-                    0.3,
-                    Vector::new(1e-4, 0.3 * d.handle_length.powi(2) / 12.0, 0.3 * d.handle_length.powi(2) / 12.0),
+                    d.handle_mass,
+                    Vector::new(
+                        d.handle_mass * 3e-4,
+                        d.handle_mass * d.handle_length.powi(2) / 12.0,
+                        d.handle_mass * d.handle_length.powi(2) / 12.0,
+                    ),
                 ))
                 .can_sleep(false),
         );
@@ -183,8 +187,8 @@ impl Door {
         }
         // Return spring of the lever: preload plus a small rate, about the lever axis.
         let axis = *world.bodies[self.leaf].rotation() * (-Vector::Y);
-        // Preload `handle_spring`, rate 2 N·m/rad: about 20 N at a 13 cm lever to reach full travel.
-        let t_spring = -(self.cfg.handle_spring + 2.0 * lever.max(0.0));
+        // Preload `handle_spring` plus `handle_spring_rate` per radian of travel.
+        let t_spring = -(self.cfg.handle_spring + self.cfg.handle_spring_rate * lever.max(0.0));
         // Closer: strongest near closed.
         let closer = if self.cfg.closer_torque > 0.0 && angle > 0.0 {
             -self.cfg.closer_torque * (1.0 - 0.5 * (angle / self.cfg.max_angle).min(1.0)) * self.cfg.opening_sign

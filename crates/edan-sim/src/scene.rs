@@ -89,6 +89,8 @@ pub struct RobotConfig {
     pub caster_swivel_friction: f64,
     /// Drive motor rotor inertia reflected to the wheel (rotor × gear ratio²), kg·m².
     pub wheel_motor_inertia: f64,
+    /// Bearing friction of the caster wheels, N·m.
+    pub caster_wheel_friction: f64,
 }
 
 impl Default for RobotConfig {
@@ -104,6 +106,7 @@ impl Default for RobotConfig {
             wheel_rolling_resistance: 1.5,
             caster_swivel_friction: 0.3,
             wheel_motor_inertia: 0.3,
+            caster_wheel_friction: 0.05,
         }
     }
 }
@@ -233,6 +236,21 @@ pub struct DoorConfig {
     pub latch_release_deg: f64,
     /// Return spring torque of the lever, N·m (≈ 1).
     pub handle_spring: f64,
+    /// Return spring rate of the lever beyond its preload, N·m/rad (2: about 20 N at a 13 cm
+    /// lever to reach full travel).
+    #[serde(default = "default_handle_spring_rate")]
+    pub handle_spring_rate: f64,
+    /// Mass of the lever, kg.
+    #[serde(default = "default_handle_mass")]
+    pub handle_mass: f64,
+}
+
+fn default_handle_spring_rate() -> f64 {
+    2.0
+}
+
+fn default_handle_mass() -> f64 {
+    0.3
 }
 
 /// The depth camera.
@@ -330,6 +348,7 @@ impl Scene {
         nonneg("robot.wheel_rolling_resistance", self.robot.wheel_rolling_resistance)?;
         nonneg("robot.caster_swivel_friction", self.robot.caster_swivel_friction)?;
         nonneg("robot.wheel_motor_inertia", self.robot.wheel_motor_inertia)?;
+        nonneg("robot.caster_wheel_friction", self.robot.caster_wheel_friction)?;
         pos("tyres.friction", self.tyres.friction)?;
         pos("tyres.slip_scale", self.tyres.slip_scale)?;
         pos("tyres.lateral_slip_scale", self.tyres.lateral_slip_scale)?;
@@ -398,6 +417,8 @@ impl Scene {
             nonneg("door.hinge_friction", d.hinge_friction)?;
             nonneg("door.closer_torque", d.closer_torque)?;
             nonneg("door.handle_spring", d.handle_spring)?;
+            nonneg("door.handle_spring_rate", d.handle_spring_rate)?;
+            pos("door.handle_mass", d.handle_mass)?;
             finite("door.hinge[0]", d.hinge[0])?;
             finite("door.hinge[1]", d.hinge[1])?;
             let n = d.along[0].hypot(d.along[1]);

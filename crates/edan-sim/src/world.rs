@@ -183,7 +183,7 @@ impl SimWorld {
             .map(|k| (map.arm[k], scene.robot.joint_friction[k], scene.robot.joint_viscous[k]))
             .chain(map.wheels.iter().map(|&w| (w, scene.robot.wheel_rolling_resistance, 0.0)))
             .chain(map.swivels.iter().map(|&w| (w, scene.robot.caster_swivel_friction, 0.0)))
-            .chain(map.caster_wheels.iter().map(|&w| (w, 0.05, 0.0)))
+            .chain(map.caster_wheels.iter().map(|&w| (w, scene.robot.caster_wheel_friction, 0.0)))
             .filter_map(|(j, f, d)| robot.dof_index(&world, j).map(|i| (i, f, d)))
             .collect();
         let motor_dofs: Vec<usize> = map.wheels.iter().filter_map(|&w| robot.dof_index(&world, w)).collect();

@@ -43,6 +43,7 @@ fn unknown_keys_wrong_types_and_bad_values_are_named() {
     Scene::parse(door, "ok.toml").unwrap();
     has(&err(&door.replace("latch_release_deg = 30.0", "latch_release_deg = 50.0")), &["door.latch_release_deg", "handle_travel_deg"]);
     has(&err(&door.replace("mass = 30.0", "mass = 0.0")), &["door.mass"]);
+    has(&err(&format!("{door}handle_mass = -1.0\n")), &["door.handle_mass"]);
     has(&err(&door.replace("opening_sign = 1.0", "opening_sign = 0.5")), &["door.opening_sign"]);
     has(&err(&door.replace("handle_spring = 1.0\n", "")), &["bad.toml", "handle_spring"]);
     has(&err("not = [toml"), &["bad.toml"]);
