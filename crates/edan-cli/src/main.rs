@@ -1,30 +1,35 @@
-//! The `edan` binary. This first version inspects the robot model; the daemon, simulation
-//! and user commands arrive with their issues (see ARCHITECTURE.md).
+//! The `edan` binary: the daemon, the simulation runner, replay and report, and the user
+//! commands that talk to a running daemon over iceoryx2.
+//!
+//! Exit codes: 0 success; 1 a scenario's expectations failed or replay diverged; 2 bad
+//! usage or input (a message names what is wrong); 3 no daemon is running on the
+//! namespace; 4 the daemon rejected the request (the reason is printed).
 
-use anyhow::{Context, Result, bail};
-use clap::{Parser, Subcommand};
-use edan_model::platform::PlatformParams;
-use edan_model::*;
-use serde_json::json;
+mod model;
+mod offline;
+
+use clap::{CommandFactory, Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "edan", version, about = "Whole-body control for the EDAN wheelchair-mounted arm")]
+#[command(name = "edan", version, about = "Whole-body control for the EDAN wheelchair-mounted arm", after_help = EXAMPLES)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
 }
 
+const EXAMPLES: &str = "Examples:
+  edan sim run assets/scenarios/whole_body_reach.toml --record run.mcap
+  edan replay run.mcap --verify
+  edan report run.mcap --json
+  edan model --json";
+
 #[derive(Subcommand)]
 enum Cmd {
     /// Load and validate a URDF, then print the arm model: joints, limits, masses, frames,
     /// the platform parameters and the end-effector pose, M and g at a configuration.
-    ///
-    /// Examples:
-    ///   edan model
-    ///   edan model --q 0,0.5,0,-1.2,0,0.8,0,0 --json
-    ///   edan model --urdf my_robot.urdf
+    #[command(after_help = "Examples:\n  edan model\n  edan model --q 0,0.5,0,-1.2,0,0.8,0,0 --json\n  edan model --urdf my_robot.urdf")]
     Model {
         /// URDF file (default: the packaged assets/edan.urdf).
         #[arg(long)]
@@ -36,86 +41,76 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
+    /// Simulation: run scenarios.
+    #[command(subcommand)]
+    Sim(SimCmd),
+    /// Feed a recording's sensor frames, inputs and events through the same controller;
+    /// with --verify, compare every recorded command and state bit for bit.
+    #[command(after_help = "Examples:\n  edan replay run.mcap --verify")]
+    Replay {
+        /// The recording.
+        file: PathBuf,
+        /// Check every command and state; exit 1 at the first divergence.
+        #[arg(long)]
+        verify: bool,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Print a recording's metrics: tracking errors, odometry drift against ground truth,
+    /// peak forces, deadline misses, faults.
+    #[command(after_help = "Examples:\n  edan report run.mcap\n  edan report run.mcap --json | jq .metrics.odometry_drift_per_m")]
+    Report {
+        /// The recording.
+        file: PathBuf,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Print a shell completion script.
+    #[command(after_help = "Examples:\n  edan completions bash > ~/.local/share/bash-completion/completions/edan")]
+    Completions {
+        /// Shell.
+        shell: clap_complete::Shell,
+    },
 }
 
-fn model_cmd(urdf: Option<PathBuf>, q: Option<Vec<f64>>, as_json: bool) -> Result<()> {
-    let path = urdf.unwrap_or_else(|| {
-        let p = edan::default_urdf_path();
-        p.canonicalize().unwrap_or(p)
-    });
-    let arm = Model::from_urdf_file_with(&path, &edan::arm_options()).with_context(|| format!("loading {}", path.display()))?;
-    let q = q.unwrap_or_else(|| vec![0.0; arm.nv()]);
-    if q.len() != arm.nv() {
-        bail!("--q has {} values, the arm has {} joints", q.len(), arm.nv());
-    }
-    for (k, (qi, j)) in q.iter().zip(arm.joints.iter().skip(1)).enumerate() {
-        if !qi.is_finite() {
-            bail!("--q value {k} ({}) is not a finite number", j.name);
-        }
-        if *qi < j.lower || *qi > j.upper {
-            bail!("--q value {k} = {qi} rad is outside {}'s limits [{}, {}]", j.name, j.lower, j.upper);
-        }
-    }
-    let mut data = Data::new(&arm);
-    let v = vec![0.0; arm.nv()];
-    compute_all_terms(&arm, &mut data, &q, &v);
-    update_frame_placements(&arm, &mut data);
-    let ee = data.o_mf[arm.frame_id(edan::FRAME_EE)?];
-    let elbow = data.o_mf[arm.frame_id(edan::FRAME_ELBOW)?];
-    let platform = PlatformParams::from_model(&arm)?;
-    let full = Model::from_urdf_file(&path)?;
-    if as_json {
-        let joints: Vec<_> = arm
-            .joints
-            .iter()
-            .skip(1)
-            .map(|j| json!({"name": j.name, "lower": j.lower, "upper": j.upper, "velocity": j.velocity_limit, "effort": j.effort_limit}))
-            .collect();
-        let out = json!({
-            "name": arm.name,
-            "nv": arm.nv(),
-            "total_mass_kg": full.total_mass(),
-            "joints": joints,
-            "frames": arm.frames.iter().map(|f| f.name.clone()).collect::<Vec<_>>(),
-            "platform": {"wheel_radius": platform.wheel_radius, "track": platform.track},
-            "q": q,
-            "x_ee_in_chair": ee.to_homogeneous(),
-            "p_elbow_in_chair": [elbow.trans.x, elbow.trans.y, elbow.trans.z],
-            "gravity_torques": data.g.iter().collect::<Vec<_>>(),
-            "mass_matrix_diagonal": data.m.diagonal().iter().collect::<Vec<_>>(),
-        });
-        println!("{}", serde_json::to_string_pretty(&out)?);
-        return Ok(());
-    }
-    println!("model '{}' from {}", arm.name, path.display());
-    println!("  total mass {:.2} kg; arm model: {} joints, root '{}' (frame C)", full.total_mass(), arm.nv(), arm.root_link);
-    println!("  platform: wheel radius {:.3} m, track {:.3} m", platform.wheel_radius, platform.track);
-    println!("  {:<12} {:>9} {:>9} {:>9} {:>8} {:>9} {:>9}", "joint", "lower°", "upper°", "vmax°/s", "τmax", "q°", "g N·m");
-    for (k, j) in arm.joints.iter().skip(1).enumerate() {
-        println!(
-            "  {:<12} {:>9.1} {:>9.1} {:>9.1} {:>8.1} {:>9.2} {:>9.3}",
-            j.name,
-            j.lower.to_degrees(),
-            j.upper.to_degrees(),
-            j.velocity_limit.to_degrees(),
-            j.effort_limit,
-            q[k].to_degrees(),
-            data.g[k]
-        );
-    }
-    println!("  end-effector (tcp) in C: p = [{:.4}, {:.4}, {:.4}] m", ee.trans.x, ee.trans.y, ee.trans.z);
-    println!("  elbow in C:              p = [{:.4}, {:.4}, {:.4}] m", elbow.trans.x, elbow.trans.y, elbow.trans.z);
-    println!("  M diagonal: {:?}", data.m.diagonal().iter().map(|x| (x * 1e4).round() / 1e4).collect::<Vec<_>>());
-    Ok(())
+#[derive(Subcommand)]
+enum SimCmd {
+    /// Run a scenario in lockstep as fast as possible; exit 0 only if its expectations hold.
+    #[command(after_help = "Examples:\n  edan sim run assets/scenarios/following.toml\n  edan sim run assets/scenarios/manual_drive.toml --seed 7 --record drive.mcap --json")]
+    Run {
+        /// Scenario file.
+        scenario: PathBuf,
+        /// Seed (default: the scenario's, else the scene's).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Record to this MCAP file (default: <scenario name>.mcap in the current directory).
+        #[arg(long)]
+        record: Option<PathBuf>,
+        /// Do not record.
+        #[arg(long, conflicts_with = "record")]
+        no_record: bool,
+        /// One JSON object with the metrics and the verdict.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let res = match cli.cmd {
-        Cmd::Model { urdf, q, json } => model_cmd(urdf, q, json),
+        Cmd::Model { urdf, q, json } => model::model_cmd(urdf, q, json).map(|_| ExitCode::SUCCESS),
+        Cmd::Sim(SimCmd::Run { scenario, seed, record, no_record, json }) => offline::sim_run(&scenario, seed, record, no_record, json),
+        Cmd::Replay { file, verify, json } => offline::replay(&file, verify, json),
+        Cmd::Report { file, json } => offline::report(&file, json),
+        Cmd::Completions { shell } => {
+            clap_complete::generate(shell, &mut Cli::command(), "edan", &mut std::io::stdout());
+            Ok(ExitCode::SUCCESS)
+        }
     };
     match res {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(c) => c,
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::from(2)

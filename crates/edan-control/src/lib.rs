@@ -6,6 +6,7 @@
 
 pub mod admittance;
 pub mod boundaries;
+pub mod config;
 pub mod estimation;
 pub mod impedance;
 pub mod manual;
@@ -14,6 +15,7 @@ pub mod safety;
 pub mod velocity_control;
 
 pub use admittance::{Admittance, AdmittanceConfig};
+pub use config::{ConfigError, ControlConfig, FollowingConfig};
 pub use boundaries::{BoundaryConfig, h1, h2, platform_wrench};
 pub use estimation::WheelVelocity;
 pub use impedance::{ImpedanceConfig, ImpedanceTarget, WholeBodyImpedance};

@@ -3,6 +3,8 @@
 //! placed in shared memory and sent zero-copy over iceoryx2. Enumerations travel as `u8`
 //! codes with checked conversions, so a corrupt byte cannot become an invalid enum.
 
+use iceoryx2::prelude::ZeroCopySend;
+
 /// Arm joints (A0..A7).
 pub const ARM_DOF: usize = 8;
 /// Largest depth image carried (640×480, the Xtion's VGA mode).
@@ -11,6 +13,8 @@ pub const DEPTH_MAX_PIXELS: usize = 640 * 480;
 /// When a sample belongs: the control tick and the time in nanoseconds since start
 /// (simulated time in lockstep, monotonic clock on hardware).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(ZeroCopySend)]
+#[type_name("edan::Stamp")]
 #[repr(C)]
 pub struct Stamp {
     /// Control tick (1 kHz).
@@ -32,6 +36,8 @@ impl Stamp {
 
 /// Raw wheel encoder counters (wrapping 32-bit), `φ1` right and `φ2` left.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(ZeroCopySend)]
+#[type_name("edan::EncoderFrame")]
 #[repr(C)]
 pub struct EncoderFrame {
     /// Stamp.
@@ -43,6 +49,8 @@ pub struct EncoderFrame {
 /// Volts written to the chair's analog joystick port: axis 0 forward, axis 1 turn (left
 /// positive).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(ZeroCopySend)]
+#[type_name("edan::AnalogCommand")]
 #[repr(C)]
 pub struct AnalogCommand {
     /// Stamp.
@@ -63,6 +71,8 @@ pub mod arm_status {
 
 /// Measured arm state: link-side angles, velocities and joint torque sensors.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(ZeroCopySend)]
+#[type_name("edan::ArmState")]
 #[repr(C)]
 pub struct ArmState {
     /// Stamp.
@@ -81,6 +91,8 @@ pub struct ArmState {
 
 /// Joint torque command, N·m.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(ZeroCopySend)]
+#[type_name("edan::ArmCommand")]
 #[repr(C)]
 pub struct ArmCommand {
     /// Stamp.
@@ -138,6 +150,8 @@ impl GraspState {
 
 /// Hand command.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(ZeroCopySend)]
+#[type_name("edan::HandCommand")]
 #[repr(C)]
 pub struct HandCommand {
     /// Stamp.
@@ -150,6 +164,8 @@ pub struct HandCommand {
 
 /// Hand state.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(ZeroCopySend)]
+#[type_name("edan::HandState")]
 #[repr(C)]
 pub struct HandState {
     /// Stamp.
@@ -162,6 +178,8 @@ pub struct HandState {
 
 /// A raw digital input (the head switch), before debouncing.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(ZeroCopySend)]
+#[type_name("edan::DigitalInput")]
 #[repr(C)]
 pub struct DigitalInput {
     /// Stamp.
@@ -185,6 +203,8 @@ pub enum InputSource {
 
 /// The 3D velocity input device: three normalized axes in [−1, 1].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(ZeroCopySend)]
+#[type_name("edan::InputFrame")]
 #[repr(C)]
 pub struct InputFrame {
     /// Stamp.
@@ -201,6 +221,8 @@ pub struct InputFrame {
 
 /// Pinhole intrinsics of a depth image, pixels.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(ZeroCopySend)]
+#[type_name("edan::Intrinsics")]
 #[repr(C)]
 pub struct Intrinsics {
     /// Focal length x.
@@ -228,6 +250,8 @@ impl Intrinsics {
 /// A depth image (metres along the optical axis z; 0 = no return), row-major, with the
 /// pose of the camera's optical frame K in the chair frame C (column-major 4×4).
 #[derive(Clone, Debug, PartialEq)]
+#[derive(ZeroCopySend)]
+#[type_name("edan::DepthImage")]
 #[repr(C)]
 pub struct DepthImage {
     /// Stamp.
@@ -260,6 +284,8 @@ impl DepthImage {
 
 /// Everything the backend measures in one tick, sent to the controller.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(ZeroCopySend)]
+#[type_name("edan::SensorFrame")]
 #[repr(C)]
 pub struct SensorFrame {
     /// Stamp.
@@ -276,6 +302,8 @@ pub struct SensorFrame {
 
 /// Everything the controller commands in one tick.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(ZeroCopySend)]
+#[type_name("edan::CommandFrame")]
 #[repr(C)]
 pub struct CommandFrame {
     /// Stamp.

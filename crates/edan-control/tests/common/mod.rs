@@ -22,7 +22,7 @@ pub fn open_floor_robot() -> SimRobot {
     r
 }
 
-/// The gain schedule tuned on the simulated chair (as in assets/control.toml).
+/// The gain schedule tuned on the simulated chair (as in assets/edan.toml [control.velocity]).
 pub fn scheduled() -> VelocityControlConfig {
     VelocityControlConfig {
         low: PiGains { kp: [1.5, 1.5], ki: [4.0, 4.0] },

@@ -1,0 +1,141 @@
+//! `edan sim run`, `edan replay`, `edan report`: runs and recordings, no daemon needed.
+
+use anyhow::{Result, anyhow};
+use edan_runtime::replay;
+use edan_runtime::scenario::{self, LoadedScenario};
+use serde_json::{Value, json};
+use std::collections::BTreeMap;
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+fn num(x: f64) -> Value {
+    if x.is_finite() { json!(x) } else { Value::Null }
+}
+
+fn metrics_json(m: &BTreeMap<String, f64>) -> Value {
+    Value::Object(m.iter().map(|(k, v)| (k.clone(), num(*v))).collect())
+}
+
+/// A progress bar on stderr when it is a terminal.
+fn bar(label: &str) -> impl FnMut(f64) {
+    let tty = std::io::stderr().is_terminal();
+    let label = label.to_string();
+    move |f: f64| {
+        if tty {
+            let n = (f * 40.0).round() as usize;
+            eprint!("\r{label} [{}{}] {:3.0}%", "#".repeat(n), " ".repeat(40 - n.min(40)), f * 100.0);
+            if f >= 1.0 {
+                eprintln!();
+            }
+            let _ = std::io::stderr().flush();
+        }
+    }
+}
+
+pub fn sim_run(path: &Path, seed: Option<u64>, record: Option<PathBuf>, no_record: bool, as_json: bool) -> Result<ExitCode> {
+    let sc = LoadedScenario::load(path).map_err(|e| anyhow!(e))?;
+    let record = if no_record { None } else { Some(record.unwrap_or_else(|| PathBuf::from(format!("{}.mcap", sc.scenario.name)))) };
+    let out = scenario::run(&sc, seed, record.as_deref(), &mut bar(&sc.scenario.name)).map_err(|e| anyhow!(e))?;
+    let sim_secs = out.ticks as f64 * sc.config.dt();
+    if as_json {
+        let checks: Vec<_> = out
+            .checks
+            .iter()
+            .map(|c| json!({"metric": c.metric, "value": num(c.value), "min": c.min, "max": c.max, "passed": c.passed}))
+            .collect();
+        let v = json!({
+            "scenario": out.name,
+            "seed": out.seed,
+            "ticks": out.ticks,
+            "passed": out.passed,
+            "metrics": metrics_json(&out.metrics),
+            "checks": checks,
+            "record": record.as_ref().map(|p| p.display().to_string()),
+            "wall_secs": out.wall_secs,
+            "real_time_factor": sim_secs / out.wall_secs,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!("scenario {} (seed {}): {} ticks, {:.1} s simulated in {:.1} s ({:.1}x real time)", out.name, out.seed, out.ticks, sim_secs, out.wall_secs, sim_secs / out.wall_secs);
+        for c in &out.checks {
+            let b = match (c.min, c.max) {
+                (Some(a), Some(b)) => format!("in [{a}, {b}]"),
+                (Some(a), None) => format!(">= {a}"),
+                (None, Some(b)) => format!("<= {b}"),
+                _ => String::new(),
+            };
+            println!("  {} {:<26} {:>12.5} {}", if c.passed { "ok  " } else { "FAIL" }, c.metric, c.value, b);
+        }
+        if let Some(r) = &out.record {
+            println!("  recorded {} ({} ticks)", r.path.display(), r.ticks);
+        }
+        println!("{}", if out.passed { "PASSED" } else { "FAILED" });
+    }
+    Ok(if out.passed { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+pub fn replay(path: &Path, verify: bool, as_json: bool) -> Result<ExitCode> {
+    let rec = replay::read(path).map_err(|e| anyhow!(e))?;
+    if let Some(w) = &rec.truncated {
+        eprintln!("warning: {w}");
+    }
+    if !verify {
+        // Replay without checking: run the controller over the file and summarize.
+        let r = replay::verify(&rec).map_err(|e| anyhow!(e))?;
+        if as_json {
+            println!("{}", json!({"ticks": r.ticks, "identical": r.divergence.is_none()}));
+        } else {
+            println!("replayed {} ticks of {}", r.ticks, path.display());
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    let r = replay::verify(&rec).map_err(|e| anyhow!(e))?;
+    if as_json {
+        let d = r.divergence.as_ref().map(|d| json!({"tick": d.tick, "topic": d.topic, "field": d.field, "recorded": d.recorded, "replayed": d.replayed}));
+        println!("{}", json!({"ticks": r.ticks, "identical": r.divergence.is_none(), "divergence": d, "truncated": r.truncated}));
+    } else {
+        match &r.divergence {
+            None => println!("verified: {} ticks, every command and state identical bit for bit", r.ticks),
+            Some(d) => println!(
+                "DIVERGED at tick {} on {} field {}: recorded {} replayed {} ({} ticks identical before)",
+                d.tick, d.topic, d.field, d.recorded, d.replayed, r.ticks
+            ),
+        }
+    }
+    Ok(if r.divergence.is_none() && r.ticks > 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+pub fn report(path: &Path, as_json: bool) -> Result<ExitCode> {
+    let rec = replay::read(path).map_err(|e| anyhow!(e))?;
+    if let Some(w) = &rec.truncated {
+        eprintln!("warning: {w}");
+    }
+    let m = replay::report(&rec);
+    let channels: BTreeMap<_, _> = rec.counts.iter().map(|(k, v)| (k.clone(), *v)).collect();
+    if as_json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&json!({
+                "file": path.display().to_string(),
+                "clock": rec.info.clock,
+                "backend": rec.info.backend,
+                "seed": rec.info.seed,
+                "finished": rec.finished,
+                "channels": channels,
+                "metrics": metrics_json(&m),
+            }))?
+        );
+    } else {
+        println!("{} ({} clock, backend {}, seed {}{})", path.display(), rec.info.clock, rec.info.backend, rec.info.seed, if rec.finished { "" } else { ", unfinished" });
+        println!("  channels:");
+        for (k, v) in &channels {
+            println!("    {k:<14} {v:>9} messages");
+        }
+        println!("  metrics:");
+        for (k, v) in &m {
+            println!("    {k:<26} {v:>12.5}");
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}

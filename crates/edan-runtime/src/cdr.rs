@@ -1,0 +1,411 @@
+//! Self-describing recording of the loop's payloads: each message type lists its fields
+//! once ([`Fields::visit`]), and that one list gives the ROS 2 `.msg` schema text, the CDR
+//! encoding (little-endian XCDR1, what Foxglove and `mcap_ros2` decode) and the decoding
+//! replay uses. Field names are flat (`arm_q`, `encoders_counts`).
+
+use crate::messages::*;
+use edan_hw::{CommandFrame, InputFrame, SensorFrame, Stamp};
+
+/// A visitor over a message's fields, in wire order.
+pub trait Visitor {
+    /// A `uint8`.
+    fn u8(&mut self, name: &str, x: &mut u8);
+    /// A `uint32`.
+    fn u32(&mut self, name: &str, x: &mut u32);
+    /// A `uint64`.
+    fn u64(&mut self, name: &str, x: &mut u64);
+    /// A `float64`.
+    fn f64(&mut self, name: &str, x: &mut f64);
+    /// A fixed array of `float64`.
+    fn f64s(&mut self, name: &str, x: &mut [f64]);
+    /// A fixed array of `uint32`.
+    fn u32s(&mut self, name: &str, x: &mut [u32]);
+    /// A fixed array of `uint8`.
+    fn u8s(&mut self, name: &str, x: &mut [u8]);
+}
+
+/// A recordable message.
+pub trait Fields: Copy + Default {
+    /// ROS-style type name (`edan_msgs/msg/SensorFrame`).
+    const TYPE: &'static str;
+    /// Visit every field in order.
+    fn visit(&mut self, v: &mut dyn Visitor);
+}
+
+/// The `.msg` text of `T`.
+pub fn schema<T: Fields>() -> String {
+    struct S(String);
+    impl S {
+        fn line(&mut self, t: &str, name: &str) {
+            self.0.push_str(&format!("{t} {name}\n"));
+        }
+    }
+    impl Visitor for S {
+        fn u8(&mut self, n: &str, _: &mut u8) {
+            self.line("uint8", n)
+        }
+        fn u32(&mut self, n: &str, _: &mut u32) {
+            self.line("uint32", n)
+        }
+        fn u64(&mut self, n: &str, _: &mut u64) {
+            self.line("uint64", n)
+        }
+        fn f64(&mut self, n: &str, _: &mut f64) {
+            self.line("float64", n)
+        }
+        fn f64s(&mut self, n: &str, x: &mut [f64]) {
+            self.line(&format!("float64[{}]", x.len()), n)
+        }
+        fn u32s(&mut self, n: &str, x: &mut [u32]) {
+            self.line(&format!("uint32[{}]", x.len()), n)
+        }
+        fn u8s(&mut self, n: &str, x: &mut [u8]) {
+            self.line(&format!("uint8[{}]", x.len()), n)
+        }
+    }
+    let mut s = S(String::new());
+    T::default().visit(&mut s);
+    s.0
+}
+
+/// The field names and their element counts, in order (for readers that build columns).
+pub fn columns<T: Fields>() -> Vec<(String, usize)> {
+    struct C(Vec<(String, usize)>);
+    impl Visitor for C {
+        fn u8(&mut self, n: &str, _: &mut u8) {
+            self.0.push((n.into(), 1))
+        }
+        fn u32(&mut self, n: &str, _: &mut u32) {
+            self.0.push((n.into(), 1))
+        }
+        fn u64(&mut self, n: &str, _: &mut u64) {
+            self.0.push((n.into(), 1))
+        }
+        fn f64(&mut self, n: &str, _: &mut f64) {
+            self.0.push((n.into(), 1))
+        }
+        fn f64s(&mut self, n: &str, x: &mut [f64]) {
+            self.0.push((n.into(), x.len()))
+        }
+        fn u32s(&mut self, n: &str, x: &mut [u32]) {
+            self.0.push((n.into(), x.len()))
+        }
+        fn u8s(&mut self, n: &str, x: &mut [u8]) {
+            self.0.push((n.into(), x.len()))
+        }
+    }
+    let mut c = C(Vec::new());
+    T::default().visit(&mut c);
+    c.0
+}
+
+/// CDR writer (little endian, alignment relative to the end of the 4-byte header).
+struct Writer<'a>(&'a mut Vec<u8>);
+impl Writer<'_> {
+    fn align(&mut self, n: usize) {
+        while (self.0.len() - 4) % n != 0 {
+            self.0.push(0);
+        }
+    }
+}
+impl Visitor for Writer<'_> {
+    fn u8(&mut self, _: &str, x: &mut u8) {
+        self.0.push(*x)
+    }
+    fn u32(&mut self, _: &str, x: &mut u32) {
+        self.align(4);
+        self.0.extend_from_slice(&x.to_le_bytes())
+    }
+    fn u64(&mut self, _: &str, x: &mut u64) {
+        self.align(8);
+        self.0.extend_from_slice(&x.to_le_bytes())
+    }
+    fn f64(&mut self, _: &str, x: &mut f64) {
+        self.align(8);
+        self.0.extend_from_slice(&x.to_le_bytes())
+    }
+    fn f64s(&mut self, n: &str, x: &mut [f64]) {
+        for v in x {
+            self.f64(n, v)
+        }
+    }
+    fn u32s(&mut self, n: &str, x: &mut [u32]) {
+        for v in x {
+            self.u32(n, v)
+        }
+    }
+    fn u8s(&mut self, _: &str, x: &mut [u8]) {
+        self.0.extend_from_slice(x)
+    }
+}
+
+/// Encode `m` as CDR into `out` (cleared first).
+pub fn encode<T: Fields>(m: &T, out: &mut Vec<u8>) {
+    out.clear();
+    out.extend_from_slice(&[0x00, 0x01, 0x00, 0x00]); // CDR_LE
+    let mut copy = *m;
+    copy.visit(&mut Writer(out));
+}
+
+/// Why a CDR buffer did not decode.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DecodeError {
+    /// Not little-endian plain CDR.
+    #[error("unsupported CDR encapsulation {0:?}")]
+    Header([u8; 2]),
+    /// The buffer ended inside the named field.
+    #[error("message ends inside field `{0}`")]
+    Short(String),
+}
+
+struct Reader<'a> {
+    buf: &'a [u8],
+    pos: usize,
+    err: Option<DecodeError>,
+}
+impl Reader<'_> {
+    fn take(&mut self, name: &str, n: usize, align: usize) -> Option<&[u8]> {
+        if self.err.is_some() {
+            return None;
+        }
+        while (self.pos - 4) % align != 0 {
+            self.pos += 1;
+        }
+        if self.pos + n > self.buf.len() {
+            self.err = Some(DecodeError::Short(name.into()));
+            return None;
+        }
+        let s = &self.buf[self.pos..self.pos + n];
+        self.pos += n;
+        Some(s)
+    }
+}
+impl Visitor for Reader<'_> {
+    fn u8(&mut self, n: &str, x: &mut u8) {
+        if let Some(b) = self.take(n, 1, 1) {
+            *x = b[0]
+        }
+    }
+    fn u32(&mut self, n: &str, x: &mut u32) {
+        if let Some(b) = self.take(n, 4, 4) {
+            *x = u32::from_le_bytes(b.try_into().unwrap())
+        }
+    }
+    fn u64(&mut self, n: &str, x: &mut u64) {
+        if let Some(b) = self.take(n, 8, 8) {
+            *x = u64::from_le_bytes(b.try_into().unwrap())
+        }
+    }
+    fn f64(&mut self, n: &str, x: &mut f64) {
+        if let Some(b) = self.take(n, 8, 8) {
+            *x = f64::from_le_bytes(b.try_into().unwrap())
+        }
+    }
+    fn f64s(&mut self, n: &str, x: &mut [f64]) {
+        for v in x {
+            self.f64(n, v)
+        }
+    }
+    fn u32s(&mut self, n: &str, x: &mut [u32]) {
+        for v in x {
+            self.u32(n, v)
+        }
+    }
+    fn u8s(&mut self, n: &str, x: &mut [u8]) {
+        if let Some(b) = self.take(n, x.len(), 1) {
+            x.copy_from_slice(b)
+        }
+    }
+}
+
+/// Decode a CDR buffer.
+pub fn decode<T: Fields>(buf: &[u8]) -> Result<T, DecodeError> {
+    if buf.len() < 4 || buf[0] != 0 || buf[1] != 1 {
+        return Err(DecodeError::Header([buf.first().copied().unwrap_or(0), buf.get(1).copied().unwrap_or(0)]));
+    }
+    let mut m = T::default();
+    let mut r = Reader { buf, pos: 4, err: None };
+    m.visit(&mut r);
+    match r.err {
+        Some(e) => Err(e),
+        None => Ok(m),
+    }
+}
+
+fn stamp(v: &mut dyn Visitor, prefix: &str, s: &mut Stamp) {
+    v.u64(&format!("{prefix}tick"), &mut s.tick);
+    v.u64(&format!("{prefix}time_ns"), &mut s.time_ns);
+}
+
+impl Fields for SensorFrame {
+    const TYPE: &'static str = "edan_msgs/msg/SensorFrame";
+    fn visit(&mut self, v: &mut dyn Visitor) {
+        stamp(v, "", &mut self.stamp);
+        stamp(v, "encoders_", &mut self.encoders.stamp);
+        v.u32s("encoders_counts", &mut self.encoders.counts);
+        stamp(v, "arm_", &mut self.arm.stamp);
+        v.f64s("arm_q", &mut self.arm.q);
+        v.f64s("arm_dq", &mut self.arm.dq);
+        v.f64s("arm_tau_sensed", &mut self.arm.tau_sensed);
+        v.u32("arm_status", &mut self.arm.status);
+        v.u32("arm_reserved", &mut self.arm.reserved);
+        stamp(v, "hand_", &mut self.hand.stamp);
+        v.u8("hand_state", &mut self.hand.state);
+        stamp(v, "head_switch_", &mut self.head_switch.stamp);
+        v.u8("head_switch_level", &mut self.head_switch.level);
+    }
+}
+
+impl Fields for CommandFrame {
+    const TYPE: &'static str = "edan_msgs/msg/CommandFrame";
+    fn visit(&mut self, v: &mut dyn Visitor) {
+        stamp(v, "", &mut self.stamp);
+        stamp(v, "arm_", &mut self.arm.stamp);
+        v.f64s("arm_tau", &mut self.arm.tau);
+        stamp(v, "analog_", &mut self.analog.stamp);
+        v.f64s("analog_volts", &mut self.analog.volts);
+        stamp(v, "hand_", &mut self.hand.stamp);
+        v.u8("hand_grasp", &mut self.hand.grasp);
+    }
+}
+
+impl Fields for InputFrame {
+    const TYPE: &'static str = "edan_msgs/msg/InputFrame";
+    fn visit(&mut self, v: &mut dyn Visitor) {
+        stamp(v, "", &mut self.stamp);
+        v.f64s("axes", &mut self.axes);
+        v.u8("source", &mut self.source);
+        v.u8("valid", &mut self.valid);
+    }
+}
+
+impl Fields for EventFrame {
+    const TYPE: &'static str = "edan_msgs/msg/EventFrame";
+    fn visit(&mut self, v: &mut dyn Visitor) {
+        stamp(v, "", &mut self.stamp);
+        v.u32("count", &mut self.count);
+        let mut kinds = [0u8; MAX_EVENTS];
+        let mut args = [0u8; MAX_EVENTS];
+        for k in 0..MAX_EVENTS {
+            kinds[k] = self.events[k].kind;
+            args[k] = self.events[k].arg;
+        }
+        v.u8s("kinds", &mut kinds);
+        v.u8s("args", &mut args);
+        for k in 0..MAX_EVENTS {
+            self.events[k] = Event { kind: kinds[k], arg: args[k], reserved: [0; 6] };
+        }
+    }
+}
+
+impl Fields for RobotState {
+    const TYPE: &'static str = "edan_msgs/msg/RobotState";
+    fn visit(&mut self, v: &mut dyn Visitor) {
+        stamp(v, "", &mut self.stamp);
+        v.f64s("chair_pose", &mut self.chair_pose);
+        v.f64s("eta", &mut self.eta);
+        v.f64s("eta_ref", &mut self.eta_ref);
+        v.f64s("eta_cmd", &mut self.eta_cmd);
+        v.f64s("tau_b", &mut self.tau_b);
+        v.f64s("analog_u", &mut self.analog_u);
+        v.f64s("ee_pose", &mut self.ee_pose);
+        v.f64s("ee_target", &mut self.ee_target);
+        v.f64s("tau_cmd", &mut self.tau_cmd);
+        v.f64s("tau_ext", &mut self.tau_ext);
+        v.f64s("h", &mut self.h);
+        v.f64("user_distance", &mut self.user_distance);
+        v.u64("fault_tick", &mut self.fault_tick);
+        v.u32("head_switch_presses", &mut self.head_switch_presses);
+        v.u8("mode", &mut self.mode);
+        v.u8("manual_target", &mut self.manual_target);
+        v.u8("fault", &mut self.fault);
+        v.u8("fault_source", &mut self.fault_source);
+        v.u8("estop", &mut self.estop);
+        v.u8("safety", &mut self.safety);
+        v.u8("grasp", &mut self.grasp);
+        v.u8("task", &mut self.task);
+    }
+}
+
+impl Fields for LoopStats {
+    const TYPE: &'static str = "edan_msgs/msg/LoopStats";
+    fn visit(&mut self, v: &mut dyn Visitor) {
+        stamp(v, "", &mut self.stamp);
+        v.u64("ticks", &mut self.ticks);
+        v.u64("last_ns", &mut self.last_ns);
+        v.u64("max_ns", &mut self.max_ns);
+        v.u64("deadline_misses", &mut self.deadline_misses);
+        v.u64("record_drops", &mut self.record_drops);
+        v.u64("wake_late_ns", &mut self.wake_late_ns);
+        v.u8("realtime", &mut self.realtime);
+        v.u8("fifo", &mut self.fifo);
+        v.u8("locked", &mut self.locked);
+    }
+}
+
+/// The simulator's ground truth at a tick (recorded for metrics; the controller never
+/// reads it).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct GroundTruthMsg {
+    /// Stamp.
+    pub stamp: Stamp,
+    /// Pose of C in the floor frame: x, y, θ.
+    pub chair: [f64; 3],
+    /// Chair velocity (m/s, rad/s).
+    pub chair_eta: [f64; 2],
+    /// Caster angles, rad.
+    pub beta: [f64; 2],
+    /// End-effector position in the floor frame, m.
+    pub ee: [f64; 3],
+    /// Door angle, rad.
+    pub door_angle: f64,
+    /// Handle angle, rad.
+    pub handle_angle: f64,
+    /// Contact force robot–world, N.
+    pub contact_force: f64,
+    /// Latch engaged.
+    pub latched: u8,
+}
+
+impl Fields for GroundTruthMsg {
+    const TYPE: &'static str = "edan_msgs/msg/GroundTruth";
+    fn visit(&mut self, v: &mut dyn Visitor) {
+        stamp(v, "", &mut self.stamp);
+        v.f64s("chair", &mut self.chair);
+        v.f64s("chair_eta", &mut self.chair_eta);
+        v.f64s("beta", &mut self.beta);
+        v.f64s("ee", &mut self.ee);
+        v.f64("door_angle", &mut self.door_angle);
+        v.f64("handle_angle", &mut self.handle_angle);
+        v.f64("contact_force", &mut self.contact_force);
+        v.u8("latched", &mut self.latched);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_message_round_trips_and_its_schema_lists_every_field() {
+        let mut s = SensorFrame::default();
+        s.stamp.tick = 7;
+        s.arm.q[3] = -1.25;
+        s.encoders.counts = [u32::MAX, 3];
+        s.hand.state = 1;
+        s.head_switch.level = 1;
+        let mut buf = Vec::new();
+        encode(&s, &mut buf);
+        assert_eq!(decode::<SensorFrame>(&buf).unwrap(), s);
+        let mut e = EventFrame::default();
+        e.push(Event::new(EventKind::SetMode, 3));
+        encode(&e, &mut buf);
+        assert_eq!(decode::<EventFrame>(&buf).unwrap(), e);
+        let sch = schema::<SensorFrame>();
+        assert!(sch.contains("float64[8] arm_q\n") && sch.contains("uint32[2] encoders_counts\n"), "{sch}");
+        // A truncated buffer names the field it ends in.
+        let err = decode::<SensorFrame>(&buf[..buf.len().min(40)]).unwrap_err();
+        assert!(matches!(err, DecodeError::Short(_)), "{err}");
+        assert!(decode::<SensorFrame>(&[1, 0, 0, 0]).is_err(), "big-endian header refused");
+    }
+}

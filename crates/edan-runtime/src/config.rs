@@ -1,0 +1,151 @@
+//! `assets/edan.toml`: the daemon's settings and the control laws' gains in one file,
+//! validated at start-up; every error names the file and the key.
+
+use edan_control::ControlConfig;
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// Wall-clock mode settings.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RealtimeConfig {
+    /// SCHED_FIFO priority (1–99).
+    pub priority: i32,
+    /// mlockall the process.
+    pub lock_memory: bool,
+    /// Consecutive deadline misses before the safe state.
+    pub overrun_limit: u64,
+}
+
+/// The `[daemon]` table.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DaemonConfig {
+    /// Control period, ns.
+    pub period_ns: u64,
+    /// iceoryx2 service prefix (`edan/<namespace>/...`).
+    pub namespace: String,
+    /// Scene of the simulated backend, relative to the config file.
+    pub scene: String,
+    /// Teleop deadman, ms.
+    pub deadman_ms: u64,
+    /// Head-switch debounce, ticks.
+    pub head_switch_debounce_ticks: u32,
+    /// Ticks buffered between the control thread and the recorder.
+    pub record_queue: usize,
+    /// Rate of the Foxglove 3D topics in recordings, Hz.
+    pub viz_rate_hz: f64,
+    /// Wall-clock mode.
+    pub realtime: RealtimeConfig,
+}
+
+/// The whole file.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EdanConfig {
+    /// Daemon settings.
+    pub daemon: DaemonConfig,
+    /// Control laws.
+    pub control: ControlConfig,
+    /// Directory of the file (for relative paths).
+    #[serde(skip)]
+    pub dir: PathBuf,
+    /// The file's text, as read (recorded with every run so replay uses the same gains).
+    #[serde(skip)]
+    pub text: String,
+}
+
+/// A configuration error: file, and what is wrong where.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("{path}: {source}")]
+    Io {
+        /// File.
+        path: String,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// The TOML is malformed, a key is unknown or missing, or a type is wrong.
+    #[error("{path}: {what}")]
+    Parse {
+        /// File.
+        path: String,
+        /// toml's message (names the key and line).
+        what: String,
+    },
+    /// A value is out of range.
+    #[error("{path}: {what}")]
+    Invalid {
+        /// File.
+        path: String,
+        /// Key, value and expectation.
+        what: String,
+    },
+}
+
+/// The packaged default configuration file.
+pub fn default_config_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/edan.toml")
+}
+
+/// Valid namespace: 1–32 of `[A-Za-z0-9_-]` (it becomes part of service and file names).
+pub fn valid_namespace(ns: &str) -> bool {
+    !ns.is_empty() && ns.len() <= 32 && ns.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
+}
+
+impl EdanConfig {
+    /// Read and validate a file.
+    pub fn load(path: impl AsRef<Path>) -> Result<EdanConfig, ConfigError> {
+        let path = path.as_ref();
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: p.clone(), source })?;
+        let mut c = Self::parse(&text, &p)?;
+        c.dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        Ok(c)
+    }
+
+    /// Parse and validate text; `name` is used in errors.
+    pub fn parse(text: &str, name: &str) -> Result<EdanConfig, ConfigError> {
+        let mut c: EdanConfig = toml::from_str(text).map_err(|e| ConfigError::Parse { path: name.into(), what: e.to_string() })?;
+        c.text = text.to_string();
+        let bad = |what: String| Err(ConfigError::Invalid { path: name.into(), what });
+        c.control.validate().map_err(|e| ConfigError::Invalid { path: name.into(), what: e.to_string() })?;
+        let d = &c.daemon;
+        if !(100_000..=100_000_000).contains(&d.period_ns) {
+            return bad(format!("daemon.period_ns = {}: expected a period in 100000..=100000000 ns", d.period_ns));
+        }
+        if !valid_namespace(&d.namespace) {
+            return bad(format!("daemon.namespace = {:?}: expected 1-32 characters of A-Z a-z 0-9 _ -", d.namespace));
+        }
+        if !(1..=10_000).contains(&d.deadman_ms) {
+            return bad(format!("daemon.deadman_ms = {}: expected 1..=10000 ms", d.deadman_ms));
+        }
+        if !(1..=1000).contains(&d.head_switch_debounce_ticks) {
+            return bad(format!("daemon.head_switch_debounce_ticks = {}: expected 1..=1000", d.head_switch_debounce_ticks));
+        }
+        if !(16..=10_000_000).contains(&d.record_queue) {
+            return bad(format!("daemon.record_queue = {}: expected 16..=10000000 ticks", d.record_queue));
+        }
+        if !(d.viz_rate_hz.is_finite() && d.viz_rate_hz > 0.0 && d.viz_rate_hz <= 100.0) {
+            return bad(format!("daemon.viz_rate_hz = {}: expected a rate in (0, 100] Hz", d.viz_rate_hz));
+        }
+        if !(1..=99).contains(&d.realtime.priority) {
+            return bad(format!("daemon.realtime.priority = {}: expected a SCHED_FIFO priority in 1..=99", d.realtime.priority));
+        }
+        if d.realtime.overrun_limit == 0 {
+            return bad("daemon.realtime.overrun_limit = 0: expected at least 1".into());
+        }
+        Ok(c)
+    }
+
+    /// The scene path, resolved against the file's directory.
+    pub fn scene_path(&self) -> PathBuf {
+        self.dir.join(&self.daemon.scene)
+    }
+
+    /// Control period, s.
+    pub fn dt(&self) -> f64 {
+        self.daemon.period_ns as f64 * 1e-9
+    }
+}

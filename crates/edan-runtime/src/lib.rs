@@ -1,0 +1,19 @@
+//! EDAN's runtime: the composed controller, the tick executor and its iceoryx2 services,
+//! MCAP recording, replay and report, and scenarios. The `edan` binary (edan-cli) and the
+//! Python bindings are thin layers over it.
+
+#![warn(missing_docs)]
+
+pub mod backend;
+pub mod config;
+pub mod controller;
+pub mod cdr;
+pub mod messages;
+pub mod metrics;
+pub mod record;
+pub mod replay;
+pub mod scenario;
+
+pub use config::EdanConfig;
+pub use controller::{Controller, HardwareInfo};
+pub use messages::*;

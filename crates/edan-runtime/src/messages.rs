@@ -1,0 +1,290 @@
+//! The daemon's own payloads (beyond edan-hw's sensor and command frames): the events taken
+//! at a tick boundary, the robot state published every tick, loop statistics, and the CLI's
+//! request/reply pair. All `#[repr(C)]`, fixed size, zero-copy over iceoryx2.
+
+use edan_hw::Stamp;
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Operating modes (`edan mode <...>`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Mode {
+    /// Arm held in gravity-compensated impedance at its pose, chair stopped.
+    #[default]
+    Hold = 0,
+    /// 3D input moves the end effector (translation; the head switch steps to rotation, then the chair).
+    ManualArm = 1,
+    /// 3D input drives the chair (forward, turn).
+    ManualBase = 2,
+    /// Whole-body control: the 3D input moves the hand in the floor frame; past the
+    /// boundaries of Eq. (21)-(22) the chair follows (Eq. 23).
+    WholeBody = 3,
+    /// Following: a push on the hand moves the chair (Eq. 24).
+    Following = 4,
+}
+
+impl Mode {
+    /// All modes with their CLI names.
+    pub const ALL: [(Mode, &'static str); 5] = [
+        (Mode::Hold, "hold"),
+        (Mode::ManualArm, "manual-arm"),
+        (Mode::ManualBase, "manual-base"),
+        (Mode::WholeBody, "whole-body"),
+        (Mode::Following, "following"),
+    ];
+    /// From a wire byte.
+    pub fn from_u8(b: u8) -> Option<Mode> {
+        Self::ALL.iter().find(|(m, _)| *m as u8 == b).map(|(m, _)| *m)
+    }
+    /// From the CLI name.
+    pub fn from_name(s: &str) -> Option<Mode> {
+        Self::ALL.iter().find(|(_, n)| *n == s).map(|(m, _)| *m)
+    }
+    /// The CLI name.
+    pub fn name(self) -> &'static str {
+        Self::ALL.iter().find(|(m, _)| *m == self).map(|(_, n)| *n).unwrap_or("?")
+    }
+}
+
+/// What a user or another process asks of the controller, taken at a tick boundary.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[repr(u8)]
+pub enum EventKind {
+    /// No event (an empty slot).
+    #[default]
+    None = 0,
+    /// Switch mode; `arg` is the [`Mode`] code.
+    SetMode = 1,
+    /// A head-switch press (from the CLI; the physical switch arrives in the sensor frame).
+    HeadSwitch = 2,
+    /// Emergency stop (latched).
+    Estop = 3,
+    /// Clear an emergency stop or a latched fault (recovery only on this explicit command).
+    Reset = 4,
+    /// Start a shared-control task; `arg` is the task code.
+    TaskStart = 5,
+    /// Cancel the running task.
+    TaskCancel = 6,
+    /// Stop the daemon: the robot is brought to its safe state first.
+    Shutdown = 7,
+    /// Close (`arg` = 1) or open (`arg` = 0) the hand.
+    Grasp = 8,
+}
+
+impl EventKind {
+    /// From a wire byte.
+    pub fn from_u8(b: u8) -> Option<EventKind> {
+        use EventKind::*;
+        [None, SetMode, HeadSwitch, Estop, Reset, TaskStart, TaskCancel, Shutdown, Grasp].into_iter().find(|k| *k as u8 == b)
+    }
+}
+
+/// One event.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("edan::Event")]
+#[repr(C)]
+pub struct Event {
+    /// [`EventKind`] code.
+    pub kind: u8,
+    /// Argument (mode or task code).
+    pub arg: u8,
+    /// Padding (zero).
+    pub reserved: [u8; 6],
+}
+
+impl Event {
+    /// An event of `kind` with `arg`.
+    pub fn new(kind: EventKind, arg: u8) -> Event {
+        Event { kind: kind as u8, arg, reserved: [0; 6] }
+    }
+}
+
+/// Most events one tick takes (more wait for the next tick).
+pub const MAX_EVENTS: usize = 8;
+
+/// The events taken at one tick boundary, in the order they were accepted.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("edan::EventFrame")]
+#[repr(C)]
+pub struct EventFrame {
+    /// Stamp of the tick that takes them.
+    pub stamp: Stamp,
+    /// Number of valid entries.
+    pub count: u32,
+    /// Padding (zero).
+    pub reserved: u32,
+    /// Events.
+    pub events: [Event; MAX_EVENTS],
+}
+
+impl EventFrame {
+    /// Append; false when full.
+    pub fn push(&mut self, e: Event) -> bool {
+        if (self.count as usize) < MAX_EVENTS {
+            self.events[self.count as usize] = e;
+            self.count += 1;
+            true
+        } else {
+            false
+        }
+    }
+    /// The valid events.
+    pub fn as_slice(&self) -> &[Event] {
+        &self.events[..(self.count as usize).min(MAX_EVENTS)]
+    }
+}
+
+/// Fault codes in [`RobotState::fault`].
+pub mod fault_code {
+    /// No fault.
+    pub const NONE: u8 = 0;
+    /// Non-finite value (see `fault_source`).
+    pub const NON_FINITE: u8 = 1;
+    /// Reading out of range.
+    pub const OUT_OF_RANGE: u8 = 2;
+    /// Stale data.
+    pub const STALE: u8 = 3;
+    /// Torque command beyond a joint's limit.
+    pub const TORQUE_LIMIT: u8 = 4;
+    /// Safety QP failed.
+    pub const QP_FAILED: u8 = 5;
+    /// The analog port's output left its valid band.
+    pub const ANALOG_FAULT: u8 = 6;
+    /// Sustained deadline overruns (wall-clock mode).
+    pub const OVERRUN: u8 = 7;
+}
+
+/// The controller's state after a tick, published every tick (`edan status` reads it).
+/// Everything in it is a function of the recorded inputs, so it replays bit for bit.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("edan::RobotState")]
+#[repr(C)]
+pub struct RobotState {
+    /// Stamp.
+    pub stamp: Stamp,
+    /// Odometry pose of C in the floor frame: x, y (m), θ (rad).
+    pub chair_pose: [f64; 3],
+    /// Estimated chair velocity η (m/s, rad/s).
+    pub eta: [f64; 2],
+    /// Reference velocity before the safety filter.
+    pub eta_ref: [f64; 2],
+    /// Commanded velocity after the safety filter.
+    pub eta_cmd: [f64; 2],
+    /// Platform force/torque τ_b driving the admittance (N, N·m).
+    pub tau_b: [f64; 2],
+    /// Normalized analog-port command (forward, turn) in [−1, 1].
+    pub analog_u: [f64; 2],
+    /// End-effector pose in C: position (m), rotation vector (rad).
+    pub ee_pose: [f64; 6],
+    /// End-effector target in C: position (m), rotation vector (rad).
+    pub ee_target: [f64; 6],
+    /// Commanded joint torques, N·m.
+    pub tau_cmd: [f64; 8],
+    /// Momentum-observer estimate of external joint torques, N·m.
+    pub tau_ext: [f64; 8],
+    /// Spring elongations h1, h2 of Eq. (21), (22), m.
+    pub h: [f64; 2],
+    /// Distance between the hand and the user, m.
+    pub user_distance: f64,
+    /// Tick at which the fault latched.
+    pub fault_tick: u64,
+    /// Head-switch presses counted.
+    pub head_switch_presses: u32,
+    /// [`Mode`] code.
+    pub mode: u8,
+    /// Manual target: 0 translation, 1 rotation, 2 chair.
+    pub manual_target: u8,
+    /// [`fault_code`].
+    pub fault: u8,
+    /// Source of a NON_FINITE / OUT_OF_RANGE / STALE fault (edan-control's `Source` order).
+    pub fault_source: u8,
+    /// 1 while the emergency stop is latched.
+    pub estop: u8,
+    /// Safety filter outcome: 0 unchanged, 1 modified, 2 failed.
+    pub safety: u8,
+    /// Hand state code.
+    pub grasp: u8,
+    /// Task state (0: no task).
+    pub task: u8,
+}
+
+/// Loop statistics: the one channel that measures the machine rather than the robot (it
+/// differs between two runs of the same scenario; every other channel is identical).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("edan::LoopStats")]
+#[repr(C)]
+pub struct LoopStats {
+    /// Stamp.
+    pub stamp: Stamp,
+    /// Ticks run.
+    pub ticks: u64,
+    /// Duration of the last tick's work (read to write), ns.
+    pub last_ns: u64,
+    /// Longest tick so far, ns.
+    pub max_ns: u64,
+    /// Deadline misses (wall-clock mode).
+    pub deadline_misses: u64,
+    /// Records the recorder could not take (counted, never silent).
+    pub record_drops: u64,
+    /// Lateness of the last wake-up against its deadline, ns (wall-clock mode).
+    pub wake_late_ns: u64,
+    /// 1 in wall-clock mode, 0 in lockstep.
+    pub realtime: u8,
+    /// 1 when SCHED_FIFO was granted.
+    pub fifo: u8,
+    /// 1 when mlockall succeeded.
+    pub locked: u8,
+    /// Padding (zero).
+    pub reserved: [u8; 5],
+}
+
+/// A CLI request: one [`Event`], or a status query (kind `None`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("edan::ControlRequest")]
+#[repr(C)]
+pub struct ControlRequest {
+    /// The event asked for.
+    pub event: Event,
+}
+
+/// Longest reason text in a reply.
+pub const REASON_LEN: usize = 120;
+
+/// The reply to a [`ControlRequest`].
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[type_name("edan::ControlReply")]
+#[repr(C)]
+pub struct ControlReply {
+    /// 1 accepted, 0 rejected.
+    pub accepted: u8,
+    /// Padding (zero).
+    pub reserved: [u8; 3],
+    /// Length of `reason`.
+    pub reason_len: u32,
+    /// The tick that takes the event (when accepted).
+    pub tick: u64,
+    /// Why it was rejected (UTF-8).
+    pub reason: [u8; REASON_LEN],
+}
+
+impl ControlReply {
+    /// Accepted at `tick`.
+    pub fn accepted(tick: u64) -> Self {
+        ControlReply { accepted: 1, reserved: [0; 3], reason_len: 0, tick, reason: [0; REASON_LEN] }
+    }
+    /// Rejected, with a reason (cut at a character boundary to fit).
+    pub fn rejected(tick: u64, why: &str) -> Self {
+        let mut r = ControlReply { accepted: 0, reserved: [0; 3], reason_len: 0, tick, reason: [0; REASON_LEN] };
+        let mut n = why.len().min(REASON_LEN);
+        while !why.is_char_boundary(n) {
+            n -= 1;
+        }
+        r.reason[..n].copy_from_slice(&why.as_bytes()[..n]);
+        r.reason_len = n as u32;
+        r
+    }
+    /// The reason text.
+    pub fn reason(&self) -> &str {
+        std::str::from_utf8(&self.reason[..(self.reason_len as usize).min(REASON_LEN)]).unwrap_or("(invalid reason text)")
+    }
+}

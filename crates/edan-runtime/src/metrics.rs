@@ -1,0 +1,141 @@
+//! A run's metrics, computed tick by tick from the robot state and (in simulation) the
+//! ground truth: the same code for `edan sim run` and for `edan report` on a recording.
+
+use crate::cdr::GroundTruthMsg;
+use crate::messages::RobotState;
+use std::collections::BTreeMap;
+
+/// Accumulators.
+#[derive(Clone, Debug, Default)]
+pub struct Metrics {
+    ticks: u64,
+    dt: f64,
+    start: Option<[f64; 3]>,
+    start_ee: Option<[f64; 3]>,
+    start_ee_c: Option<[f64; 3]>,
+    last: Option<GroundTruthMsg>,
+    path: f64,
+    sq_v: f64,
+    sq_w: f64,
+    n_v: u64,
+    peak_tau_b: f64,
+    peak_tau_ext: f64,
+    min_user: f64,
+    max_h1: f64,
+    max_contact: f64,
+    state: RobotState,
+    odo_err_max: f64,
+}
+
+fn wrap(a: f64) -> f64 {
+    (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI
+}
+
+impl Metrics {
+    /// Every metric's name (what scenarios' `expect` may name).
+    pub const NAMES: [&'static str; 19] = [
+        "duration_s",
+        "chair_travel_m",
+        "chair_path_m",
+        "odometry_error_m",
+        "odometry_error_max_m",
+        "odometry_drift_per_m",
+        "heading_error_rad",
+        "velocity_rms_forward",
+        "velocity_rms_angular",
+        "final_speed",
+        "peak_platform_force_n",
+        "peak_external_torque_nm",
+        "min_user_distance_m",
+        "max_h1_m",
+        "max_contact_force_n",
+        "hand_travel_m",
+        "hand_travel_in_chair_m",
+        "head_switch_presses",
+        "fault",
+    ];
+
+    /// Empty.
+    pub fn new() -> Metrics {
+        Metrics { min_user: f64::INFINITY, ..Default::default() }
+    }
+
+    /// Odometry error in the start frame: (position error, heading error).
+    fn odo_error(&self, s: &RobotState, g: &GroundTruthMsg) -> (f64, f64) {
+        let x0 = self.start.unwrap_or(g.chair);
+        let (sn, cs) = x0[2].sin_cos();
+        let (dx, dy) = (g.chair[0] - x0[0], g.chair[1] - x0[1]);
+        let (tx, ty) = (cs * dx + sn * dy, -sn * dx + cs * dy);
+        ((s.chair_pose[0] - tx).hypot(s.chair_pose[1] - ty), wrap(s.chair_pose[2] - (g.chair[2] - x0[2])).abs())
+    }
+
+    /// One tick.
+    pub fn update(&mut self, s: &RobotState, g: Option<&GroundTruthMsg>, dt: f64) {
+        self.ticks += 1;
+        self.dt = dt;
+        self.state = *s;
+        if self.start_ee_c.is_none() {
+            self.start_ee_c = Some([s.ee_pose[0], s.ee_pose[1], s.ee_pose[2]]);
+        }
+        self.peak_tau_b = self.peak_tau_b.max(s.tau_b[0].abs());
+        self.peak_tau_ext = self.peak_tau_ext.max(s.tau_ext.iter().fold(0.0, |m: f64, t| m.max(t.abs())));
+        self.min_user = self.min_user.min(s.user_distance);
+        self.max_h1 = self.max_h1.max(s.h[0]);
+        if let Some(g) = g {
+            if self.start.is_none() {
+                self.start = Some(g.chair);
+                self.start_ee = Some(g.ee);
+            }
+            if let Some(l) = &self.last {
+                self.path += (g.chair[0] - l.chair[0]).hypot(g.chair[1] - l.chair[1]);
+            }
+            if s.eta_cmd[0] != 0.0 || s.eta_cmd[1] != 0.0 {
+                self.sq_v += (s.eta_cmd[0] - g.chair_eta[0]).powi(2);
+                self.sq_w += (s.eta_cmd[1] - g.chair_eta[1]).powi(2);
+                self.n_v += 1;
+            }
+            self.max_contact = self.max_contact.max(g.contact_force);
+            self.odo_err_max = self.odo_err_max.max(self.odo_error(s, g).0);
+            self.last = Some(*g);
+        }
+    }
+
+    /// The metrics by name (NaN where a metric cannot be computed, such as ground-truth
+    /// metrics of a hardware run).
+    pub fn finish(&self) -> BTreeMap<String, f64> {
+        let mut m = BTreeMap::new();
+        let nan = f64::NAN;
+        let s = &self.state;
+        m.insert("duration_s".into(), self.ticks as f64 * self.dt);
+        let (travel, odo, head, speed, hand) = match (&self.last, self.start, self.start_ee) {
+            (Some(g), Some(x0), Some(e0)) => {
+                let (e, h) = self.odo_error(s, g);
+                let hand = ((g.ee[0] - e0[0]).powi(2) + (g.ee[1] - e0[1]).powi(2) + (g.ee[2] - e0[2]).powi(2)).sqrt();
+                ((g.chair[0] - x0[0]).hypot(g.chair[1] - x0[1]), e, h, g.chair_eta[0].abs(), hand)
+            }
+            _ => (nan, nan, nan, nan, nan),
+        };
+        m.insert("chair_travel_m".into(), travel);
+        m.insert("chair_path_m".into(), if self.last.is_some() { self.path } else { nan });
+        m.insert("odometry_error_m".into(), odo);
+        m.insert("odometry_error_max_m".into(), if self.last.is_some() { self.odo_err_max } else { nan });
+        m.insert("odometry_drift_per_m".into(), if self.path > 0.05 { odo / self.path } else { nan });
+        m.insert("heading_error_rad".into(), head);
+        let rms = |sq: f64| if self.n_v > 0 { (sq / self.n_v as f64).sqrt() } else { nan };
+        m.insert("velocity_rms_forward".into(), rms(self.sq_v));
+        m.insert("velocity_rms_angular".into(), rms(self.sq_w));
+        m.insert("final_speed".into(), speed);
+        m.insert("peak_platform_force_n".into(), self.peak_tau_b);
+        m.insert("peak_external_torque_nm".into(), self.peak_tau_ext);
+        m.insert("min_user_distance_m".into(), if self.min_user.is_finite() { self.min_user } else { nan });
+        m.insert("max_h1_m".into(), self.max_h1);
+        m.insert("max_contact_force_n".into(), if self.last.is_some() { self.max_contact } else { nan });
+        m.insert("hand_travel_m".into(), hand);
+        let e0 = self.start_ee_c.unwrap_or([nan; 3]);
+        let hc = ((s.ee_pose[0] - e0[0]).powi(2) + (s.ee_pose[1] - e0[1]).powi(2) + (s.ee_pose[2] - e0[2]).powi(2)).sqrt();
+        m.insert("hand_travel_in_chair_m".into(), hc);
+        m.insert("head_switch_presses".into(), s.head_switch_presses as f64);
+        m.insert("fault".into(), s.fault as f64);
+        m
+    }
+}

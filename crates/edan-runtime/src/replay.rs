@@ -1,0 +1,225 @@
+//! Reading recordings back: every channel decoded into per-tick arrays; `verify` feeds the
+//! recorded sensor frames, inputs and events through a fresh controller built from the
+//! recorded configuration and compares every command and state bit for bit; `report`
+//! recomputes the run's metrics.
+
+use crate::cdr::{self, Fields, GroundTruthMsg, Visitor};
+use crate::config::EdanConfig;
+use crate::controller::{Controller, HardwareInfo};
+use crate::messages::*;
+use crate::metrics::Metrics;
+use crate::record::RunInfo;
+use edan_hw::{CommandFrame, InputFrame, SensorFrame};
+use edan_sim::scene::Scene;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A recording, decoded.
+#[derive(Clone, Debug, Default)]
+pub struct Recording {
+    /// What the run was.
+    pub info: RunInfo,
+    /// Sensor frames, in tick order.
+    pub sensor: Vec<SensorFrame>,
+    /// Input frames.
+    pub input: Vec<InputFrame>,
+    /// Commands.
+    pub command: Vec<CommandFrame>,
+    /// States.
+    pub state: Vec<RobotState>,
+    /// Ground truth (simulation).
+    pub truth: Vec<GroundTruthMsg>,
+    /// Loop statistics (10 Hz).
+    pub stats: Vec<LoopStats>,
+    /// Events by tick.
+    pub events: BTreeMap<u64, EventFrame>,
+    /// Messages per topic.
+    pub counts: BTreeMap<String, u64>,
+    /// Why reading stopped early (a truncated file: a daemon killed mid-run).
+    pub truncated: Option<String>,
+    /// Whether the file has its summary (a clean stop).
+    pub finished: bool,
+}
+
+fn decode_into<T: Fields>(v: &mut Vec<T>, data: &[u8], topic: &str, seq: u32) -> Result<(), String> {
+    v.push(cdr::decode::<T>(data).map_err(|e| format!("{topic} message {seq}: {e}"))?);
+    Ok(())
+}
+
+/// Read a recording. A file cut short (the daemon killed) reads up to its last complete
+/// chunk, with `truncated` saying so; a file that is not MCAP at all is an error.
+pub fn read(path: &Path) -> Result<Recording, String> {
+    let p = path.display().to_string();
+    let buf = std::fs::read(path).map_err(|e| format!("{p}: {e}"))?;
+    if buf.len() < 8 || &buf[..8] != mcap::MAGIC {
+        return Err(format!("{p}: not an MCAP file (bad magic)"));
+    }
+    let mut rec = Recording { finished: mcap::read::footer(&buf).is_ok(), ..Default::default() };
+    // Metadata (written first, outside chunks).
+    if let Ok(reader) = mcap::read::LinearReader::new(&buf) {
+        for r in reader {
+            match r {
+                Ok(mcap::records::Record::Metadata(m)) if m.name == "edan" => {
+                    rec.info = RunInfo::from_map(&m.metadata);
+                    break;
+                }
+                Ok(_) => {}
+                Err(_) => break,
+            }
+        }
+    }
+    let stream = mcap::MessageStream::new(&buf).map_err(|e| format!("{p}: {e}"))?;
+    for m in stream {
+        let m = match m {
+            Ok(m) => m,
+            Err(e) => {
+                rec.truncated = Some(format!("{p}: reading stopped at a damaged or incomplete record: {e}"));
+                break;
+            }
+        };
+        let topic = m.channel.topic.as_str();
+        *rec.counts.entry(topic.to_string()).or_default() += 1;
+        let (d, s) = (&m.data[..], m.sequence);
+        match topic {
+            "/sensor" => decode_into(&mut rec.sensor, d, topic, s)?,
+            "/input" => decode_into(&mut rec.input, d, topic, s)?,
+            "/command" => decode_into(&mut rec.command, d, topic, s)?,
+            "/state" => decode_into(&mut rec.state, d, topic, s)?,
+            "/ground_truth" => decode_into(&mut rec.truth, d, topic, s)?,
+            "/loop" => decode_into(&mut rec.stats, d, topic, s)?,
+            "/events" => {
+                let e = cdr::decode::<EventFrame>(d).map_err(|e| format!("{topic} message {s}: {e}"))?;
+                rec.events.insert(e.stamp.tick, e);
+            }
+            _ => {}
+        }
+    }
+    if rec.truncated.is_none() && !rec.finished {
+        rec.truncated = Some(format!("{p}: the file has no summary (the recorder did not finish)"));
+    }
+    Ok(rec)
+}
+
+fn flatten<T: Fields>(m: &T) -> Vec<(String, u64, bool)> {
+    struct F(Vec<(String, u64, bool)>);
+    impl Visitor for F {
+        fn u8(&mut self, n: &str, x: &mut u8) {
+            self.0.push((n.into(), *x as u64, false))
+        }
+        fn u32(&mut self, n: &str, x: &mut u32) {
+            self.0.push((n.into(), *x as u64, false))
+        }
+        fn u64(&mut self, n: &str, x: &mut u64) {
+            self.0.push((n.into(), *x, false))
+        }
+        fn f64(&mut self, n: &str, x: &mut f64) {
+            self.0.push((n.into(), x.to_bits(), true))
+        }
+        fn f64s(&mut self, n: &str, x: &mut [f64]) {
+            for (i, v) in x.iter().enumerate() {
+                self.0.push((format!("{n}[{i}]"), v.to_bits(), true))
+            }
+        }
+        fn u32s(&mut self, n: &str, x: &mut [u32]) {
+            for (i, v) in x.iter().enumerate() {
+                self.0.push((format!("{n}[{i}]"), *v as u64, false))
+            }
+        }
+        fn u8s(&mut self, n: &str, x: &mut [u8]) {
+            for (i, v) in x.iter().enumerate() {
+                self.0.push((format!("{n}[{i}]"), *v as u64, false))
+            }
+        }
+    }
+    let mut f = F(Vec::new());
+    let mut c = *m;
+    c.visit(&mut f);
+    f.0
+}
+
+/// The first difference (bitwise) between two messages: (field, recorded, replayed), the
+/// values printed exactly.
+pub fn first_difference<T: Fields>(recorded: &T, replayed: &T) -> Option<(String, String, String)> {
+    let show = |bits: u64, float: bool| if float { format!("{:?}", f64::from_bits(bits)) } else { bits.to_string() };
+    flatten(recorded).into_iter().zip(flatten(replayed)).find(|(a, b)| a.1 != b.1).map(|(a, b)| (a.0, show(a.1, a.2), show(b.1, b.2)))
+}
+
+/// The first divergence replay found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Divergence {
+    /// Tick.
+    pub tick: u64,
+    /// Channel.
+    pub topic: String,
+    /// Field.
+    pub field: String,
+    /// Recorded value.
+    pub recorded: String,
+    /// Replayed value.
+    pub replayed: String,
+}
+
+/// The result of `verify`.
+#[derive(Clone, Debug)]
+pub struct VerifyReport {
+    /// Ticks compared.
+    pub ticks: u64,
+    /// First divergence, if any.
+    pub divergence: Option<Divergence>,
+    /// Warning about a truncated file.
+    pub truncated: Option<String>,
+}
+
+/// Rebuild the controller a recording ran with.
+pub fn controller_for(info: &RunInfo) -> Result<Controller, String> {
+    if info.config_toml.is_empty() || info.scene_toml.is_empty() {
+        return Err("the recording has no `edan` metadata (configuration and scene): cannot rebuild its controller".into());
+    }
+    let cfg = EdanConfig::parse(&info.config_toml, "recorded configuration").map_err(|e| e.to_string())?;
+    let mut scene = Scene::parse(&info.scene_toml, "recorded scene").map_err(|e| e.to_string())?;
+    scene.dir = PathBuf::from(&info.scene_path).parent().map(Path::to_path_buf).unwrap_or_default();
+    let model = crate::scenario::arm_model(&scene)?;
+    Controller::new(model, cfg.control, HardwareInfo::from_scene(&scene), cfg.daemon.head_switch_debounce_ticks)
+}
+
+/// Replay a recording through the same controller and compare every command and state.
+pub fn verify(rec: &Recording) -> Result<VerifyReport, String> {
+    let mut ctl = controller_for(&rec.info)?;
+    let n = rec.sensor.len().min(rec.input.len()).min(rec.command.len()).min(rec.state.len());
+    for i in 0..n {
+        let s = &rec.sensor[i];
+        let tick = s.stamp.tick;
+        let ev = rec.events.get(&tick).copied().unwrap_or(EventFrame { stamp: s.stamp, ..Default::default() });
+        let cmd = *ctl.tick(s, &rec.input[i], &ev);
+        let diff = |topic: &str, d: Option<(String, String, String)>| {
+            d.map(|(field, recorded, replayed)| Divergence { tick, topic: topic.into(), field, recorded, replayed })
+        };
+        if let Some(d) = diff("/command", first_difference(&rec.command[i], &cmd)) {
+            return Ok(VerifyReport { ticks: i as u64, divergence: Some(d), truncated: rec.truncated.clone() });
+        }
+        if let Some(d) = diff("/state", first_difference(&rec.state[i], &ctl.state)) {
+            return Ok(VerifyReport { ticks: i as u64, divergence: Some(d), truncated: rec.truncated.clone() });
+        }
+    }
+    Ok(VerifyReport { ticks: n as u64, divergence: None, truncated: rec.truncated.clone() })
+}
+
+/// The run's metrics from a recording, plus its loop statistics.
+pub fn report(rec: &Recording) -> BTreeMap<String, f64> {
+    let mut m = Metrics::new();
+    let dt = match (rec.sensor.first(), rec.sensor.get(1)) {
+        (Some(a), Some(b)) => (b.stamp.time_ns - a.stamp.time_ns) as f64 * 1e-9,
+        _ => 1e-3,
+    };
+    for (i, s) in rec.state.iter().enumerate() {
+        m.update(s, rec.truth.get(i), dt);
+    }
+    let mut out = m.finish();
+    let last = rec.stats.last().copied().unwrap_or_default();
+    out.insert("deadline_misses".into(), last.deadline_misses as f64);
+    out.insert("record_drops".into(), last.record_drops as f64);
+    out.insert("tick_max_us".into(), last.max_ns as f64 * 1e-3);
+    out.insert("ticks".into(), rec.state.len() as f64);
+    out.insert("events".into(), rec.events.values().map(|e| e.count as f64).sum());
+    out
+}

@@ -1,0 +1,344 @@
+//! Scenarios (`assets/scenarios/*.toml`): a scene, the robot's configuration, a scripted
+//! user (3D input, head-switch presses, mode and other requests, by time), pushes on the
+//! hand, and expectations on the run's metrics. Run in lockstep as fast as possible; the
+//! same scenario and seed give the same recording, bit for bit.
+
+use crate::backend::{Backend, SimBackend};
+use crate::config::EdanConfig;
+use crate::controller::{Controller, HardwareInfo};
+use crate::messages::*;
+use crate::metrics::Metrics;
+use crate::record::{RecordSummary, Recorder, RunInfo, TickRecord};
+use edan_hw::{InputFrame, SensorFrame};
+use edan_model::{Model, edan};
+use edan_sim::scene::Scene;
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// One scripted step: at time `at`, any of the fields that are given.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Step {
+    /// Time, s.
+    pub at: f64,
+    /// Request a mode (`hold`, `manual-arm`, `manual-base`, `whole-body`, `following`).
+    pub mode: Option<String>,
+    /// The 3D input's axes from now on, normalized.
+    pub axes: Option<[f64; 3]>,
+    /// Press the head switch (the contact closes for 100 ms).
+    pub press: Option<bool>,
+    /// Another request: `estop`, `reset`, `grasp`, `release`, `task-door`, `task-cancel`.
+    pub event: Option<String>,
+}
+
+/// A push on the hand, in the chair frame C, N.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Push {
+    /// Start, s.
+    pub from: f64,
+    /// End, s.
+    pub to: f64,
+    /// Force in C's axes, N.
+    pub force: [f64; 3],
+}
+
+/// An expectation on a metric.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Expect {
+    /// Metric name (see `edan report`).
+    pub metric: String,
+    /// Smallest allowed value.
+    pub min: Option<f64>,
+    /// Largest allowed value.
+    pub max: Option<f64>,
+}
+
+/// A scenario file.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Name.
+    pub name: String,
+    /// What it shows.
+    #[serde(default)]
+    pub description: String,
+    /// Scene file, relative to the scenario.
+    pub scene: String,
+    /// Configuration file, relative to the scenario (default: the packaged `assets/edan.toml`).
+    pub config: Option<String>,
+    /// Simulated duration, s.
+    pub duration: f64,
+    /// Seed (overrides the scene's; `--seed` overrides this).
+    pub seed: Option<u64>,
+    /// The scripted user.
+    #[serde(default)]
+    pub script: Vec<Step>,
+    /// Pushes on the hand.
+    #[serde(default)]
+    pub push: Vec<Push>,
+    /// Expectations.
+    #[serde(default)]
+    pub expect: Vec<Expect>,
+}
+
+/// A loaded scenario: the file, its scene and configuration, all validated.
+#[derive(Clone, Debug)]
+pub struct LoadedScenario {
+    /// The scenario.
+    pub scenario: Scenario,
+    /// Its text.
+    pub text: String,
+    /// Path.
+    pub path: PathBuf,
+    /// The scene.
+    pub scene: Scene,
+    /// The scene's text.
+    pub scene_text: String,
+    /// The scene's path.
+    pub scene_path: PathBuf,
+    /// The configuration.
+    pub config: EdanConfig,
+    /// Events of the script, resolved to ticks: (tick, event).
+    events: Vec<(u64, Event)>,
+}
+
+fn event_named(name: &str) -> Option<Event> {
+    Some(match name {
+        "estop" => Event::new(EventKind::Estop, 0),
+        "reset" => Event::new(EventKind::Reset, 0),
+        "grasp" => Event::new(EventKind::Grasp, 1),
+        "release" => Event::new(EventKind::Grasp, 0),
+        "task-door" => Event::new(EventKind::TaskStart, 1),
+        "task-cancel" => Event::new(EventKind::TaskCancel, 0),
+        _ => return None,
+    })
+}
+
+impl LoadedScenario {
+    /// Read and check a scenario, its scene and configuration; errors name the file and key.
+    pub fn load(path: impl AsRef<Path>) -> Result<LoadedScenario, String> {
+        let path = path.as_ref();
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{p}: {e}"))?;
+        Self::parse(&text, path)
+    }
+
+    /// Parse scenario text as if read from `path` (relative paths resolve against it).
+    pub fn parse(text: &str, path: &Path) -> Result<LoadedScenario, String> {
+        let p = path.display().to_string();
+        let sc: Scenario = toml::from_str(text).map_err(|e| format!("{p}: {e}"))?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        if !(sc.duration.is_finite() && sc.duration > 0.0 && sc.duration <= 3600.0) {
+            return Err(format!("{p}: duration = {}: expected a time in (0, 3600] s", sc.duration));
+        }
+        let config = match &sc.config {
+            Some(c) => EdanConfig::load(dir.join(c)),
+            None => EdanConfig::load(crate::config::default_config_path()),
+        }
+        .map_err(|e| e.to_string())?;
+        let scene_path = dir.join(&sc.scene);
+        let scene_text = std::fs::read_to_string(&scene_path).map_err(|e| format!("{p}: scene = {:?}: {e}", sc.scene))?;
+        let scene = Scene::load(&scene_path).map_err(|e| e.to_string())?;
+        if (scene.sim.dt * 1e9).round() as u64 != config.daemon.period_ns {
+            return Err(format!("{p}: the scene's sim.dt ({} s) differs from the configuration's daemon.period_ns ({} ns)", scene.sim.dt, config.daemon.period_ns));
+        }
+        let dt = config.dt();
+        let mut events = Vec::new();
+        for (i, s) in sc.script.iter().enumerate() {
+            let key = |k: &str| format!("{p}: script[{i}].{k}");
+            if !(s.at.is_finite() && s.at >= 0.0 && s.at <= sc.duration) {
+                return Err(format!("{} = {}: expected a time in [0, duration]", key("at"), s.at));
+            }
+            if i > 0 && s.at < sc.script[i - 1].at {
+                return Err(format!("{} = {}: steps must be in time order", key("at"), s.at));
+            }
+            let tick = (s.at / dt).round() as u64;
+            if let Some(m) = &s.mode {
+                let mode = Mode::from_name(m).ok_or_else(|| {
+                    format!("{} = {m:?}: expected one of {}", key("mode"), Mode::ALL.iter().map(|(_, n)| *n).collect::<Vec<_>>().join(", "))
+                })?;
+                events.push((tick, Event::new(EventKind::SetMode, mode as u8)));
+            }
+            if let Some(a) = &s.axes {
+                if !a.iter().all(|x| x.is_finite() && x.abs() <= 1.0) {
+                    return Err(format!("{} = {a:?}: expected three normalized values in [-1, 1]", key("axes")));
+                }
+            }
+            if let Some(e) = &s.event {
+                let ev = event_named(e)
+                    .ok_or_else(|| format!("{} = {e:?}: expected estop, reset, grasp, release, task-door or task-cancel", key("event")))?;
+                events.push((tick, ev));
+            }
+        }
+        for (i, pu) in sc.push.iter().enumerate() {
+            if !(pu.from.is_finite() && pu.to.is_finite() && pu.from < pu.to && pu.force.iter().all(|f| f.is_finite() && f.abs() <= 500.0)) {
+                return Err(format!("{p}: push[{i}]: expected from < to and forces within ±500 N"));
+            }
+        }
+        for (i, e) in sc.expect.iter().enumerate() {
+            if !Metrics::NAMES.contains(&e.metric.as_str()) {
+                return Err(format!("{p}: expect[{i}].metric = {:?}: unknown; known metrics: {}", e.metric, Metrics::NAMES.join(", ")));
+            }
+            if e.min.is_none() && e.max.is_none() {
+                return Err(format!("{p}: expect[{i}]: give min, max or both"));
+            }
+        }
+        Ok(LoadedScenario { scenario: sc, text: text.to_string(), path: path.to_path_buf(), scene, scene_text, scene_path, config, events })
+    }
+
+    /// The seed used: `seed` if given, else the scenario's, else the scene's.
+    pub fn seed(&self, seed: Option<u64>) -> u64 {
+        seed.or(self.scenario.seed).unwrap_or(self.scene.sim.seed)
+    }
+}
+
+/// One expectation's verdict.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Check {
+    /// Metric.
+    pub metric: String,
+    /// Measured.
+    pub value: f64,
+    /// Bounds.
+    pub min: Option<f64>,
+    /// Bounds.
+    pub max: Option<f64>,
+    /// Held.
+    pub passed: bool,
+}
+
+/// The outcome of a run.
+#[derive(Clone, Debug)]
+pub struct RunOutcome {
+    /// Scenario name.
+    pub name: String,
+    /// Seed used.
+    pub seed: u64,
+    /// Ticks run.
+    pub ticks: u64,
+    /// Metrics.
+    pub metrics: BTreeMap<String, f64>,
+    /// Expectations.
+    pub checks: Vec<Check>,
+    /// All expectations held.
+    pub passed: bool,
+    /// The recording, if any.
+    pub record: Option<RecordSummary>,
+    /// Wall-clock duration of the run, s.
+    pub wall_secs: f64,
+}
+
+/// Build the arm model for a configuration and scene.
+pub fn arm_model(scene: &Scene) -> Result<Model, String> {
+    Model::from_urdf_file_with(scene.urdf_path(), &edan::arm_options()).map_err(|e| e.to_string())
+}
+
+/// Run `sc` with `seed`, recording to `record` if given; `progress` is called with the
+/// fraction done about a hundred times.
+pub fn run(sc: &LoadedScenario, seed: Option<u64>, record: Option<&Path>, progress: &mut dyn FnMut(f64)) -> Result<RunOutcome, String> {
+    let t0 = std::time::Instant::now();
+    let seed = sc.seed(seed);
+    let cfg = &sc.config;
+    let hw = HardwareInfo::from_scene(&sc.scene);
+    let mut ctl = Controller::new(arm_model(&sc.scene)?, cfg.control, hw, cfg.daemon.head_switch_debounce_ticks)?;
+    let mut be = SimBackend::new(sc.scene.clone(), seed)?;
+    let info = RunInfo {
+        clock: "lockstep".into(),
+        config_toml: cfg.text.clone(),
+        scene_toml: sc.scene_text.clone(),
+        scene_path: sc.scene_path.display().to_string(),
+        scenario_toml: sc.text.clone(),
+        seed,
+        backend: "sim".into(),
+    };
+    let mut rec = match record {
+        Some(p) => Some(Recorder::start(p, &info, cfg.daemon.record_queue, true, cfg.daemon.viz_rate_hz)?),
+        None => None,
+    };
+    let dt = cfg.dt();
+    let n = (sc.scenario.duration / dt).round() as u64;
+    let mut metrics = Metrics::new();
+    let (mut sensor, mut input) = (SensorFrame::default(), InputFrame::default());
+    let mut next_event = 0;
+    let mut step_i = 0;
+    let mut axes = [0.0; 3];
+    let mut press_until = 0u64;
+    let mut stats = LoopStats::default();
+    for k in 0..n {
+        // The scripted user acts on the devices at this tick.
+        let t = k as f64 * dt;
+        while step_i < sc.scenario.script.len() && (sc.scenario.script[step_i].at / dt).round() as u64 <= k {
+            let s = &sc.scenario.script[step_i];
+            if let Some(a) = s.axes {
+                axes = a;
+            }
+            if s.press == Some(true) {
+                press_until = k + (0.1 / dt).round() as u64;
+            }
+            step_i += 1;
+        }
+        be.robot.set_input(axes);
+        be.robot.set_head_switch(k < press_until);
+        let theta = be.robot.sim.ground_truth().chair[2];
+        be.hand_force = [0.0; 3];
+        for pu in &sc.scenario.push {
+            if t >= pu.from && t < pu.to {
+                let (s, c) = theta.sin_cos();
+                be.hand_force = [c * pu.force[0] - s * pu.force[1], s * pu.force[0] + c * pu.force[1], pu.force[2]];
+            }
+        }
+        let tick_start = std::time::Instant::now();
+        be.read(&mut sensor, &mut input)?;
+        let mut events = EventFrame { stamp: sensor.stamp, ..Default::default() };
+        while next_event < sc.events.len() && sc.events[next_event].0 <= k {
+            let e = sc.events[next_event].1;
+            // As the daemon does: only accepted events enter the tick.
+            if ctl.validate(&e).is_ok() {
+                events.push(e);
+            }
+            next_event += 1;
+        }
+        let cmd = *ctl.tick(&sensor, &input, &events);
+        be.write(&cmd)?;
+        let truth = be.ground_truth();
+        let ns = tick_start.elapsed().as_nanos() as u64;
+        stats.ticks += 1;
+        stats.last_ns = ns;
+        stats.max_ns = stats.max_ns.max(ns);
+        stats.stamp = sensor.stamp;
+        metrics.update(&ctl.state, truth.as_ref(), dt);
+        if let Some(r) = rec.as_mut() {
+            let st = if k % 100 == 0 { Some(stats) } else { None };
+            r.push(&TickRecord { sensor, input, events, command: cmd, state: ctl.state, truth, stats: st });
+        }
+        be.step();
+        if k % (n / 100).max(1) == 0 {
+            progress(k as f64 / n as f64);
+        }
+    }
+    progress(1.0);
+    let record = match rec {
+        Some(r) => Some(r.finish()?),
+        None => None,
+    };
+    let metrics = metrics.finish();
+    let mut checks = Vec::new();
+    for e in &sc.scenario.expect {
+        let value = metrics.get(&e.metric).copied().unwrap_or(f64::NAN);
+        let passed = value.is_finite() && e.min.is_none_or(|m| value >= m) && e.max.is_none_or(|m| value <= m);
+        checks.push(Check { metric: e.metric.clone(), value, min: e.min, max: e.max, passed });
+    }
+    Ok(RunOutcome {
+        name: sc.scenario.name.clone(),
+        seed,
+        ticks: n,
+        passed: checks.iter().all(|c| c.passed),
+        metrics,
+        checks,
+        record,
+        wall_secs: t0.elapsed().as_secs_f64(),
+    })
+}

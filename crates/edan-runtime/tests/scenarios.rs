@@ -1,0 +1,127 @@
+//! The packaged scenarios run through the composed controller on the simulated EDAN and meet
+//! their expectations; the same scenario and seed give identical payloads on every channel
+//! (except `/loop`, which measures the machine); replay reproduces every command and state
+//! bit for bit and finds a planted divergence; bad scenario files name the key.
+
+use edan_runtime::replay;
+use edan_runtime::scenario::{self, LoadedScenario};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+fn asset(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets").join(rel)
+}
+
+/// A file in the temp dir, unique to this process and name (tests run in parallel).
+fn tmp(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("edan-test-{}-{name}", std::process::id()))
+}
+
+fn payloads(path: &Path) -> BTreeMap<String, Vec<Vec<u8>>> {
+    let buf = std::fs::read(path).unwrap();
+    let mut out: BTreeMap<String, Vec<Vec<u8>>> = BTreeMap::new();
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        let m = m.unwrap();
+        out.entry(m.channel.topic.clone()).or_default().push(m.data.to_vec());
+    }
+    out
+}
+
+#[test]
+fn packaged_scenarios_meet_their_expectations() {
+    for name in ["manual_drive", "whole_body_reach", "following"] {
+        let sc = LoadedScenario::load(asset(&format!("scenarios/{name}.toml"))).unwrap();
+        let out = scenario::run(&sc, None, None, &mut |_| {}).unwrap();
+        for c in &out.checks {
+            println!("{name}: {} = {:.5} ({})", c.metric, c.value, if c.passed { "ok" } else { "FAIL" });
+        }
+        assert!(out.passed, "{name} failed its expectations");
+    }
+}
+
+#[test]
+fn same_seed_same_payloads_and_replay_is_bit_exact() {
+    let sc = LoadedScenario::load(asset("scenarios/manual_drive.toml")).unwrap();
+    let (a, b, c) = (tmp("a.mcap"), tmp("b.mcap"), tmp("c.mcap"));
+    scenario::run(&sc, Some(3), Some(&a), &mut |_| {}).unwrap();
+    scenario::run(&sc, Some(3), Some(&b), &mut |_| {}).unwrap();
+    scenario::run(&sc, Some(4), Some(&c), &mut |_| {}).unwrap();
+    let (pa, pb, pc) = (payloads(&a), payloads(&b), payloads(&c));
+    assert_eq!(pa.keys().collect::<Vec<_>>(), pb.keys().collect::<Vec<_>>());
+    for (topic, msgs) in &pa {
+        if topic == "/loop" {
+            continue;
+        }
+        assert_eq!(msgs.len(), pb[topic].len(), "{topic}: message count");
+        assert!(msgs == &pb[topic], "{topic}: payloads differ between two runs with the same seed");
+    }
+    assert!(pa["/sensor"].len() == 12_000 && pa["/command"].len() == 12_000);
+    assert!(pa["/sensor"] != pc["/sensor"], "another seed gives other sensor noise");
+
+    let rec = replay::read(&a).unwrap();
+    assert!(rec.finished && rec.truncated.is_none());
+    let r = replay::verify(&rec).unwrap();
+    assert_eq!(r.ticks, 12_000);
+    assert!(r.divergence.is_none(), "{:?}", r.divergence);
+
+    // A planted one-ulp change in one recorded command is found, at its tick and field.
+    let mut bad = rec.clone();
+    bad.command[5000].arm.tau[2] = f64::from_bits(bad.command[5000].arm.tau[2].to_bits() + 1);
+    let d = replay::verify(&bad).unwrap().divergence.expect("a divergence");
+    assert_eq!((d.tick, d.topic.as_str(), d.field.as_str()), (5000, "/command", "arm_tau[2]"));
+    // So is an input that differs from what the controller saw.
+    let mut bad = rec.clone();
+    bad.input[7000].axes[0] += 0.5;
+    let d = replay::verify(&bad).unwrap().divergence.expect("a divergence");
+    assert_eq!(d.tick, 7000);
+    for p in [a, b, c] {
+        std::fs::remove_file(p).ok();
+    }
+}
+
+#[test]
+fn a_truncated_recording_reads_to_its_last_complete_chunk() {
+    let sc = LoadedScenario::load(asset("scenarios/following.toml")).unwrap();
+    let p = tmp("t.mcap");
+    scenario::run(&sc, None, Some(&p), &mut |_| {}).unwrap();
+    let full = std::fs::read(&p).unwrap();
+    let cut = tmp("cut.mcap");
+    std::fs::write(&cut, &full[..full.len() * 6 / 10]).unwrap();
+    let rec = replay::read(&cut).unwrap();
+    assert!(!rec.finished && rec.truncated.is_some());
+    let n = rec.state.len();
+    assert!(n > 3000 && n < 9000, "{n} ticks survive");
+    let r = replay::verify(&rec).unwrap();
+    assert!(r.divergence.is_none() && r.ticks as usize >= n - 1);
+    let e = replay::read(&tmp("nope.mcap")).unwrap_err();
+    assert!(e.contains("nope.mcap"), "{e}");
+    std::fs::write(tmp("garbage.mcap"), b"this is not a recording").unwrap();
+    let e = replay::read(&tmp("garbage.mcap")).unwrap_err();
+    assert!(e.contains("not an MCAP file"), "{e}");
+    for n in ["t.mcap", "cut.mcap", "garbage.mcap"] {
+        std::fs::remove_file(tmp(n)).ok();
+    }
+}
+
+#[test]
+fn bad_scenarios_name_the_key() {
+    let base = std::fs::read_to_string(asset("scenarios/manual_drive.toml")).unwrap();
+    let path = asset("scenarios/x.toml");
+    let err = |text: &str| LoadedScenario::parse(text, &path).unwrap_err();
+    let e = err(&base.replace("mode = \"manual-base\"", "mode = \"turbo\""));
+    assert!(e.contains("script[0].mode") && e.contains("turbo"), "{e}");
+    let e = err(&base.replace("axes = [0.6, 0.0, 0.0]", "axes = [nan, 0.0, 0.0]"));
+    assert!(e.contains("script[1].axes"), "{e}");
+    let e = err(&base.replace("metric = \"fault\"", "metric = \"happiness\""));
+    assert!(e.contains("expect[5].metric") && e.contains("happiness"), "{e}");
+    let e = err(&base.replace("duration = 12.0", "duration = -1"));
+    assert!(e.contains("duration"), "{e}");
+    let e = err(&base.replace("duration = 12.0", "duration = 12.0\nspeed = 3"));
+    assert!(e.contains("speed"), "{e}");
+    let e = err(&base.replace("at = 11.0", "at = 1.0"));
+    assert!(e.contains("time order"), "{e}");
+    let e = err(&base.replace("open_floor.toml", "missing.toml"));
+    assert!(e.contains("missing.toml"), "{e}");
+    let e = err(&base.replace("event = \"estop\"", "event = \"explode\""));
+    assert!(e.contains("script[7].event"), "{e}");
+}
