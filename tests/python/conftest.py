@@ -37,3 +37,12 @@ def run_example(name, payload, package="edan-model"):
 @pytest.fixture(scope="session")
 def urdf():
     return str(URDF)
+
+
+def edan_binary():
+    """target/release/edan, built by `cargo test --release --workspace` (edan-cli's
+    integration tests need it); rebuilt here if missing."""
+    exe = ROOT / "target" / "release" / "edan"
+    if not exe.exists():
+        subprocess.run(["cargo", "build", "--release", "-q", "-p", "edan-cli", "--locked"], cwd=ROOT, check=True)
+    return str(exe)

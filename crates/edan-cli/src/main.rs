@@ -78,7 +78,9 @@ enum Cmd {
 #[derive(Subcommand)]
 enum SimCmd {
     /// Run a scenario in lockstep as fast as possible; exit 0 only if its expectations hold.
-    #[command(after_help = "Examples:\n  edan sim run assets/scenarios/following.toml\n  edan sim run assets/scenarios/manual_drive.toml --seed 7 --record drive.mcap --json")]
+    #[command(
+        after_help = "Examples:\n  edan sim run assets/scenarios/following.toml\n  edan sim run assets/scenarios/manual_drive.toml --seed 7 --record drive.mcap --json"
+    )]
     Run {
         /// Scenario file.
         scenario: PathBuf,

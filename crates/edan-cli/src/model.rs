@@ -76,4 +76,3 @@ pub fn model_cmd(urdf: Option<PathBuf>, q: Option<Vec<f64>>, as_json: bool) -> R
     println!("  M diagonal: {:?}", data.m.diagonal().iter().map(|x| (x * 1e4).round() / 1e4).collect::<Vec<_>>());
     Ok(())
 }
-

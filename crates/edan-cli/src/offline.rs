@@ -57,7 +57,15 @@ pub fn sim_run(path: &Path, seed: Option<u64>, record: Option<PathBuf>, no_recor
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!("scenario {} (seed {}): {} ticks, {:.1} s simulated in {:.1} s ({:.1}x real time)", out.name, out.seed, out.ticks, sim_secs, out.wall_secs, sim_secs / out.wall_secs);
+        println!(
+            "scenario {} (seed {}): {} ticks, {:.1} s simulated in {:.1} s ({:.1}x real time)",
+            out.name,
+            out.seed,
+            out.ticks,
+            sim_secs,
+            out.wall_secs,
+            sim_secs / out.wall_secs
+        );
         for c in &out.checks {
             let b = match (c.min, c.max) {
                 (Some(a), Some(b)) => format!("in [{a}, {b}]"),
@@ -92,7 +100,10 @@ pub fn replay(path: &Path, verify: bool, as_json: bool) -> Result<ExitCode> {
     }
     let r = replay::verify(&rec).map_err(|e| anyhow!(e))?;
     if as_json {
-        let d = r.divergence.as_ref().map(|d| json!({"tick": d.tick, "topic": d.topic, "field": d.field, "recorded": d.recorded, "replayed": d.replayed}));
+        let d = r
+            .divergence
+            .as_ref()
+            .map(|d| json!({"tick": d.tick, "topic": d.topic, "field": d.field, "recorded": d.recorded, "replayed": d.replayed}));
         println!("{}", json!({"ticks": r.ticks, "identical": r.divergence.is_none(), "divergence": d, "truncated": r.truncated}));
     } else {
         match &r.divergence {
@@ -127,7 +138,14 @@ pub fn report(path: &Path, as_json: bool) -> Result<ExitCode> {
             }))?
         );
     } else {
-        println!("{} ({} clock, backend {}, seed {}{})", path.display(), rec.info.clock, rec.info.backend, rec.info.seed, if rec.finished { "" } else { ", unfinished" });
+        println!(
+            "{} ({} clock, backend {}, seed {}{})",
+            path.display(),
+            rec.info.clock,
+            rec.info.backend,
+            rec.info.seed,
+            if rec.finished { "" } else { ", unfinished" }
+        );
         println!("  channels:");
         for (k, v) in &channels {
             println!("    {k:<14} {v:>9} messages");

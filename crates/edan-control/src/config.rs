@@ -111,7 +111,11 @@ impl ControlConfig {
         nonneg("safety.user_distance_min", s.user_distance_min)?;
         pos("safety.gamma", s.gamma)?;
         if s.gamma * s.eta_max[0] > s.accel_max[0] {
-            return err("safety.gamma", s.gamma, "gamma · safety.eta_max[0] ≤ safety.accel_max[0] (the barrier's stop needs no more deceleration than allowed)");
+            return err(
+                "safety.gamma",
+                s.gamma,
+                "gamma · safety.eta_max[0] ≤ safety.accel_max[0] (the barrier's stop needs no more deceleration than allowed)",
+            );
         }
         if a.eta_max[0] > s.eta_max[0] || a.eta_max[1] > s.eta_max[1] {
             return err("admittance.eta_max[0]", a.eta_max[0], "at most safety.eta_max");

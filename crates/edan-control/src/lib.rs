@@ -15,8 +15,8 @@ pub mod safety;
 pub mod velocity_control;
 
 pub use admittance::{Admittance, AdmittanceConfig};
-pub use config::{ConfigError, ControlConfig, FollowingConfig};
 pub use boundaries::{BoundaryConfig, h1, h2, platform_wrench};
+pub use config::{ConfigError, ControlConfig, FollowingConfig};
 pub use estimation::WheelVelocity;
 pub use impedance::{ImpedanceConfig, ImpedanceTarget, WholeBodyImpedance};
 pub use manual::{ManualCommand, ManualConfig, ManualMode, ManualTarget, integrate_target};

@@ -48,6 +48,9 @@ pub struct SafetyFilter {
     a_vals: Vec<f64>,
     /// Last output.
     pub eta: [f64; 2],
+    /// Always solve with clarabel, even when the closed form applies (for tests comparing
+    /// the two).
+    pub always_solve: bool,
 }
 
 const ROWS: usize = 9;
@@ -71,7 +74,7 @@ impl SafetyFilter {
             .map_err(|e| format!("{e:?}"))?;
         let solver = DefaultSolver::new(&p, &[0.0, 0.0], &a, &[1.0; ROWS], &[SupportedConeT::NonnegativeConeT(ROWS)], settings)
             .map_err(|e| format!("clarabel setup: {e}"))?;
-        Ok(SafetyFilter { cfg, solver, q: vec![0.0; 2], b: vec![0.0; ROWS], a_vals: a.nzval.clone(), eta: [0.0; 2] })
+        Ok(SafetyFilter { cfg, solver, q: vec![0.0; 2], b: vec![0.0; ROWS], a_vals: a.nzval.clone(), eta: [0.0; 2], always_solve: false })
     }
 
     fn a_matrix(barrier: [f64; 2]) -> CscMatrix<f64> {
@@ -128,9 +131,23 @@ impl SafetyFilter {
         // Fast path: a command that already satisfies every constraint passes without a
         // solve (clarabel's solve allocates once, in its timers' reset; see the issue notes).
         let rows = [eta_d[0], -eta_d[0], eta_d[1], -eta_d[1], eta_d[0], -eta_d[0], eta_d[1], -eta_d[1], -a0 * eta_d[0] - a1 * eta_d[1]];
-        if rows.iter().zip(&b).all(|(lhs, rhs)| *lhs <= *rhs) {
+        if !self.always_solve && rows.iter().zip(&b).all(|(lhs, rhs)| *lhs <= *rhs) {
             self.eta = eta_d;
             return (eta_d, FilterOutcome::Unchanged);
+        }
+        // Closed form: with P = I, the QP restricted to the box rows (velocity and rate
+        // limits) is solved by clamping each axis to the intersection of its intervals. If
+        // that point also satisfies the barrier row, it is the optimum of the full QP (a
+        // feasible minimizer of a relaxation). Clarabel is needed only when the barrier binds.
+        let lo = [(-b[1]).max(-b[5]), (-b[3]).max(-b[7])];
+        let hi = [b[0].min(b[4]), b[2].min(b[6])];
+        if !self.always_solve && lo[0] <= hi[0] && lo[1] <= hi[1] {
+            let x = [eta_d[0].clamp(lo[0], hi[0]), eta_d[1].clamp(lo[1], hi[1])];
+            if -a0 * x[0] - a1 * x[1] <= b[8] {
+                self.eta = x;
+                let changed = (x[0] - eta_d[0]).abs() > 1e-5 || (x[1] - eta_d[1]).abs() > 1e-5;
+                return (x, if changed { FilterOutcome::Modified } else { FilterOutcome::Unchanged });
+            }
         }
         self.b.copy_from_slice(&b);
         self.q[0] = -eta_d[0];

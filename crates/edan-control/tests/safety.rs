@@ -30,6 +30,36 @@ fn velocity_and_acceleration_limits_hold() {
 }
 
 #[test]
+fn the_closed_form_equals_the_clarabel_solution() {
+    // Oracle: the same QP solved by clarabel (always_solve) on random commands, previous
+    // commands and hand positions, held or not.
+    let (mut fast, mut qp) = (filter(), filter());
+    qp.always_solve = true;
+    let mut seed = 12345u64;
+    let mut rnd = |a: f64, b: f64| {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        a + (b - a) * ((seed >> 11) as f64 / (1u64 << 53) as f64)
+    };
+    let (mut modified, mut solved) = (0, 0);
+    for _ in 0..2000 {
+        let eta_d = [rnd(-1.5, 1.5), rnd(-2.0, 2.0)];
+        let prev = [rnd(-0.8, 0.8), rnd(-1.0, 1.0)];
+        let hand = [rnd(0.0, 0.9), rnd(-0.6, 0.2)];
+        let held = rnd(0.0, 1.0) < 0.5;
+        let dt = rnd(1e-3, 0.05);
+        let (a, oa) = fast.filter(eta_d, prev, hand, [-0.2, 0.0], held, dt);
+        let (b, ob) = qp.filter(eta_d, prev, hand, [-0.2, 0.0], held, dt);
+        if ob == FilterOutcome::Failed {
+            continue;
+        }
+        solved += 1;
+        modified += (oa == FilterOutcome::Modified) as usize;
+        assert!((a[0] - b[0]).abs() < 1e-6 && (a[1] - b[1]).abs() < 1e-6, "{eta_d:?} {prev:?} {hand:?} {held}: {a:?} vs {b:?}");
+    }
+    assert!(solved > 1500 && modified > 500, "{solved} solved, {modified} modified");
+}
+
+#[test]
 fn the_chair_stops_before_the_held_hand_comes_closer_to_the_user_than_the_threshold() {
     // Passing through the door: the hand is held on the door, the chair drives forward,
     // so the user approaches the hand. Simulate the closed loop of the filter alone.

@@ -75,16 +75,25 @@ fn no_allocation_in_the_control_laws_per_tick() {
 }
 
 fn active_safety_qp_solves() {
-    // Known gap: clarabel 0.11's solve() re-creates its timer map (info.reset), one heap
-    // allocation per solve. Counted here so that a change either way is noticed.
     let mut safety =
         SafetyFilter::new(SafetyConfig { eta_max: [0.8, 1.0], accel_max: [1.0, 2.0], user_distance_min: 0.3, gamma: 1.2 }).unwrap();
-    safety.filter([3.0, 0.0], [0.0, 0.0], [0.8, -0.3], [-0.2, 0.0], false, 1e-3);
+    // Velocity and rate limits active: the closed form (clamp), no solve, no allocation.
     let before = ALLOCS.load(Ordering::SeqCst);
     for _ in 0..100 {
         let (_, o) = safety.filter([3.0, 0.0], [0.0, 0.0], [0.8, -0.3], [-0.2, 0.0], false, 1e-3);
         assert_eq!(o, FilterOutcome::Modified);
     }
+    assert_eq!(ALLOCS.load(Ordering::SeqCst) - before, 0, "box-limited commands allocate nothing");
+    // The user-distance barrier binding (hand held 0.4 m from the user, chair driving at
+    // it): clarabel solves. Known gap: clarabel 0.11's solve() re-creates its timer map
+    // (info.reset), one heap allocation per solve. Counted so that a change is noticed.
+    safety.filter([0.5, 0.0], [0.12, 0.0], [0.2, 0.0], [-0.2, 0.0], true, 1e-3);
+    let before = ALLOCS.load(Ordering::SeqCst);
+    for _ in 0..100 {
+        let (eta, o) = safety.filter([0.5, 0.0], [0.12, 0.0], [0.2, 0.0], [-0.2, 0.0], true, 1e-3);
+        assert_eq!(o, FilterOutcome::Modified);
+        assert!((eta[0] - 0.12).abs() < 1e-6, "{eta:?}");
+    }
     let n = ALLOCS.load(Ordering::SeqCst) - before;
-    assert!(n <= 100, "{n} allocations in 100 active solves");
+    assert!(n <= 100, "{n} allocations in 100 barrier-active solves");
 }

@@ -12,8 +12,7 @@ pub const DEPTH_MAX_PIXELS: usize = 640 * 480;
 
 /// When a sample belongs: the control tick and the time in nanoseconds since start
 /// (simulated time in lockstep, monotonic clock on hardware).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-#[derive(ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
 #[type_name("edan::Stamp")]
 #[repr(C)]
 pub struct Stamp {
@@ -35,8 +34,7 @@ impl Stamp {
 }
 
 /// Raw wheel encoder counters (wrapping 32-bit), `φ1` right and `φ2` left.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-#[derive(ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[type_name("edan::EncoderFrame")]
 #[repr(C)]
 pub struct EncoderFrame {
@@ -48,8 +46,7 @@ pub struct EncoderFrame {
 
 /// Volts written to the chair's analog joystick port: axis 0 forward, axis 1 turn (left
 /// positive).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-#[derive(ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[type_name("edan::AnalogCommand")]
 #[repr(C)]
 pub struct AnalogCommand {
@@ -70,8 +67,7 @@ pub mod arm_status {
 }
 
 /// Measured arm state: link-side angles, velocities and joint torque sensors.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-#[derive(ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[type_name("edan::ArmState")]
 #[repr(C)]
 pub struct ArmState {
@@ -90,8 +86,7 @@ pub struct ArmState {
 }
 
 /// Joint torque command, N·m.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-#[derive(ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[type_name("edan::ArmCommand")]
 #[repr(C)]
 pub struct ArmCommand {
@@ -149,8 +144,7 @@ impl GraspState {
 }
 
 /// Hand command.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-#[derive(ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[type_name("edan::HandCommand")]
 #[repr(C)]
 pub struct HandCommand {
@@ -163,8 +157,7 @@ pub struct HandCommand {
 }
 
 /// Hand state.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-#[derive(ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[type_name("edan::HandState")]
 #[repr(C)]
 pub struct HandState {
@@ -177,8 +170,7 @@ pub struct HandState {
 }
 
 /// A raw digital input (the head switch), before debouncing.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-#[derive(ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[type_name("edan::DigitalInput")]
 #[repr(C)]
 pub struct DigitalInput {
@@ -202,8 +194,7 @@ pub enum InputSource {
 }
 
 /// The 3D velocity input device: three normalized axes in [−1, 1].
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-#[derive(ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[type_name("edan::InputFrame")]
 #[repr(C)]
 pub struct InputFrame {
@@ -220,8 +211,7 @@ pub struct InputFrame {
 }
 
 /// Pinhole intrinsics of a depth image, pixels.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-#[derive(ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[type_name("edan::Intrinsics")]
 #[repr(C)]
 pub struct Intrinsics {
@@ -249,8 +239,7 @@ impl Intrinsics {
 
 /// A depth image (metres along the optical axis z; 0 = no return), row-major, with the
 /// pose of the camera's optical frame K in the chair frame C (column-major 4×4).
-#[derive(Clone, Debug, PartialEq)]
-#[derive(ZeroCopySend)]
+#[derive(Clone, Debug, PartialEq, ZeroCopySend)]
 #[type_name("edan::DepthImage")]
 #[repr(C)]
 pub struct DepthImage {
@@ -283,8 +272,7 @@ impl DepthImage {
 }
 
 /// Everything the backend measures in one tick, sent to the controller.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-#[derive(ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[type_name("edan::SensorFrame")]
 #[repr(C)]
 pub struct SensorFrame {
@@ -301,8 +289,7 @@ pub struct SensorFrame {
 }
 
 /// Everything the controller commands in one tick.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-#[derive(ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[type_name("edan::CommandFrame")]
 #[repr(C)]
 pub struct CommandFrame {

@@ -112,7 +112,8 @@ impl Controller {
     pub fn new(model: Model, cfg: ControlConfig, hw: HardwareInfo, head_debounce_ticks: u32) -> std::result::Result<Controller, String> {
         cfg.validate().map_err(|e| e.to_string())?;
         let frame = |name: &str| model.frame_id(name).map_err(|e| format!("the URDF has no frame `{name}`: {e}"));
-        let (ee, elbow, w, user) = (frame(edan::FRAME_EE)?, frame(edan::FRAME_ELBOW)?, frame(edan::FRAME_ARM_BASE)?, frame(edan::FRAME_USER)?);
+        let (ee, elbow, w, user) =
+            (frame(edan::FRAME_EE)?, frame(edan::FRAME_ELBOW)?, frame(edan::FRAME_ARM_BASE)?, frame(edan::FRAME_USER)?);
         if model.nv() != ARM_DOF {
             return Err(format!("the arm model has {} joints, the frames carry {ARM_DOF}", model.nv()));
         }

@@ -5,9 +5,9 @@
 #![warn(missing_docs)]
 
 pub mod backend;
+pub mod cdr;
 pub mod config;
 pub mod controller;
-pub mod cdr;
 pub mod messages;
 pub mod metrics;
 pub mod record;

@@ -126,7 +126,11 @@ impl Recorder {
     /// Hand one tick over (a copy into the preallocated queue: no allocation).
     pub fn push(&mut self, r: &TickRecord) {
         let Some(tx) = &self.tx else { return };
-        let ok = if self.blocking { tx.send(*r).is_ok() } else { !matches!(tx.try_send(*r), Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_))) };
+        let ok = if self.blocking {
+            tx.send(*r).is_ok()
+        } else {
+            !matches!(tx.try_send(*r), Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)))
+        };
         if !ok {
             self.drops += 1;
         }
@@ -162,7 +166,12 @@ fn tf_json(t_ns: u64, r: &TickRecord) -> String {
     let yaw = |th: f64| [0.0, 0.0, (0.5 * th).sin(), (0.5 * th).cos()];
     let rv = |v: &[f64]| {
         let a = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-        if a < 1e-12 { [0.0, 0.0, 0.0, 1.0] } else { let s = (0.5 * a).sin() / a; [v[0] * s, v[1] * s, v[2] * s, (0.5 * a).cos()] }
+        if a < 1e-12 {
+            [0.0, 0.0, 0.0, 1.0]
+        } else {
+            let s = (0.5 * a).sin() / a;
+            [v[0] * s, v[1] * s, v[2] * s, (0.5 * a).cos()]
+        }
     };
     let s = &r.state;
     let mut v = vec![

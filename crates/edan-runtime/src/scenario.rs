@@ -143,7 +143,10 @@ impl LoadedScenario {
         let scene_text = std::fs::read_to_string(&scene_path).map_err(|e| format!("{p}: scene = {:?}: {e}", sc.scene))?;
         let scene = Scene::load(&scene_path).map_err(|e| e.to_string())?;
         if (scene.sim.dt * 1e9).round() as u64 != config.daemon.period_ns {
-            return Err(format!("{p}: the scene's sim.dt ({} s) differs from the configuration's daemon.period_ns ({} ns)", scene.sim.dt, config.daemon.period_ns));
+            return Err(format!(
+                "{p}: the scene's sim.dt ({} s) differs from the configuration's daemon.period_ns ({} ns)",
+                scene.sim.dt, config.daemon.period_ns
+            ));
         }
         let dt = config.dt();
         let mut events = Vec::new();
@@ -174,7 +177,8 @@ impl LoadedScenario {
             }
         }
         for (i, pu) in sc.push.iter().enumerate() {
-            if !(pu.from.is_finite() && pu.to.is_finite() && pu.from < pu.to && pu.force.iter().all(|f| f.is_finite() && f.abs() <= 500.0)) {
+            if !(pu.from.is_finite() && pu.to.is_finite() && pu.from < pu.to && pu.force.iter().all(|f| f.is_finite() && f.abs() <= 500.0))
+            {
                 return Err(format!("{p}: push[{i}]: expected from < to and forces within ±500 N"));
             }
         }
