@@ -5,8 +5,11 @@
 //! usage or input (a message names what is wrong); 3 no daemon is running on the
 //! namespace; 4 the daemon rejected the request (the reason is printed).
 
+mod client;
+mod daemon_cmd;
 mod model;
 mod offline;
+mod tui;
 
 use clap::{CommandFactory, Parser, Subcommand};
 use std::path::PathBuf;
@@ -20,6 +23,10 @@ struct Cli {
 }
 
 const EXAMPLES: &str = "Examples:
+  edan daemon --record run.mcap &        # the simulated EDAN in the door scene, paced at real time
+  edan status --watch                    # live view
+  edan mode manual-base && edan teleop   # drive the chair from the keyboard
+  edan shutdown
   edan sim run assets/scenarios/whole_body_reach.toml --record run.mcap
   edan replay run.mcap --verify
   edan report run.mcap --json
@@ -40,6 +47,121 @@ enum Cmd {
         /// Machine-readable output.
         #[arg(long)]
         json: bool,
+    },
+    /// Run the whole-body controller at 1 kHz with its iceoryx2 services and recorder.
+    #[command(
+        after_help = "Examples:\n  edan daemon\n  edan daemon --scene assets/scenes/open_floor.toml --record run.mcap\n  edan daemon --realtime --namespace lab\n  edan daemon --pace 0 --max-ticks 10000 --record fast.mcap"
+    )]
+    Daemon {
+        /// Configuration file (default: the packaged assets/edan.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Namespace (overrides the configuration's daemon.namespace).
+        #[arg(long)]
+        namespace: Option<String>,
+        /// Backend.
+        #[arg(long, value_enum, default_value = "sim")]
+        backend: BackendArg,
+        /// Scene of the simulated backend (default: the configuration's daemon.scene).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Record every channel to this MCAP file.
+        #[arg(long)]
+        record: Option<PathBuf>,
+        /// Lockstep clock (the default): tick k from tick k's sensor frame.
+        #[arg(long, conflicts_with = "realtime")]
+        lockstep: bool,
+        /// Wall-clock mode: absolute deadlines, SCHED_FIFO and mlockall when permitted.
+        #[arg(long)]
+        realtime: bool,
+        /// Lockstep pace relative to real time (0: as fast as possible).
+        #[arg(long, default_value_t = 1.0)]
+        pace: f64,
+        /// Stop after this many ticks.
+        #[arg(long)]
+        max_ticks: Option<u64>,
+        /// Seed of the simulated world (default: the scene's).
+        #[arg(long)]
+        seed: Option<u64>,
+    },
+    /// Show the daemon's mode, task, chair and hand, loop statistics and faults.
+    #[command(after_help = "Examples:\n  edan status\n  edan status --json\n  edan status --watch")]
+    Status {
+        #[command(flatten)]
+        ns: Ns,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+        /// Live terminal view (q quits).
+        #[arg(long, conflicts_with = "json")]
+        watch: bool,
+    },
+    /// Switch the operating mode.
+    #[command(after_help = "Examples:\n  edan mode whole-body\n  edan mode hold --json")]
+    Mode {
+        /// hold, manual-arm, manual-base, whole-body or following.
+        #[arg(value_parser = ["hold", "manual-arm", "manual-base", "whole-body", "following"])]
+        mode: String,
+        #[command(flatten)]
+        ns: Ns,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Start or cancel a shared-control task.
+    #[command(after_help = "Examples:\n  edan task door\n  edan task cancel")]
+    Task {
+        /// door or cancel.
+        #[arg(value_parser = ["door", "cancel"])]
+        task: String,
+        #[command(flatten)]
+        ns: Ns,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Press the head switch (toggles what the 3D input drives).
+    Switch {
+        #[command(flatten)]
+        ns: Ns,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Emergency stop: chair to neutral, arm held; latched until `edan reset`.
+    Estop {
+        #[command(flatten)]
+        ns: Ns,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Release an emergency stop or clear a latched fault.
+    Reset {
+        #[command(flatten)]
+        ns: Ns,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Stop the daemon (the robot is brought to its safe state, the recording finished).
+    Shutdown {
+        #[command(flatten)]
+        ns: Ns,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Keyboard teleop in raw mode (key map on screen), or scripted lines with --stdin.
+    #[command(
+        after_help = "Examples:\n  edan teleop\n  printf 'mode manual-base\\naxes 0.5 0 0\\nsleep 2\\nzero\\n' | edan teleop --stdin\n\nLines: axes X Y Z (each in [-1, 1]) | zero | switch | mode NAME | estop | reset | sleep SECONDS"
+    )]
+    Teleop {
+        #[command(flatten)]
+        ns: Ns,
+        /// Read commands from stdin, one per line.
+        #[arg(long)]
+        stdin: bool,
     },
     /// Simulation: run scenarios.
     #[command(subcommand)]
@@ -75,6 +197,21 @@ enum Cmd {
     },
 }
 
+#[derive(clap::Args)]
+struct Ns {
+    /// Namespace of the daemon.
+    #[arg(long, default_value = "edan", env = "EDAN_NAMESPACE")]
+    namespace: String,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum BackendArg {
+    /// The simulator inside the daemon.
+    Sim,
+    /// The simulator as its own process.
+    SimProcess,
+}
+
 #[derive(Subcommand)]
 enum SimCmd {
     /// Run a scenario in lockstep as fast as possible; exit 0 only if its expectations hold.
@@ -103,6 +240,41 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let res = match cli.cmd {
         Cmd::Model { urdf, q, json } => model::model_cmd(urdf, q, json).map(|_| ExitCode::SUCCESS),
+        Cmd::Daemon { config, namespace, backend, scene, record, lockstep: _, realtime, pace, max_ticks, seed } => {
+            daemon_cmd::daemon(config, namespace, matches!(backend, BackendArg::SimProcess), scene, record, realtime, pace, max_ticks, seed)
+        }
+        Cmd::Status { ns, json, watch } => client::status(&ns.namespace, json, watch),
+        Cmd::Mode { mode, ns, json } => {
+            let m = edan_runtime::Mode::from_name(&mode).expect("clap checked the name");
+            client::send(&ns.namespace, edan_runtime::Event::new(edan_runtime::EventKind::SetMode, m as u8), &format!("mode {mode}"), json)
+        }
+        Cmd::Task { task, ns, json } => {
+            let e = if task == "door" {
+                edan_runtime::Event::new(edan_runtime::EventKind::TaskStart, 1)
+            } else {
+                edan_runtime::Event::new(edan_runtime::EventKind::TaskCancel, 0)
+            };
+            client::send(&ns.namespace, e, &format!("task {task}"), json)
+        }
+        Cmd::Switch { ns, json } => {
+            client::send(&ns.namespace, edan_runtime::Event::new(edan_runtime::EventKind::HeadSwitch, 0), "switch", json)
+        }
+        Cmd::Estop { ns, json } => client::send(&ns.namespace, edan_runtime::Event::new(edan_runtime::EventKind::Estop, 0), "estop", json),
+        Cmd::Reset { ns, json } => client::send(&ns.namespace, edan_runtime::Event::new(edan_runtime::EventKind::Reset, 0), "reset", json),
+        Cmd::Shutdown { ns, json } => {
+            client::send(&ns.namespace, edan_runtime::Event::new(edan_runtime::EventKind::Shutdown, 0), "shutdown", json)
+        }
+        Cmd::Teleop { ns, stdin } => {
+            if stdin {
+                client::teleop_stdin(&ns.namespace)
+            } else {
+                match client::connect(&ns.namespace) {
+                    Ok(Ok(c)) => tui::teleop(&c),
+                    Ok(Err(code)) => Ok(code),
+                    Err(e) => Err(e),
+                }
+            }
+        }
         Cmd::Sim(SimCmd::Run { scenario, seed, record, no_record, json }) => offline::sim_run(&scenario, seed, record, no_record, json),
         Cmd::Replay { file, verify, json } => offline::replay(&file, verify, json),
         Cmd::Report { file, json } => offline::report(&file, json),

@@ -18,6 +18,10 @@ pub trait Backend {
     fn step(&mut self);
     /// Ground truth, where the backend knows it.
     fn ground_truth(&self) -> Option<GroundTruthMsg>;
+    /// The in-process simulator, for a scripted user's hands on its devices.
+    fn as_sim(&mut self) -> Option<&mut SimBackend> {
+        None
+    }
 }
 
 /// The simulated EDAN in this process, with the scripted user's hands on its input devices.
@@ -74,6 +78,10 @@ impl Backend for SimBackend {
         self.robot.step();
     }
 
+    fn as_sim(&mut self) -> Option<&mut SimBackend> {
+        Some(self)
+    }
+
     fn ground_truth(&self) -> Option<GroundTruthMsg> {
         let g = self.robot.sim.ground_truth();
         Some(GroundTruthMsg {
@@ -86,6 +94,7 @@ impl Backend for SimBackend {
             handle_angle: g.handle_angle,
             contact_force: g.contact_force,
             latched: g.latched as u8,
+            reserved: [0; 7],
         })
     }
 }

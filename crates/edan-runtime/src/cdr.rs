@@ -5,6 +5,7 @@
 
 use crate::messages::*;
 use edan_hw::{CommandFrame, InputFrame, SensorFrame, Stamp};
+use iceoryx2::prelude::ZeroCopySend;
 
 /// A visitor over a message's fields, in wire order.
 pub trait Visitor {
@@ -345,7 +346,9 @@ impl Fields for LoopStats {
 
 /// The simulator's ground truth at a tick (recorded for metrics; the controller never
 /// reads it).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("edan::GroundTruth")]
+#[repr(C)]
 pub struct GroundTruthMsg {
     /// Stamp.
     pub stamp: Stamp,
@@ -365,6 +368,8 @@ pub struct GroundTruthMsg {
     pub contact_force: f64,
     /// Latch engaged.
     pub latched: u8,
+    /// Padding (zero).
+    pub reserved: [u8; 7],
 }
 
 impl Fields for GroundTruthMsg {

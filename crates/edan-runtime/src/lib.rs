@@ -8,11 +8,14 @@ pub mod backend;
 pub mod cdr;
 pub mod config;
 pub mod controller;
+pub mod daemon;
+pub mod executor;
 pub mod messages;
 pub mod metrics;
 pub mod record;
 pub mod replay;
 pub mod scenario;
+pub mod services;
 
 pub use config::EdanConfig;
 pub use controller::{Controller, HardwareInfo};

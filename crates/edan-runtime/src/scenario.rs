@@ -6,10 +6,10 @@
 use crate::backend::{Backend, SimBackend};
 use crate::config::EdanConfig;
 use crate::controller::{Controller, HardwareInfo};
+use crate::executor::Executor;
 use crate::messages::*;
 use crate::metrics::Metrics;
-use crate::record::{RecordSummary, Recorder, RunInfo, TickRecord};
-use edan_hw::{InputFrame, SensorFrame};
+use crate::record::{RecordSummary, Recorder, RunInfo};
 use edan_model::{Model, edan};
 use edan_sim::scene::Scene;
 use serde::Deserialize;
@@ -247,8 +247,7 @@ pub fn run(sc: &LoadedScenario, seed: Option<u64>, record: Option<&Path>, progre
     let seed = sc.seed(seed);
     let cfg = &sc.config;
     let hw = HardwareInfo::from_scene(&sc.scene);
-    let mut ctl = Controller::new(arm_model(&sc.scene)?, cfg.control, hw, cfg.daemon.head_switch_debounce_ticks)?;
-    let mut be = SimBackend::new(sc.scene.clone(), seed)?;
+    let ctl = Controller::new(arm_model(&sc.scene)?, cfg.control, hw, cfg.daemon.head_switch_debounce_ticks)?;
     let info = RunInfo {
         clock: "lockstep".into(),
         config_toml: cfg.text.clone(),
@@ -258,73 +257,37 @@ pub fn run(sc: &LoadedScenario, seed: Option<u64>, record: Option<&Path>, progre
         seed,
         backend: "sim".into(),
     };
-    let mut rec = match record {
+    let rec = match record {
         Some(p) => Some(Recorder::start(p, &info, cfg.daemon.record_queue, true, cfg.daemon.viz_rate_hz)?),
         None => None,
     };
+    let mut ex = Executor::new(ctl, Box::new(SimBackend::new(sc.scene.clone(), seed)?), rec);
     let dt = cfg.dt();
     let n = (sc.scenario.duration / dt).round() as u64;
     let mut metrics = Metrics::new();
-    let (mut sensor, mut input) = (SensorFrame::default(), InputFrame::default());
     let mut next_event = 0;
     let mut step_i = 0;
-    let mut axes = [0.0; 3];
-    let mut press_until = 0u64;
-    let mut stats = LoopStats::default();
+    let mut user = ScriptedUser::default();
     for k in 0..n {
         // The scripted user acts on the devices at this tick.
-        let t = k as f64 * dt;
-        while step_i < sc.scenario.script.len() && (sc.scenario.script[step_i].at / dt).round() as u64 <= k {
-            let s = &sc.scenario.script[step_i];
-            if let Some(a) = s.axes {
-                axes = a;
-            }
-            if s.press == Some(true) {
-                press_until = k + (0.1 / dt).round() as u64;
-            }
-            step_i += 1;
-        }
-        be.robot.set_input(axes);
-        be.robot.set_head_switch(k < press_until);
-        let theta = be.robot.sim.ground_truth().chair[2];
-        be.hand_force = [0.0; 3];
-        for pu in &sc.scenario.push {
-            if t >= pu.from && t < pu.to {
-                let (s, c) = theta.sin_cos();
-                be.hand_force = [c * pu.force[0] - s * pu.force[1], s * pu.force[0] + c * pu.force[1], pu.force[2]];
-            }
-        }
-        let tick_start = std::time::Instant::now();
-        be.read(&mut sensor, &mut input)?;
-        let mut events = EventFrame { stamp: sensor.stamp, ..Default::default() };
+        user.act(&sc.scenario, k, dt, &mut step_i, &mut ex.backend);
+        let mut events = EventFrame::default();
         while next_event < sc.events.len() && sc.events[next_event].0 <= k {
             let e = sc.events[next_event].1;
             // As the daemon does: only accepted events enter the tick.
-            if ctl.validate(&e).is_ok() {
+            if ex.ctl.validate(&e).is_ok() {
                 events.push(e);
             }
             next_event += 1;
         }
-        let cmd = *ctl.tick(&sensor, &input, &events);
-        be.write(&cmd)?;
-        let truth = be.ground_truth();
-        let ns = tick_start.elapsed().as_nanos() as u64;
-        stats.ticks += 1;
-        stats.last_ns = ns;
-        stats.max_ns = stats.max_ns.max(ns);
-        stats.stamp = sensor.stamp;
-        metrics.update(&ctl.state, truth.as_ref(), dt);
-        if let Some(r) = rec.as_mut() {
-            let st = if k % 100 == 0 { Some(stats) } else { None };
-            r.push(&TickRecord { sensor, input, events, command: cmd, state: ctl.state, truth, stats: st });
-        }
-        be.step();
+        ex.tick(&mut events, None)?;
+        metrics.update(&ex.ctl.state, ex.last.truth.as_ref(), dt);
         if k % (n / 100).max(1) == 0 {
             progress(k as f64 / n as f64);
         }
     }
     progress(1.0);
-    let record = match rec {
+    let record = match ex.recorder.take() {
         Some(r) => Some(r.finish()?),
         None => None,
     };
@@ -345,4 +308,40 @@ pub fn run(sc: &LoadedScenario, seed: Option<u64>, record: Option<&Path>, progre
         record,
         wall_secs: t0.elapsed().as_secs_f64(),
     })
+}
+
+/// The scripted user's hands on the simulated devices: the 3D input's axes, the head
+/// switch contact, pushes on the hand.
+#[derive(Default)]
+pub struct ScriptedUser {
+    axes: [f64; 3],
+    press_until: u64,
+}
+
+impl ScriptedUser {
+    /// Apply the script's device actions due at tick `k` to `backend` (a [`SimBackend`]).
+    pub fn act(&mut self, sc: &Scenario, k: u64, dt: f64, step_i: &mut usize, backend: &mut Box<dyn Backend>) {
+        while *step_i < sc.script.len() && (sc.script[*step_i].at / dt).round() as u64 <= k {
+            let s = &sc.script[*step_i];
+            if let Some(a) = s.axes {
+                self.axes = a;
+            }
+            if s.press == Some(true) {
+                self.press_until = k + (0.1 / dt).round() as u64;
+            }
+            *step_i += 1;
+        }
+        let Some(be) = backend.as_sim() else { return };
+        be.robot.set_input(self.axes);
+        be.robot.set_head_switch(k < self.press_until);
+        let t = k as f64 * dt;
+        let theta = be.robot.sim.ground_truth().chair[2];
+        be.hand_force = [0.0; 3];
+        for pu in &sc.push {
+            if t >= pu.from && t < pu.to {
+                let (s, c) = theta.sin_cos();
+                be.hand_force = [c * pu.force[0] - s * pu.force[1], s * pu.force[0] + c * pu.force[1], pu.force[2]];
+            }
+        }
+    }
 }

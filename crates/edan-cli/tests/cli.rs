@@ -1,0 +1,281 @@
+//! The `edan` binary as a user runs it: a daemon driven through the CLI (modes, a task
+//! start and cancel, the head switch, teleop lines, estop, reset, shutdown), the teleop
+//! deadman, a second daemon refused, recovery after `kill -9`, the CLI without a daemon,
+//! and replay of what the daemon recorded. Each test on its own namespace.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const EDAN: &str = env!("CARGO_BIN_EXE_edan");
+
+fn asset(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets").join(rel)
+}
+
+fn tmp(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("edan-cli-{}-{name}", std::process::id()))
+}
+
+fn edan(args: &[&str]) -> Output {
+    Command::new(EDAN).args(args).output().unwrap()
+}
+
+fn edan_stdin(args: &[&str], input: &str) -> Output {
+    use std::io::Write;
+    let mut c = Command::new(EDAN).args(args).stdin(Stdio::piped()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+    c.stdin.take().unwrap().write_all(input.as_bytes()).unwrap();
+    c.wait_with_output().unwrap()
+}
+
+fn text(o: &Output) -> String {
+    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+}
+
+/// A daemon on its own namespace, killed and its shared memory removed when dropped.
+struct Daemon {
+    child: Child,
+    ns: String,
+}
+
+impl Daemon {
+    fn start(ns_suffix: &str, extra: &[&str]) -> Daemon {
+        let ns = format!("t{}{ns_suffix}", std::process::id());
+        let scene = asset("scenes/open_floor.toml");
+        let mut args = vec!["daemon", "--namespace", &ns, "--scene", scene.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let child = Command::new(EDAN).args(&args).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+        let d = Daemon { child, ns };
+        d.wait_ready();
+        d
+    }
+    fn wait_ready(&self) {
+        let t0 = Instant::now();
+        while t0.elapsed() < Duration::from_secs(20) {
+            if edan(&["status", "--namespace", &self.ns]).status.code() == Some(0) {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        panic!("daemon on {} did not come up", self.ns);
+    }
+    fn status(&self) -> serde_json::Value {
+        let o = edan(&["status", "--json", "--namespace", &self.ns]);
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+        serde_json::from_slice(&o.stdout).unwrap()
+    }
+    fn cmd(&self, args: &[&str]) -> Output {
+        let mut a = args.to_vec();
+        a.extend_from_slice(&["--namespace", &self.ns]);
+        edan(&a)
+    }
+    fn wait_exit(&mut self) -> String {
+        let t0 = Instant::now();
+        while t0.elapsed() < Duration::from_secs(20) {
+            if let Some(st) = self.child.try_wait().unwrap() {
+                let mut err = String::new();
+                use std::io::Read;
+                self.child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+                assert!(st.success(), "daemon exited with {st}: {err}");
+                return err;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        panic!("daemon did not exit");
+    }
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        if let Ok(rd) = std::fs::read_dir("/dev/shm") {
+            for e in rd.flatten() {
+                if e.file_name().to_string_lossy().starts_with(&format!("edan_{}_", self.ns)) {
+                    let _ = std::fs::remove_file(e.path());
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn the_cli_without_a_daemon_says_so_and_exits_3() {
+    for args in [&["status"][..], &["mode", "hold"], &["switch"], &["estop"], &["teleop", "--stdin"]] {
+        let mut a = args.to_vec();
+        a.extend_from_slice(&["--namespace", "nobody-here"]);
+        let o = edan(&a);
+        assert_eq!(o.status.code(), Some(3), "{args:?}: {}", text(&o));
+        assert!(text(&o).contains("no edan daemon is running on namespace 'nobody-here'"), "{}", text(&o));
+    }
+    let o = edan(&["mode", "turbo"]);
+    assert_eq!(o.status.code(), Some(2), "clap rejects an unknown mode");
+    assert!(text(&o).contains("turbo"));
+}
+
+#[test]
+fn a_daemon_driven_through_the_cli() {
+    let rec = tmp("drive.mcap");
+    let mut d = Daemon::start("drive", &["--record", rec.to_str().unwrap()]);
+    assert_eq!(d.status()["mode"], "hold");
+    // Mode switch: accepted, visible in status within a few ticks.
+    let o = d.cmd(&["mode", "manual-base", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let reply: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let at = reply["tick"].as_u64().unwrap();
+    let s = d.status();
+    assert_eq!(s["mode"], "manual-base");
+    assert_eq!(s["manual_target"], "chair");
+    assert!(s["tick"].as_u64().unwrap() >= at);
+    // A task start is rejected, saying why; so is a cancel with no task.
+    let o = d.cmd(&["task", "door"]);
+    assert_eq!(o.status.code(), Some(4));
+    assert!(text(&o).contains("rejected: no shared-control task is built yet"), "{}", text(&o));
+    let o = d.cmd(&["task", "cancel"]);
+    assert_eq!(o.status.code(), Some(4));
+    assert!(text(&o).contains("no task is running"));
+    // Teleop lines drive the chair; garbage lines are reported and skipped.
+    let o = edan_stdin(&["teleop", "--stdin", "--namespace", &d.ns], "axes 0.6 0 0\nsleep 1.5\naxes nan 0 0\nbogus\nzero\nsleep 0.3\n");
+    assert_eq!(o.status.code(), Some(2), "bad lines give exit 2: {}", text(&o));
+    let t = text(&o);
+    assert!(t.contains("line 3") && t.contains("line 4: unknown command \"bogus\""), "{t}");
+    let s = d.status();
+    let x = s["chair"]["pose"][0].as_f64().unwrap();
+    assert!(x > 0.2, "the chair drove forward under teleop: x = {x}");
+    // Head switch: manual-base → manual-arm (translation).
+    let presses = s["head_switch_presses"].as_u64().unwrap();
+    assert_eq!(d.cmd(&["switch"]).status.code(), Some(0));
+    let s = d.status();
+    assert_eq!((s["mode"].as_str().unwrap(), s["manual_target"].as_str().unwrap()), ("manual-arm", "translation"));
+    assert_eq!(s["head_switch_presses"].as_u64().unwrap(), presses + 1);
+    // Emergency stop: latched; mode requests are refused with the reason until reset.
+    assert_eq!(d.cmd(&["estop"]).status.code(), Some(0));
+    let s = d.status();
+    assert_eq!((s["estop"].as_bool(), s["mode"].as_str()), (Some(true), Some("hold")));
+    assert_eq!(s["chair"]["eta_cmd"][0].as_f64(), Some(0.0));
+    let o = d.cmd(&["mode", "whole-body"]);
+    assert_eq!(o.status.code(), Some(4));
+    assert!(text(&o).contains("emergency stop is latched"), "{}", text(&o));
+    assert_eq!(d.cmd(&["reset"]).status.code(), Some(0));
+    assert_eq!(d.status()["estop"].as_bool(), Some(false));
+    let o = d.cmd(&["reset"]);
+    assert_eq!(o.status.code(), Some(4), "nothing to reset");
+    let o = d.cmd(&["mode", "whole-body"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let s = d.status();
+    assert_eq!(s["mode"], "whole-body", "{s}");
+    // Shutdown: the daemon stops cleanly and its recording replays bit for bit.
+    assert_eq!(d.cmd(&["shutdown"]).status.code(), Some(0));
+    let err = d.wait_exit();
+    assert!(err.contains("stopped (shutdown requested)"), "{err}");
+    let o = edan(&["replay", rec.to_str().unwrap(), "--verify"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert!(text(&o).contains("identical bit for bit"));
+    let o = edan(&["report", rec.to_str().unwrap(), "--json"]);
+    let rep: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(rep["finished"].as_bool().unwrap());
+    assert!(rep["metrics"]["events"].as_f64().unwrap() >= 6.0, "the accepted requests are recorded");
+    std::fs::remove_file(&rec).ok();
+}
+
+#[test]
+fn teleop_deadman_zeroes_the_input_200_ms_after_the_last_message() {
+    let rec = tmp("deadman.mcap");
+    let mut d = Daemon::start("deadman", &["--record", rec.to_str().unwrap()]);
+    assert_eq!(d.cmd(&["mode", "manual-base"]).status.code(), Some(0));
+    // Axes held for 1 s, then the teleop process ends without sending zero.
+    let o = edan_stdin(&["teleop", "--stdin", "--namespace", &d.ns], "axes 0.5 0 0\nsleep 1\n");
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let exit_tick = d.status()["tick"].as_u64().unwrap();
+    std::thread::sleep(Duration::from_millis(800));
+    let s = d.status();
+    assert_eq!(s["chair"]["eta_cmd"][0].as_f64(), Some(0.0), "zero velocity once the deadman fired");
+    assert_eq!(d.cmd(&["shutdown"]).status.code(), Some(0));
+    d.wait_exit();
+    let buf = std::fs::read(&rec).unwrap();
+    let mut last_nonzero = None;
+    let mut nonzero = 0;
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        let m = m.unwrap();
+        if m.channel.topic == "/input" {
+            let f = edan_runtime::cdr::decode::<edan_hw::InputFrame>(&m.data).unwrap();
+            if f.axes[0] != 0.0 {
+                last_nonzero = Some(f.stamp.tick);
+                nonzero += 1;
+            }
+        }
+    }
+    let last = last_nonzero.expect("teleop input reached the controller");
+    println!("input held for {nonzero} ticks; last non-zero at tick {last}, teleop exited by tick {exit_tick}");
+    assert!(nonzero > 800, "the input was held while teleop ran ({nonzero} ticks)");
+    assert!(last <= exit_tick + 200 + 5, "zeroed within the deadman after the last message ({last} vs {exit_tick})");
+    assert!(last + 40 >= exit_tick + 200 - 40, "held until the deadman fired, not before ({last} vs {exit_tick})");
+    std::fs::remove_file(&rec).ok();
+}
+
+#[test]
+fn a_second_daemon_on_the_same_namespace_is_refused() {
+    let d = Daemon::start("second", &[]);
+    let scene = asset("scenes/open_floor.toml");
+    let o = edan(&["daemon", "--namespace", &d.ns, "--scene", scene.to_str().unwrap(), "--max-ticks", "10"]);
+    assert_ne!(o.status.code(), Some(0));
+    assert!(text(&o).contains(&format!("a daemon is already running on namespace '{}'", d.ns)), "{}", text(&o));
+    // The first is unaffected.
+    assert_eq!(d.status()["mode"], "hold");
+}
+
+#[test]
+fn after_kill_9_the_next_daemon_starts_and_the_recording_is_readable() {
+    let rec = tmp("killed.mcap");
+    let mut d = Daemon::start("kill", &["--record", rec.to_str().unwrap(), "--pace", "0"]);
+    std::thread::sleep(Duration::from_millis(1500));
+    // SIGKILL: no chance to clean up shared memory or finish the file.
+    unsafe { libc::kill(d.child.id() as i32, libc::SIGKILL) };
+    d.child.wait().unwrap();
+    let o = edan(&["status", "--namespace", &d.ns]);
+    assert_eq!(o.status.code(), Some(3), "a dead daemon is not a running one: {}", text(&o));
+    // The next daemon on the namespace cleans up and starts.
+    let d2 = Daemon::start("kill", &["--max-ticks", "100000"]);
+    assert_eq!(d2.status()["mode"], "hold");
+    // The killed daemon's file reads up to its last complete chunk, and replays exactly.
+    let o = edan(&["replay", rec.to_str().unwrap(), "--verify"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let t = text(&o);
+    assert!(t.contains("warning") && t.contains("identical bit for bit"), "{t}");
+    drop(d2);
+    std::fs::remove_file(&rec).ok();
+}
+
+#[test]
+fn sigterm_stops_the_daemon_safely_and_finishes_the_recording() {
+    let rec = tmp("sigterm.mcap");
+    let mut d = Daemon::start("term", &["--record", rec.to_str().unwrap()]);
+    assert_eq!(d.cmd(&["mode", "manual-base"]).status.code(), Some(0));
+    unsafe { libc::kill(d.child.id() as i32, libc::SIGTERM) };
+    let err = d.wait_exit();
+    assert!(err.contains("stopped (signal)"), "{err}");
+    let o = edan(&["report", rec.to_str().unwrap(), "--json"]);
+    let rep: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(rep["finished"].as_bool().unwrap(), "the summary was written");
+    let o = edan(&["replay", rec.to_str().unwrap(), "--verify"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    std::fs::remove_file(&rec).ok();
+}
+
+#[test]
+fn wall_clock_mode_counts_deadlines_and_replays_like_lockstep() {
+    let rec = tmp("rt.mcap");
+    let mut d = Daemon::start("rt", &["--realtime", "--record", rec.to_str().unwrap()]);
+    assert_eq!(d.cmd(&["mode", "manual-base"]).status.code(), Some(0));
+    let o = edan_stdin(&["teleop", "--stdin", "--namespace", &d.ns], "axes 0.4 0.2 0\nsleep 1\nzero\n");
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let s = d.status();
+    assert_eq!(s["loop"]["realtime"], true);
+    assert!(s["loop"]["deadline_misses"].as_u64().is_some());
+    assert_eq!(d.cmd(&["shutdown"]).status.code(), Some(0));
+    let err = d.wait_exit();
+    assert!(err.contains("deadline misses"), "{err}");
+    let o = edan(&["replay", rec.to_str().unwrap(), "--verify"]);
+    assert_eq!(o.status.code(), Some(0), "the wall-clock run's commands replay bit for bit: {}", text(&o));
+    std::fs::remove_file(&rec).ok();
+}

@@ -1,0 +1,280 @@
+//! The daemon: the tick executor on one control thread at the configured period, its
+//! iceoryx2 services (sensor, command, input, state, loop statistics, ground truth; the CLI's
+//! request-response), the recorder thread, and the two clocks:
+//!
+//! - lockstep (default with the simulator): tick k's command from tick k's sensor frame and
+//!   the inputs taken at tick k's boundary; paced at `pace` × real time (0: as fast as
+//!   possible), so nothing the controller computes depends on the machine's speed;
+//! - wall clock (`realtime`): absolute deadlines with `clock_nanosleep`, SCHED_FIFO and
+//!   `mlockall` when permitted (a warning when not), every deadline miss counted.
+//!
+//! The control thread does no file I/O and no logging; requests and inputs are polled at
+//! the tick boundary without blocking.
+
+use crate::backend::{Backend, SimBackend};
+use crate::config::EdanConfig;
+use crate::controller::{Controller, HardwareInfo};
+use crate::executor::Executor;
+use crate::messages::*;
+use crate::record::{RecordSummary, Recorder, RunInfo};
+use crate::services::{self, topic};
+use edan_hw::{CommandFrame, InputFrame, SensorFrame};
+use edan_sim::scene::Scene;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Which backend the daemon drives.
+#[derive(Clone, Debug, PartialEq)]
+pub enum BackendKind {
+    /// The simulator inside the daemon.
+    Sim,
+    /// The simulator as its own process on the same services (`edan sim serve`).
+    SimProcess,
+}
+
+/// How the daemon runs.
+pub struct DaemonOptions {
+    /// Configuration.
+    pub config: EdanConfig,
+    /// Scene (default: the configuration's).
+    pub scene: Option<PathBuf>,
+    /// Backend.
+    pub backend: BackendKind,
+    /// Record to this file.
+    pub record: Option<PathBuf>,
+    /// Wall-clock mode.
+    pub realtime: bool,
+    /// Lockstep pace (1 = real time, 0 = as fast as possible).
+    pub pace: f64,
+    /// Stop after this many ticks.
+    pub max_ticks: Option<u64>,
+    /// Seed of the simulated world.
+    pub seed: Option<u64>,
+}
+
+/// How the daemon ended.
+#[derive(Debug)]
+pub struct DaemonExit {
+    /// Ticks run.
+    pub ticks: u64,
+    /// Why it stopped.
+    pub reason: String,
+    /// The recording.
+    pub record: Option<RecordSummary>,
+    /// Final loop statistics.
+    pub stats: LoopStats,
+    /// Warnings (permissions for SCHED_FIFO or mlockall).
+    pub warnings: Vec<String>,
+}
+
+fn now_ns() -> u64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes the timespec we pass.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+fn sleep_until(deadline_ns: u64) {
+    let ts =
+        libc::timespec { tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t, tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long };
+    // SAFETY: an absolute sleep on the monotonic clock; EINTR simply returns early.
+    unsafe { libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, std::ptr::null_mut()) };
+}
+
+/// Try SCHED_FIFO at `priority` and mlockall; returns (fifo granted, locked, warnings).
+pub fn realtime_setup(priority: i32, lock: bool) -> (bool, bool, Vec<String>) {
+    let mut w = Vec::new();
+    let param = libc::sched_param { sched_priority: priority };
+    // SAFETY: plain syscalls on this thread / process with valid arguments.
+    let fifo = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } == 0;
+    if !fifo {
+        w.push(format!(
+            "SCHED_FIFO priority {priority} not permitted ({}): running with normal scheduling; grant CAP_SYS_NICE or an rtprio limit for real-time priority",
+            std::io::Error::last_os_error()
+        ));
+    }
+    let locked = lock && unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } == 0;
+    if lock && !locked {
+        w.push(format!("mlockall failed ({}): memory may be paged; raise the memlock limit", std::io::Error::last_os_error()));
+    }
+    (fifo, locked, w)
+}
+
+/// Run the daemon until a shutdown request, `stop`, or `max_ticks`.
+pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String> {
+    let cfg = &opts.config;
+    let ns = cfg.daemon.namespace.clone();
+    services::cleanup_dead(&ns)?;
+    if let Some(pid) = services::alive(&ns, services::DAEMON_NODE)?.first() {
+        return Err(format!(
+            "a daemon is already running on namespace '{ns}' (pid {pid}): stop it with `edan shutdown --namespace {ns}` or choose another namespace"
+        ));
+    }
+    let node = services::node(&ns, services::DAEMON_NODE)?;
+    let server = services::control_service(&node, &ns)?
+        .server_builder()
+        .create()
+        .map_err(|e| format!("namespace '{ns}' is taken by another daemon (its control service has a server): {e:?}"))?;
+    let state_pub = services::publisher::<RobotState>(&node, &ns, topic::STATE)?;
+    let loop_pub = services::publisher::<LoopStats>(&node, &ns, topic::LOOP)?;
+    let input_sub = services::subscriber::<InputFrame>(&node, &ns, topic::INPUT)?;
+    let sensor_pub = services::publisher::<SensorFrame>(&node, &ns, topic::SENSOR)?;
+    let command_pub = services::publisher::<CommandFrame>(&node, &ns, topic::COMMAND)?;
+
+    let scene_path = opts.scene.clone().unwrap_or_else(|| cfg.scene_path());
+    let scene_text = std::fs::read_to_string(&scene_path).map_err(|e| format!("{}: {e}", scene_path.display()))?;
+    let scene = Scene::load(&scene_path).map_err(|e| e.to_string())?;
+    if (scene.sim.dt * 1e9).round() as u64 != cfg.daemon.period_ns {
+        return Err(format!(
+            "{}: sim.dt = {} s differs from daemon.period_ns = {} ns",
+            scene_path.display(),
+            scene.sim.dt,
+            cfg.daemon.period_ns
+        ));
+    }
+    let seed = opts.seed.unwrap_or(scene.sim.seed);
+    let ctl = Controller::new(
+        crate::scenario::arm_model(&scene)?,
+        cfg.control,
+        HardwareInfo::from_scene(&scene),
+        cfg.daemon.head_switch_debounce_ticks,
+    )?;
+    let backend: Box<dyn Backend> = match opts.backend {
+        BackendKind::Sim => Box::new(SimBackend::new(scene.clone(), seed)?),
+        BackendKind::SimProcess => return Err("--backend sim-process is not built yet: use --backend sim".into()),
+    };
+    let info = RunInfo {
+        clock: if opts.realtime { "realtime" } else { "lockstep" }.into(),
+        config_toml: cfg.text.clone(),
+        scene_toml: scene_text,
+        scene_path: scene_path.display().to_string(),
+        scenario_toml: String::new(),
+        seed,
+        backend: match opts.backend {
+            BackendKind::Sim => "sim",
+            BackendKind::SimProcess => "sim-process",
+        }
+        .into(),
+    };
+    let recorder = match &opts.record {
+        Some(p) => Some(Recorder::start(p, &info, cfg.daemon.record_queue, !opts.realtime, cfg.daemon.viz_rate_hz)?),
+        None => None,
+    };
+    let mut ex = Executor::new(ctl, backend, recorder);
+    let mut warnings = Vec::new();
+    if opts.realtime {
+        let (fifo, locked, w) = realtime_setup(cfg.daemon.realtime.priority, cfg.daemon.realtime.lock_memory);
+        ex.stats.realtime = 1;
+        ex.stats.fifo = fifo as u8;
+        ex.stats.locked = locked as u8;
+        warnings = w;
+    }
+
+    let period = cfg.daemon.period_ns;
+    let deadman_ticks = cfg.daemon.deadman_ms * 1_000_000 / period;
+    let mut teleop = InputFrame::default();
+    let mut last_teleop_tick: Option<u64> = None;
+    let mut shutdown = false;
+    let mut reason = String::from("max ticks reached");
+    let start = now_ns();
+    let mut k: u64 = 0;
+    loop {
+        if stop.load(Ordering::Relaxed) {
+            reason = "signal".into();
+            shutdown = true;
+        }
+        if opts.max_ticks.is_some_and(|m| k >= m) && !shutdown {
+            break;
+        }
+        // Pace: the deadline of tick k.
+        if opts.realtime || opts.pace > 0.0 {
+            let scale = if opts.realtime { 1.0 } else { 1.0 / opts.pace };
+            let deadline = start + (k as f64 * period as f64 * scale) as u64;
+            let now = now_ns();
+            if now < deadline {
+                sleep_until(deadline);
+            }
+            let woke = now_ns();
+            ex.stats.wake_late_ns = woke.saturating_sub(deadline);
+        }
+        let tick = ex.backend_tick();
+        // Inputs and requests taken at this tick boundary.
+        let mut events = EventFrame::default();
+        let mut estop_queued = false;
+        while let Ok(Some(req)) = server.receive() {
+            let e = req.payload().event;
+            let kind = EventKind::from_u8(e.kind);
+            let reply = if shutdown {
+                ControlReply::rejected(tick, "the daemon is shutting down")
+            } else if kind == Some(EventKind::None) {
+                ControlReply::accepted(tick) // a ping
+            } else if estop_queued && !matches!(kind, Some(EventKind::Estop) | Some(EventKind::Shutdown)) {
+                ControlReply::rejected(tick, "the emergency stop is latched: `edan reset` releases it")
+            } else {
+                match ex.ctl.validate(&e) {
+                    Err(why) => ControlReply::rejected(tick, why),
+                    Ok(()) if kind == Some(EventKind::Shutdown) => {
+                        shutdown = true;
+                        reason = "shutdown requested".into();
+                        ControlReply::accepted(tick)
+                    }
+                    Ok(()) => {
+                        if events.push(e) {
+                            estop_queued |= kind == Some(EventKind::Estop);
+                            ControlReply::accepted(tick)
+                        } else {
+                            ControlReply::rejected(tick, "too many requests in one tick: try again")
+                        }
+                    }
+                }
+            };
+            let _ = req.send_copy(reply);
+        }
+        while let Ok(Some(s)) = input_sub.receive() {
+            teleop = *s.payload();
+            last_teleop_tick = Some(tick);
+        }
+        // Deadman: no teleop input for deadman_ms means zero velocity.
+        let fresh = last_teleop_tick.is_some_and(|t| tick - t <= deadman_ticks);
+        let input = InputFrame {
+            axes: if fresh && teleop.valid != 0 { teleop.axes } else { [0.0; 3] },
+            source: teleop.source,
+            valid: 1,
+            ..Default::default()
+        };
+        if shutdown {
+            // The last tick brings the robot to its safe state: chair neutral, arm held.
+            events.push(Event::new(EventKind::SetMode, Mode::Hold as u8));
+        }
+        let work_ns = ex.tick(&mut events, Some(&input))?;
+        if opts.realtime {
+            // A miss: this tick's work ended after the next tick's deadline.
+            if ex.stats.wake_late_ns + work_ns > period {
+                ex.stats.deadline_misses += 1;
+            }
+        }
+        let _ = state_pub.send_copy(ex.ctl.state);
+        let _ = sensor_pub.send_copy(ex.sensor);
+        let _ = command_pub.send_copy(ex.command);
+        if k % 10 == 0 {
+            let _ = loop_pub.send_copy(ex.stats);
+        }
+        k += 1;
+        if shutdown {
+            break;
+        }
+    }
+    let _ = loop_pub.send_copy(ex.stats);
+    let record = match ex.recorder.take() {
+        Some(r) => Some(r.finish()?),
+        None => None,
+    };
+    Ok(DaemonExit { ticks: k, reason, record, stats: ex.stats, warnings })
+}
+
+impl Executor {
+    /// The tick the backend is at (the next sensor frame's stamp).
+    pub fn backend_tick(&mut self) -> u64 {
+        self.stats.ticks
+    }
+}

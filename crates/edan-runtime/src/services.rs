@@ -1,0 +1,187 @@
+//! The iceoryx2 services between the parts, namespaced per daemon instance: service names
+//! `edan/<ns>/<topic>`, shared-memory files prefixed `edan_<ns>_`, so two daemons (or two
+//! test runs) never cross. One daemon per namespace: a second one finds the first alive and
+//! refuses; a killed daemon's stale resources are removed by the next start.
+
+use crate::cdr::GroundTruthMsg;
+use crate::messages::*;
+use edan_hw::{CommandFrame, InputFrame, SensorFrame};
+use iceoryx2::node::NodeView;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use std::fmt::Debug;
+
+/// Name of the daemon's node (how a second daemon recognizes the first).
+pub const DAEMON_NODE: &str = "edan-daemon";
+/// Name of a separate simulator process's node.
+pub const SIM_NODE: &str = "edan-sim";
+
+/// Topics.
+pub mod topic {
+    /// Sensor frames (backend → daemon).
+    pub const SENSOR: &str = "sensor";
+    /// Commands (daemon → backend).
+    pub const COMMAND: &str = "command";
+    /// 3D input (teleop or an input driver → daemon).
+    pub const INPUT: &str = "input";
+    /// Robot state (daemon → status, every tick).
+    pub const STATE: &str = "state";
+    /// Loop statistics (daemon → status).
+    pub const LOOP: &str = "loop";
+    /// Ground truth (simulator → daemon's recorder).
+    pub const TRUTH: &str = "ground_truth";
+    /// Depth images (camera → daemon).
+    pub const DEPTH: &str = "depth";
+    /// CLI requests (request-response).
+    pub const CONTROL: &str = "control";
+    /// Lockstep handshake events.
+    pub const TICK: &str = "tick";
+}
+
+/// An error talking to iceoryx2, with what was being done.
+pub fn err(what: &str, e: impl Debug) -> String {
+    format!("iceoryx2: {what}: {e:?}")
+}
+
+/// The iceoryx2 configuration of namespace `ns`: iceoryx2's defaults (no config file is
+/// searched) with the namespace's file prefix.
+pub fn config(ns: &str) -> Result<Config, String> {
+    set_log_level(LogLevel::Error);
+    let mut c = Config::default();
+    c.global.prefix = FileName::new(format!("edan_{ns}_").as_bytes()).map_err(|e| err(&format!("namespace {ns:?}"), e))?;
+    Ok(c)
+}
+
+/// `edan/<ns>/<topic>`.
+pub fn service_name(ns: &str, topic: &str) -> Result<ServiceName, String> {
+    ServiceName::new(&format!("edan/{ns}/{topic}")).map_err(|e| err("service name", e))
+}
+
+/// A node named `name` on namespace `ns` (signals are handled by the caller).
+pub fn node(ns: &str, name: &str) -> Result<Node<ipc::Service>, String> {
+    NodeBuilder::new()
+        .name(&NodeName::new(name).map_err(|e| err("node name", e))?)
+        .config(&config(ns)?)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| err("create node", e))
+}
+
+/// Alive nodes named `name` on `ns`: their process ids.
+pub fn alive(ns: &str, name: &str) -> Result<Vec<u32>, String> {
+    let cfg = config(ns)?;
+    let mut pids = Vec::new();
+    Node::<ipc::Service>::list(&cfg, |state| {
+        if let NodeState::Alive(view) = &state {
+            if let Some(d) = view.details() {
+                if d.name().as_str() == name {
+                    pids.push(d.process_id().value() as u32);
+                }
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| err("list nodes", e))?;
+    Ok(pids)
+}
+
+/// Remove what dead nodes of `ns` left behind; returns how many were cleaned.
+pub fn cleanup_dead(ns: &str) -> Result<usize, String> {
+    let cfg = config(ns)?;
+    let mut dead = Vec::new();
+    Node::<ipc::Service>::list(&cfg, |state| {
+        if let NodeState::Dead(view) = state {
+            dead.push(view);
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| err("list nodes", e))?;
+    let n = dead.len();
+    for d in dead {
+        let _ = d.try_remove_stale_resources();
+    }
+    Ok(n)
+}
+
+/// Open or create the publish-subscribe service `topic` with the settings every party uses.
+pub fn pubsub<T: ZeroCopySend + Debug + 'static>(
+    node: &Node<ipc::Service>,
+    ns: &str,
+    t: &str,
+) -> Result<PubSubFactory<ipc::Service, T, ()>, String> {
+    node.service_builder(&service_name(ns, t)?)
+        .publish_subscribe::<T>()
+        .history_size(1)
+        .subscriber_max_buffer_size(64)
+        .subscriber_max_borrowed_samples(4)
+        .enable_safe_overflow(true)
+        .max_publishers(4)
+        .max_subscribers(16)
+        .max_nodes(32)
+        .open_or_create()
+        .map_err(|e| err(&format!("service {t}"), e))
+}
+
+/// A publisher on `topic`.
+pub fn publisher<T: ZeroCopySend + Debug + Copy + 'static>(
+    node: &Node<ipc::Service>,
+    ns: &str,
+    t: &str,
+) -> Result<Publisher<ipc::Service, T, ()>, String> {
+    pubsub::<T>(node, ns, t)?.publisher_builder().create().map_err(|e| err(&format!("publisher {t}"), e))
+}
+
+/// A subscriber on `topic`.
+pub fn subscriber<T: ZeroCopySend + Debug + Copy + 'static>(
+    node: &Node<ipc::Service>,
+    ns: &str,
+    t: &str,
+) -> Result<Subscriber<ipc::Service, T, ()>, String> {
+    pubsub::<T>(node, ns, t)?.subscriber_builder().create().map_err(|e| err(&format!("subscriber {t}"), e))
+}
+
+/// The request-response service of the CLI.
+pub fn control_service(
+    node: &Node<ipc::Service>,
+    ns: &str,
+) -> Result<iceoryx2::service::port_factory::request_response::PortFactory<ipc::Service, ControlRequest, (), ControlReply, ()>, String> {
+    node.service_builder(&service_name(ns, topic::CONTROL)?)
+        .request_response::<ControlRequest, ControlReply>()
+        .max_servers(1)
+        .max_clients(16)
+        .max_nodes(32)
+        .max_active_requests_per_client(4)
+        .open_or_create()
+        .map_err(|e| err("service control", e))
+}
+
+/// The lockstep handshake event service.
+pub fn tick_event(
+    node: &Node<ipc::Service>,
+    ns: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, String> {
+    node.service_builder(&service_name(ns, topic::TICK)?)
+        .event()
+        .max_notifiers(4)
+        .max_listeners(4)
+        .max_nodes(32)
+        .open_or_create()
+        .map_err(|e| err("service tick", e))
+}
+
+/// Payload types whose sizes define the wire format (checked by a test).
+pub fn payload_sizes() -> [(&'static str, usize); 8] {
+    use std::mem::size_of;
+    [
+        ("SensorFrame", size_of::<SensorFrame>()),
+        ("CommandFrame", size_of::<CommandFrame>()),
+        ("InputFrame", size_of::<InputFrame>()),
+        ("RobotState", size_of::<RobotState>()),
+        ("LoopStats", size_of::<LoopStats>()),
+        ("GroundTruth", size_of::<GroundTruthMsg>()),
+        ("ControlRequest", size_of::<ControlRequest>()),
+        ("ControlReply", size_of::<ControlReply>()),
+    ]
+}
