@@ -62,6 +62,7 @@ pub fn daemon(
         pace,
         max_ticks,
         seed,
+        sim_exe: std::env::current_exe().ok(),
     };
     let exit = daemon::run(opts, &STOP).map_err(|e| anyhow!(e))?;
     for w in &exit.warnings {
@@ -78,5 +79,23 @@ pub fn daemon(
     if let Some(r) = &exit.record {
         eprintln!("recorded {} ({} ticks)", r.path.display(), r.ticks);
     }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `edan sim serve`.
+pub fn serve(ns: &str, scene: Option<PathBuf>, seed: Option<u64>, scenario: Option<PathBuf>) -> Result<ExitCode> {
+    if !valid_namespace(ns) {
+        return Err(anyhow!("--namespace {ns:?}: expected 1-32 characters of A-Z a-z 0-9 _ -"));
+    }
+    let sc = match &scenario {
+        Some(p) => Some(edan_runtime::scenario::LoadedScenario::load(p).map_err(|e| anyhow!(e))?),
+        None => None,
+    };
+    let scene_path = scene.unwrap_or_else(|| default_config_path().parent().unwrap().join("scenes/door.toml"));
+    let scene = edan_sim::scene::Scene::load(&scene_path).map_err(|e| anyhow!("{e}"))?;
+    let seed = seed.unwrap_or(scene.sim.seed);
+    install_signal_handlers();
+    let ticks = edan_runtime::sim_process::serve(ns, scene, seed, sc.as_ref(), &STOP).map_err(|e| anyhow!(e))?;
+    eprintln!("edan sim serve: namespace '{ns}' stopped after {ticks} ticks");
     Ok(ExitCode::SUCCESS)
 }

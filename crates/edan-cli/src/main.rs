@@ -233,6 +233,27 @@ enum SimCmd {
         /// One JSON object with the metrics and the verdict.
         #[arg(long)]
         json: bool,
+        /// Where the simulator runs: in this process, or as its own process.
+        #[arg(long, value_enum, default_value = "sim")]
+        backend: BackendArg,
+    },
+    /// Serve the simulated world to a daemon on a namespace (what `--backend sim-process`
+    /// starts; run it by hand to keep the simulator in a terminal of its own).
+    #[command(
+        after_help = "Examples:\n  edan sim serve --namespace lab --scene assets/scenes/door.toml &\n  edan daemon --namespace lab --backend sim-process"
+    )]
+    Serve {
+        #[command(flatten)]
+        ns: Ns,
+        /// Scene (default: the packaged assets/scenes/door.toml).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Seed (default: the scene's).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// The scripted user of this scenario acts on the simulated devices.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
     },
 }
 
@@ -275,7 +296,10 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Cmd::Sim(SimCmd::Run { scenario, seed, record, no_record, json }) => offline::sim_run(&scenario, seed, record, no_record, json),
+        Cmd::Sim(SimCmd::Run { scenario, seed, record, no_record, json, backend }) => {
+            offline::sim_run(&scenario, seed, record, no_record, json, matches!(backend, BackendArg::SimProcess))
+        }
+        Cmd::Sim(SimCmd::Serve { ns, scene, seed, scenario }) => daemon_cmd::serve(&ns.namespace, scene, seed, scenario),
         Cmd::Replay { file, verify, json } => offline::replay(&file, verify, json),
         Cmd::Report { file, json } => offline::report(&file, json),
         Cmd::Completions { shell } => {

@@ -33,10 +33,23 @@ fn bar(label: &str) -> impl FnMut(f64) {
     }
 }
 
-pub fn sim_run(path: &Path, seed: Option<u64>, record: Option<PathBuf>, no_record: bool, as_json: bool) -> Result<ExitCode> {
+pub fn sim_run(
+    path: &Path,
+    seed: Option<u64>,
+    record: Option<PathBuf>,
+    no_record: bool,
+    as_json: bool,
+    sim_process: bool,
+) -> Result<ExitCode> {
     let sc = LoadedScenario::load(path).map_err(|e| anyhow!(e))?;
     let record = if no_record { None } else { Some(record.unwrap_or_else(|| PathBuf::from(format!("{}.mcap", sc.scenario.name)))) };
-    let out = scenario::run(&sc, seed, record.as_deref(), &mut bar(&sc.scenario.name)).map_err(|e| anyhow!(e))?;
+    let at = if sim_process {
+        let exe = std::env::current_exe()?;
+        scenario::SimLocation::Process { exe, ns: format!("run{}", std::process::id()) }
+    } else {
+        scenario::SimLocation::InProcess
+    };
+    let out = scenario::run_with(&sc, seed, record.as_deref(), &at, &mut bar(&sc.scenario.name)).map_err(|e| anyhow!(e))?;
     let sim_secs = out.ticks as f64 * sc.config.dt();
     if as_json {
         let checks: Vec<_> = out

@@ -279,3 +279,67 @@ fn wall_clock_mode_counts_deadlines_and_replays_like_lockstep() {
     assert_eq!(o.status.code(), Some(0), "the wall-clock run's commands replay bit for bit: {}", text(&o));
     std::fs::remove_file(&rec).ok();
 }
+
+fn payloads(path: &Path) -> std::collections::BTreeMap<String, Vec<Vec<u8>>> {
+    let buf = std::fs::read(path).unwrap();
+    let mut out: std::collections::BTreeMap<String, Vec<Vec<u8>>> = Default::default();
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        let m = m.unwrap();
+        out.entry(m.channel.topic.clone()).or_default().push(m.data.to_vec());
+    }
+    out
+}
+
+#[test]
+fn the_simulator_in_its_own_process_records_exactly_what_the_in_process_one_does() {
+    let (a, b) = (tmp("inproc.mcap"), tmp("sep.mcap"));
+    let sc = asset("scenarios/following.toml");
+    let o = edan(&["sim", "run", sc.to_str().unwrap(), "--record", a.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let o = edan(&["sim", "run", sc.to_str().unwrap(), "--backend", "sim-process", "--record", b.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let (pa, pb) = (payloads(&a), payloads(&b));
+    assert_eq!(pa.keys().collect::<Vec<_>>(), pb.keys().collect::<Vec<_>>());
+    for (topic, msgs) in &pa {
+        if topic != "/loop" {
+            assert!(msgs == &pb[topic], "{topic} differs between the in-process and the separate-process simulator");
+        }
+    }
+    let o = edan(&["replay", b.to_str().unwrap(), "--verify"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    std::fs::remove_file(&a).ok();
+    std::fs::remove_file(&b).ok();
+}
+
+#[test]
+fn a_daemon_with_the_sim_process_backend_and_recovery_after_the_simulator_is_killed() {
+    let rec = tmp("simproc.mcap");
+    let mut d = Daemon::start("sp", &["--backend", "sim-process", "--record", rec.to_str().unwrap()]);
+    assert_eq!(d.cmd(&["mode", "manual-base"]).status.code(), Some(0));
+    let o = edan_stdin(&["teleop", "--stdin", "--namespace", &d.ns], "axes 0.5 0 0\nsleep 0.6\nzero\n");
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert!(d.status()["chair"]["pose"][0].as_f64().unwrap() > 0.05, "the chair moved in the separate simulator");
+    // kill -9 the simulator process: the daemon reports it and stops, finishing its file.
+    let sims = edan_runtime::services::alive(&d.ns, edan_runtime::services::SIM_NODE).unwrap();
+    assert_eq!(sims.len(), 1, "the daemon started one simulator process");
+    unsafe { libc::kill(sims[0] as i32, libc::SIGKILL) };
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(s) = d.child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(20), "the daemon noticed the dead simulator");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let mut err = String::new();
+    use std::io::Read;
+    d.child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    assert!(!status.success() && err.contains("simulator process on namespace"), "{err}");
+    let o = edan(&["replay", rec.to_str().unwrap(), "--verify"]);
+    assert_eq!(o.status.code(), Some(0), "the recording up to the simulator's death replays: {}", text(&o));
+    // The next daemon on the namespace starts its own simulator again.
+    let d2 = Daemon::start("sp", &["--backend", "sim-process"]);
+    assert_eq!(d2.status()["mode"], "hold");
+    assert_eq!(d2.cmd(&["shutdown"]).status.code(), Some(0));
+    std::fs::remove_file(&rec).ok();
+}

@@ -50,6 +50,8 @@ pub struct DaemonOptions {
     pub max_ticks: Option<u64>,
     /// Seed of the simulated world.
     pub seed: Option<u64>,
+    /// The `edan` executable, to start `edan sim serve` for the sim-process backend.
+    pub sim_exe: Option<PathBuf>,
 }
 
 /// How the daemon ended.
@@ -118,8 +120,16 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
     let state_pub = services::publisher::<RobotState>(&node, &ns, topic::STATE)?;
     let loop_pub = services::publisher::<LoopStats>(&node, &ns, topic::LOOP)?;
     let input_sub = services::subscriber::<InputFrame>(&node, &ns, topic::INPUT)?;
-    let sensor_pub = services::publisher::<SensorFrame>(&node, &ns, topic::SENSOR)?;
-    let command_pub = services::publisher::<CommandFrame>(&node, &ns, topic::COMMAND)?;
+    // In-process, the daemon publishes the backend's sensor frames; a separate simulator
+    // process publishes them itself.
+    let sensor_pub = match opts.backend {
+        BackendKind::Sim => Some(services::publisher::<SensorFrame>(&node, &ns, topic::SENSOR)?),
+        BackendKind::SimProcess => None,
+    };
+    let command_pub = match opts.backend {
+        BackendKind::Sim => Some(services::publisher::<CommandFrame>(&node, &ns, topic::COMMAND)?),
+        BackendKind::SimProcess => None, // the backend publishes the commands
+    };
 
     let scene_path = opts.scene.clone().unwrap_or_else(|| cfg.scene_path());
     let scene_text = std::fs::read_to_string(&scene_path).map_err(|e| format!("{}: {e}", scene_path.display()))?;
@@ -141,7 +151,14 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
     )?;
     let backend: Box<dyn Backend> = match opts.backend {
         BackendKind::Sim => Box::new(SimBackend::new(scene.clone(), seed)?),
-        BackendKind::SimProcess => return Err("--backend sim-process is not built yet: use --backend sim".into()),
+        BackendKind::SimProcess => {
+            if services::alive(&ns, services::SIM_NODE)?.is_empty() {
+                let exe = opts.sim_exe.clone().ok_or("no `edan` executable given to start the simulator process")?;
+                Box::new(crate::sim_process::SimProcessBackend::spawn(&exe, &ns, &scene_path, seed, None)?)
+            } else {
+                Box::new(crate::sim_process::SimProcessBackend::connect(&ns, None)?)
+            }
+        }
     };
     let info = RunInfo {
         clock: if opts.realtime { "realtime" } else { "lockstep" }.into(),
@@ -254,8 +271,12 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
             }
         }
         let _ = state_pub.send_copy(ex.ctl.state);
-        let _ = sensor_pub.send_copy(ex.sensor);
-        let _ = command_pub.send_copy(ex.command);
+        if let Some(p) = &sensor_pub {
+            let _ = p.send_copy(ex.sensor);
+        }
+        if let Some(p) = &command_pub {
+            let _ = p.send_copy(ex.command);
+        }
         if k % 10 == 0 {
             let _ = loop_pub.send_copy(ex.stats);
         }

@@ -16,6 +16,7 @@ pub mod record;
 pub mod replay;
 pub mod scenario;
 pub mod services;
+pub mod sim_process;
 
 pub use config::EdanConfig;
 pub use controller::{Controller, HardwareInfo};

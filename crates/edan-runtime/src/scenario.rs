@@ -240,9 +240,35 @@ pub fn arm_model(scene: &Scene) -> Result<Model, String> {
     Model::from_urdf_file_with(scene.urdf_path(), &edan::arm_options()).map_err(|e| e.to_string())
 }
 
+/// Where a scenario's simulator runs.
+#[derive(Clone, Debug, Default)]
+pub enum SimLocation {
+    /// In this process.
+    #[default]
+    InProcess,
+    /// In its own process (`<exe> sim serve`) on namespace `ns`.
+    Process {
+        /// The `edan` executable.
+        exe: PathBuf,
+        /// Namespace.
+        ns: String,
+    },
+}
+
 /// Run `sc` with `seed`, recording to `record` if given; `progress` is called with the
 /// fraction done about a hundred times.
 pub fn run(sc: &LoadedScenario, seed: Option<u64>, record: Option<&Path>, progress: &mut dyn FnMut(f64)) -> Result<RunOutcome, String> {
+    run_with(sc, seed, record, &SimLocation::InProcess, progress)
+}
+
+/// [`run`] with the simulator in process or in its own process.
+pub fn run_with(
+    sc: &LoadedScenario,
+    seed: Option<u64>,
+    record: Option<&Path>,
+    at: &SimLocation,
+    progress: &mut dyn FnMut(f64),
+) -> Result<RunOutcome, String> {
     let t0 = std::time::Instant::now();
     let seed = sc.seed(seed);
     let cfg = &sc.config;
@@ -255,13 +281,23 @@ pub fn run(sc: &LoadedScenario, seed: Option<u64>, record: Option<&Path>, progre
         scene_path: sc.scene_path.display().to_string(),
         scenario_toml: sc.text.clone(),
         seed,
-        backend: "sim".into(),
+        backend: match at {
+            SimLocation::InProcess => "sim",
+            SimLocation::Process { .. } => "sim-process",
+        }
+        .into(),
+    };
+    let backend: Box<dyn Backend> = match at {
+        SimLocation::InProcess => Box::new(SimBackend::new(sc.scene.clone(), seed)?),
+        SimLocation::Process { exe, ns } => {
+            Box::new(crate::sim_process::SimProcessBackend::spawn(exe, ns, &sc.scene_path, seed, Some(&sc.path))?)
+        }
     };
     let rec = match record {
         Some(p) => Some(Recorder::start(p, &info, cfg.daemon.record_queue, true, cfg.daemon.viz_rate_hz)?),
         None => None,
     };
-    let mut ex = Executor::new(ctl, Box::new(SimBackend::new(sc.scene.clone(), seed)?), rec);
+    let mut ex = Executor::new(ctl, backend, rec);
     let dt = cfg.dt();
     let n = (sc.scenario.duration / dt).round() as u64;
     let mut metrics = Metrics::new();

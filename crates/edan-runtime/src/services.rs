@@ -71,12 +71,21 @@ pub fn node(ns: &str, name: &str) -> Result<Node<ipc::Service>, String> {
 
 /// Alive nodes named `name` on `ns`: their process ids.
 pub fn alive(ns: &str, name: &str) -> Result<Vec<u32>, String> {
+    alive_matching(ns, &|n| n == name)
+}
+
+/// Alive nodes whose name starts with `prefix`.
+pub fn alive_prefix(ns: &str, prefix: &str) -> Result<Vec<u32>, String> {
+    alive_matching(ns, &|n| n.starts_with(prefix))
+}
+
+fn alive_matching(ns: &str, matches: &dyn Fn(&str) -> bool) -> Result<Vec<u32>, String> {
     let cfg = config(ns)?;
     let mut pids = Vec::new();
     Node::<ipc::Service>::list(&cfg, |state| {
         if let NodeState::Alive(view) = &state {
             if let Some(d) = view.details() {
-                if d.name().as_str() == name {
+                if matches(d.name().as_str()) {
                     pids.push(d.process_id().value() as u32);
                 }
             }

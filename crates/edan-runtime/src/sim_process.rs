@@ -1,0 +1,247 @@
+//! The simulator as its own process (`edan sim serve`), on the same services as the real
+//! robot's drivers would use: it publishes `sensor` (and `ground_truth`, `device_input`)
+//! for tick k and waits for the daemon's `command` of tick k before stepping. Lockstep
+//! handshakes are iceoryx2 events (`tick_sensor`, `tick_command`): neither side polls
+//! faster than it must, and nothing depends on either side's speed, so a run with the
+//! simulator in its own process records exactly what the in-process run records.
+
+use crate::backend::{Backend, SimBackend};
+use crate::cdr::GroundTruthMsg;
+use crate::scenario::{LoadedScenario, ScriptedUser};
+use crate::services::{self, topic};
+use edan_hw::{CommandFrame, InputFrame, SensorFrame};
+use edan_sim::scene::Scene;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// Topic of the simulated 3D input device (the scripted user's hand on it).
+pub const DEVICE_INPUT: &str = "device_input";
+const TICK_SENSOR: &str = "tick_sensor";
+const TICK_COMMAND: &str = "tick_command";
+/// Node name prefix of the side that drives the simulator (daemon or scenario runner).
+pub const CLIENT_PREFIX: &str = "edan-sim-client-";
+
+fn event_ports(
+    node: &Node<ipc::Service>,
+    ns: &str,
+    notify: &str,
+    listen: &str,
+) -> Result<(Notifier<ipc::Service>, Listener<ipc::Service>), String> {
+    let f = |t: &str| {
+        node.service_builder(&services::service_name(ns, t)?)
+            .event()
+            .max_notifiers(4)
+            .max_listeners(4)
+            .max_nodes(32)
+            .open_or_create()
+            .map_err(|e| services::err(&format!("event {t}"), e))
+    };
+    let n = f(notify)?.notifier_builder().create().map_err(|e| services::err("notifier", e))?;
+    let l = f(listen)?.listener_builder().create().map_err(|e| services::err("listener", e))?;
+    Ok((n, l))
+}
+
+/// Wait for a sample of `sub` with `tick`, waking on `listener`; `timeout` without one is an
+/// error; samples of older ticks are skipped.
+fn wait_tick<T: Copy + std::fmt::Debug + ZeroCopySend + 'static>(
+    sub: &Subscriber<ipc::Service, T, ()>,
+    listener: &Listener<ipc::Service>,
+    tick: u64,
+    stamp: impl Fn(&T) -> u64,
+    timeout: Duration,
+    give_up: &dyn Fn() -> bool,
+) -> Result<T, String> {
+    let t0 = Instant::now();
+    let mut spins = 0u32;
+    loop {
+        while let Ok(Some(s)) = sub.receive() {
+            let v = *s.payload();
+            let k = stamp(&v);
+            if k == tick {
+                return Ok(v);
+            }
+            if k > tick {
+                return Err(format!("expected tick {tick}, the other side is at tick {k}: restart it"));
+            }
+        }
+        if t0.elapsed() > timeout {
+            return Err(format!("nothing for tick {tick} within {:.1} s", timeout.as_secs_f64()));
+        }
+        if give_up() {
+            return Err("stopped".into());
+        }
+        // The other side usually answers within microseconds: poll briefly, then sleep on
+        // the event until it notifies.
+        if spins < 2000 {
+            spins += 1;
+            std::hint::spin_loop();
+            if spins % 64 == 0 {
+                std::thread::yield_now();
+            }
+            continue;
+        }
+        let _ = listener.timed_wait(|_| {}, Duration::from_millis(50));
+    }
+}
+
+/// The daemon's side: a [`Backend`] whose simulator runs in another process.
+pub struct SimProcessBackend {
+    ns: String,
+    _node: Node<ipc::Service>,
+    sensor: Subscriber<ipc::Service, SensorFrame, ()>,
+    input: Subscriber<ipc::Service, InputFrame, ()>,
+    truth_sub: Subscriber<ipc::Service, GroundTruthMsg, ()>,
+    command: Publisher<ipc::Service, CommandFrame, ()>,
+    notifier: Notifier<ipc::Service>,
+    listener: Listener<ipc::Service>,
+    tick: u64,
+    truth: Option<GroundTruthMsg>,
+    /// How long to wait for the simulator before giving up.
+    pub timeout: Duration,
+    child: Option<std::process::Child>,
+}
+
+impl SimProcessBackend {
+    /// Connect to the simulator process of namespace `ns` (started by `child`, if the
+    /// daemon started it).
+    pub fn connect(ns: &str, child: Option<std::process::Child>) -> Result<SimProcessBackend, String> {
+        let node = services::node(ns, &format!("{CLIENT_PREFIX}{}", std::process::id()))?;
+        let (notifier, listener) = event_ports(&node, ns, TICK_COMMAND, TICK_SENSOR)?;
+        Ok(SimProcessBackend {
+            ns: ns.into(),
+            sensor: services::subscriber::<SensorFrame>(&node, ns, topic::SENSOR)?,
+            input: services::subscriber::<InputFrame>(&node, ns, DEVICE_INPUT)?,
+            truth_sub: services::subscriber::<GroundTruthMsg>(&node, ns, topic::TRUTH)?,
+            command: services::publisher::<CommandFrame>(&node, ns, topic::COMMAND)?,
+            notifier,
+            listener,
+            _node: node,
+            tick: 0,
+            truth: None,
+            timeout: Duration::from_secs(5),
+            child,
+        })
+    }
+
+    /// Start `edan sim serve` as a child process and connect to it.
+    pub fn spawn(
+        exe: &std::path::Path,
+        ns: &str,
+        scene: &std::path::Path,
+        seed: u64,
+        scenario: Option<&std::path::Path>,
+    ) -> Result<SimProcessBackend, String> {
+        let mut cmd = std::process::Command::new(exe);
+        cmd.args(["sim", "serve", "--namespace", ns, "--seed", &seed.to_string(), "--scene"]).arg(scene);
+        if let Some(s) = scenario {
+            cmd.arg("--scenario").arg(s);
+        }
+        cmd.stdin(std::process::Stdio::null());
+        let child = cmd.spawn().map_err(|e| format!("cannot start the simulator process {}: {e}", exe.display()))?;
+        Self::connect(ns, Some(child))
+    }
+}
+
+impl Drop for SimProcessBackend {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            // The simulator stops by itself once the daemon's node is gone; do not wait forever.
+            let t0 = Instant::now();
+            while t0.elapsed() < Duration::from_secs(3) {
+                if let Ok(Some(_)) = c.try_wait() {
+                    return;
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+impl Backend for SimProcessBackend {
+    fn read(&mut self, s: &mut SensorFrame, input: &mut InputFrame) -> Result<(), String> {
+        let ns = self.ns.clone();
+        let what = |e: String| format!("simulator process on namespace '{ns}': {e}");
+        let never = || false;
+        *s = wait_tick(&self.sensor, &self.listener, self.tick, |f| f.stamp.tick, self.timeout, &never).map_err(what)?;
+        *input = wait_tick(&self.input, &self.listener, self.tick, |f| f.stamp.tick, self.timeout, &never).map_err(what)?;
+        self.truth = Some(wait_tick(&self.truth_sub, &self.listener, self.tick, |f| f.stamp.tick, self.timeout, &never).map_err(what)?);
+        Ok(())
+    }
+
+    fn write(&mut self, cmd: &CommandFrame) -> Result<(), String> {
+        self.command.send_copy(*cmd).map_err(|e| services::err("send command", e))?;
+        let _ = self.notifier.notify();
+        Ok(())
+    }
+
+    fn step(&mut self) {
+        self.tick += 1;
+    }
+
+    fn ground_truth(&self) -> Option<GroundTruthMsg> {
+        self.truth
+    }
+}
+
+/// `edan sim serve`: run the simulated world of `scene` (and the scripted user of
+/// `scenario`, if given) for the daemon of namespace `ns`, until the daemon goes away or
+/// `stop` is set.
+pub fn serve(ns: &str, scene: Scene, seed: u64, scenario: Option<&LoadedScenario>, stop: &AtomicBool) -> Result<u64, String> {
+    services::cleanup_dead(ns)?;
+    if let Some(pid) = services::alive(ns, services::SIM_NODE)?.first() {
+        return Err(format!("a simulator process already serves namespace '{ns}' (pid {pid})"));
+    }
+    let node = services::node(ns, services::SIM_NODE)?;
+    let sensor = services::publisher::<SensorFrame>(&node, ns, topic::SENSOR)?;
+    let input = services::publisher::<InputFrame>(&node, ns, DEVICE_INPUT)?;
+    let truth = services::publisher::<GroundTruthMsg>(&node, ns, topic::TRUTH)?;
+    let command = services::subscriber::<CommandFrame>(&node, ns, topic::COMMAND)?;
+    let (notifier, listener) = event_ports(&node, ns, TICK_SENSOR, TICK_COMMAND)?;
+    let dt = scene.sim.dt;
+    let mut be: Box<dyn Backend> = Box::new(SimBackend::new(scene, seed)?);
+    let mut user = ScriptedUser::default();
+    let mut step_i = 0;
+    let (mut s, mut i) = (SensorFrame::default(), InputFrame::default());
+    let mut k = 0u64;
+    let mut last_daemon_check = Instant::now();
+    let mut daemon_seen = false;
+    loop {
+        if let Some(sc) = scenario {
+            user.act(&sc.scenario, k, dt, &mut step_i, &mut be);
+        }
+        be.read(&mut s, &mut i)?;
+        let g = be.ground_truth().unwrap_or_default();
+        let e = |x| services::err("publish", x);
+        sensor.send_copy(s).map_err(e)?;
+        input.send_copy(i).map_err(e)?;
+        truth.send_copy(g).map_err(e)?;
+        let _ = notifier.notify();
+        // Wait for the command of tick k; give up when the daemon is gone.
+        let give_up = || {
+            if stop.load(Ordering::Relaxed) {
+                return true;
+            }
+            if last_daemon_check.elapsed() > Duration::from_millis(300) {
+                last_daemon_check = Instant::now();
+                let alive = !services::alive_prefix(ns, CLIENT_PREFIX).unwrap_or_default().is_empty();
+                daemon_seen |= alive;
+                return !alive && daemon_seen;
+            }
+            false
+        };
+        let give_up = std::cell::RefCell::new(give_up);
+        match wait_tick(&command, &listener, k, |c| c.stamp.tick, Duration::from_secs(3600), &|| (give_up.borrow_mut())()) {
+            Ok(c) => be.write(&c)?,
+            Err(_) => return Ok(k),
+        }
+        be.step();
+        k += 1;
+    }
+}
