@@ -64,7 +64,9 @@ pub fn daemon(
         seed,
         sim_exe: std::env::current_exe().ok(),
     };
-    let exit = daemon::run(opts, &STOP).map_err(|e| anyhow!(e))?;
+    let exit = daemon::run(opts, &STOP);
+    let _ = edan_runtime::services::cleanup_namespace(&ns);
+    let exit = exit.map_err(|e| anyhow!(e))?;
     for w in &exit.warnings {
         eprintln!("warning: {w}");
     }
@@ -76,6 +78,10 @@ pub fn daemon(
         exit.stats.deadline_misses,
         exit.stats.record_drops
     );
+    eprintln!("  tick work (read to write): {} over {} ticks", exit.work.summary(), exit.work.count());
+    if exit.wake.count() > 0 {
+        eprintln!("  wake-up lateness: {}", exit.wake.summary());
+    }
     if let Some(r) = &exit.record {
         eprintln!("recorded {} ({} ticks)", r.path.display(), r.ticks);
     }
@@ -95,7 +101,9 @@ pub fn serve(ns: &str, scene: Option<PathBuf>, seed: Option<u64>, scenario: Opti
     let scene = edan_sim::scene::Scene::load(&scene_path).map_err(|e| anyhow!("{e}"))?;
     let seed = seed.unwrap_or(scene.sim.seed);
     install_signal_handlers();
-    let ticks = edan_runtime::sim_process::serve(ns, scene, seed, sc.as_ref(), &STOP).map_err(|e| anyhow!(e))?;
+    let ticks = edan_runtime::sim_process::serve(ns, scene, seed, sc.as_ref(), &STOP);
+    let _ = edan_runtime::services::cleanup_namespace(ns);
+    let ticks = ticks.map_err(|e| anyhow!(e))?;
     eprintln!("edan sim serve: namespace '{ns}' stopped after {ticks} ticks");
     Ok(ExitCode::SUCCESS)
 }

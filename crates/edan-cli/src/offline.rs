@@ -49,7 +49,18 @@ pub fn sim_run(
     } else {
         scenario::SimLocation::InProcess
     };
-    let out = scenario::run_with(&sc, seed, record.as_deref(), &at, &mut bar(&sc.scenario.name)).map_err(|e| anyhow!(e))?;
+    let out = scenario::run_with(&sc, seed, record.as_deref(), &at, &mut bar(&sc.scenario.name));
+    if let scenario::SimLocation::Process { ns, .. } = &at {
+        // The simulator process leaves when the runner's node is gone; then clean up.
+        for _ in 0..50 {
+            if edan_runtime::services::alive(ns, edan_runtime::services::SIM_NODE).map(|v| v.is_empty()).unwrap_or(true) {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        let _ = edan_runtime::services::cleanup_namespace(ns);
+    }
+    let out = out.map_err(|e| anyhow!(e))?;
     let sim_secs = out.ticks as f64 * sc.config.dt();
     if as_json {
         let checks: Vec<_> = out

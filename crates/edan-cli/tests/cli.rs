@@ -87,8 +87,17 @@ impl Daemon {
 
 impl Drop for Daemon {
     fn drop(&mut self) {
+        // Ask it to stop; kill it if it does not; remove what a killed one leaves behind.
+        if let Ok(None) = self.child.try_wait() {
+            let _ = edan(&["shutdown", "--namespace", &self.ns]);
+            let t0 = Instant::now();
+            while t0.elapsed() < Duration::from_secs(3) && matches!(self.child.try_wait(), Ok(None)) {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        }
         let _ = self.child.kill();
         let _ = self.child.wait();
+        let _ = edan_runtime::services::cleanup_dead(&self.ns);
         if let Ok(rd) = std::fs::read_dir("/dev/shm") {
             for e in rd.flatten() {
                 if e.file_name().to_string_lossy().starts_with(&format!("edan_{}_", self.ns)) {

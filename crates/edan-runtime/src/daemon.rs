@@ -54,6 +54,64 @@ pub struct DaemonOptions {
     pub sim_exe: Option<PathBuf>,
 }
 
+/// A histogram of durations at 1 µs resolution up to 20 ms (allocated once, before the
+/// loop), for the deadline statistics of wall-clock mode.
+#[derive(Debug)]
+pub struct Histogram {
+    bins: Vec<u32>,
+    n: u64,
+    max_ns: u64,
+}
+
+impl Default for Histogram {
+    fn default() -> Self {
+        Histogram { bins: vec![0; 20_001], n: 0, max_ns: 0 }
+    }
+}
+
+impl Histogram {
+    /// Count one duration.
+    pub fn add(&mut self, ns: u64) {
+        let b = ((ns / 1000) as usize).min(self.bins.len() - 1);
+        self.bins[b] += 1;
+        self.n += 1;
+        self.max_ns = self.max_ns.max(ns);
+    }
+    /// The `q` quantile (0..1), µs (upper edge of its bin).
+    pub fn quantile_us(&self, q: f64) -> f64 {
+        if self.n == 0 {
+            return f64::NAN;
+        }
+        let target = (q * self.n as f64).ceil().max(1.0) as u64;
+        let mut acc = 0u64;
+        for (i, c) in self.bins.iter().enumerate() {
+            acc += *c as u64;
+            if acc >= target {
+                return (i + 1) as f64;
+            }
+        }
+        self.max_ns as f64 * 1e-3
+    }
+    /// Samples.
+    pub fn count(&self) -> u64 {
+        self.n
+    }
+    /// Largest, µs.
+    pub fn max_us(&self) -> f64 {
+        self.max_ns as f64 * 1e-3
+    }
+    /// "p50 a µs, p99 b µs, p99.9 c µs, max d µs".
+    pub fn summary(&self) -> String {
+        format!(
+            "p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs",
+            self.quantile_us(0.5),
+            self.quantile_us(0.99),
+            self.quantile_us(0.999),
+            self.max_us()
+        )
+    }
+}
+
 /// How the daemon ended.
 #[derive(Debug)]
 pub struct DaemonExit {
@@ -67,6 +125,10 @@ pub struct DaemonExit {
     pub stats: LoopStats,
     /// Warnings (permissions for SCHED_FIFO or mlockall).
     pub warnings: Vec<String>,
+    /// Tick work durations (read to write).
+    pub work: Histogram,
+    /// Wake-up lateness against the deadline (paced modes).
+    pub wake: Histogram,
 }
 
 fn now_ns() -> u64 {
@@ -193,6 +255,8 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
     let mut last_teleop_tick: Option<u64> = None;
     let mut shutdown = false;
     let mut reason = String::from("max ticks reached");
+    let mut work_hist = Histogram::default();
+    let mut wake_hist = Histogram::default();
     let start = now_ns();
     let mut k: u64 = 0;
     loop {
@@ -213,6 +277,7 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
             }
             let woke = now_ns();
             ex.stats.wake_late_ns = woke.saturating_sub(deadline);
+            wake_hist.add(ex.stats.wake_late_ns);
         }
         let tick = ex.backend_tick();
         // Inputs and requests taken at this tick boundary.
@@ -264,6 +329,7 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
             events.push(Event::new(EventKind::SetMode, Mode::Hold as u8));
         }
         let work_ns = ex.tick(&mut events, Some(&input))?;
+        work_hist.add(work_ns);
         if opts.realtime {
             // A miss: this tick's work ended after the next tick's deadline.
             if ex.stats.wake_late_ns + work_ns > period {
@@ -290,7 +356,7 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
         Some(r) => Some(r.finish()?),
         None => None,
     };
-    Ok(DaemonExit { ticks: k, reason, record, stats: ex.stats, warnings })
+    Ok(DaemonExit { ticks: k, reason, record, stats: ex.stats, warnings, work: work_hist, wake: wake_hist })
 }
 
 impl Executor {

@@ -114,6 +114,25 @@ pub fn cleanup_dead(ns: &str) -> Result<usize, String> {
     Ok(n)
 }
 
+/// After the last node of `ns` is gone: remove dead nodes' leftovers and the namespace's
+/// shared-memory files (iceoryx2 keeps a management segment per prefix). Does nothing while
+/// any node of `ns` is alive.
+pub fn cleanup_namespace(ns: &str) -> Result<(), String> {
+    cleanup_dead(ns)?;
+    if !alive_matching(ns, &|_| true)?.is_empty() {
+        return Ok(());
+    }
+    let prefix = format!("edan_{ns}_");
+    if let Ok(rd) = std::fs::read_dir("/dev/shm") {
+        for e in rd.flatten() {
+            if e.file_name().to_string_lossy().starts_with(&prefix) {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Open or create the publish-subscribe service `topic` with the settings every party uses.
 pub fn pubsub<T: ZeroCopySend + Debug + 'static>(
     node: &Node<ipc::Service>,

@@ -1,0 +1,146 @@
+//! The daemon's loop costs: iceoryx2 publish+receive of the loop's own payloads, a CLI
+//! request round trip, the composed controller's tick, and the daemon's tick (executor +
+//! services) on a backend that returns a fixed frame, whose difference is the daemon's
+//! overhead beyond the control law. `cargo bench -p edan-runtime --bench loop`.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use edan_hw::{CommandFrame, InputFrame, SensorFrame};
+use edan_runtime::backend::{Backend, SimBackend};
+use edan_runtime::cdr::GroundTruthMsg;
+use edan_runtime::executor::Executor;
+use edan_runtime::scenario::{LoadedScenario, arm_model};
+use edan_runtime::services::{self, topic};
+use edan_runtime::*;
+use iceoryx2::prelude::*;
+use std::hint::black_box;
+
+/// A backend that returns one recorded frame forever (the simulator's cost excluded).
+struct Fixed(SensorFrame, InputFrame);
+impl Backend for Fixed {
+    fn read(&mut self, s: &mut SensorFrame, i: &mut InputFrame) -> Result<(), String> {
+        self.0.stamp.tick += 1;
+        *s = self.0;
+        *i = InputFrame { stamp: s.stamp, ..self.1 };
+        Ok(())
+    }
+    fn write(&mut self, _: &CommandFrame) -> Result<(), String> {
+        Ok(())
+    }
+    fn step(&mut self) {}
+    fn ground_truth(&self) -> Option<GroundTruthMsg> {
+        None
+    }
+}
+
+fn pubsub_bench<T: ZeroCopySend + std::fmt::Debug + Copy + Default + 'static>(
+    c: &mut Criterion,
+    node: &Node<ipc::Service>,
+    ns: &str,
+    name: &str,
+) {
+    let p = services::publisher::<T>(node, ns, &format!("bench_{name}")).unwrap();
+    let s = services::subscriber::<T>(node, ns, &format!("bench_{name}")).unwrap();
+    let v = T::default();
+    c.bench_function(&format!("iceoryx2 publish+receive {name} ({} B)", std::mem::size_of::<T>()), |b| {
+        b.iter(|| {
+            p.send_copy(black_box(v)).unwrap();
+            black_box(*s.receive().unwrap().unwrap().payload());
+        })
+    });
+}
+
+fn bench(c: &mut Criterion) {
+    let ns = format!("bench{}", std::process::id());
+    let node = services::node(&ns, "bench").unwrap();
+    pubsub_bench::<SensorFrame>(c, &node, &ns, "SensorFrame");
+    pubsub_bench::<CommandFrame>(c, &node, &ns, "CommandFrame");
+    pubsub_bench::<InputFrame>(c, &node, &ns, "InputFrame");
+    pubsub_bench::<RobotState>(c, &node, &ns, "RobotState");
+
+    // A CLI request: client → server → reply → client, one thread.
+    let rr = services::control_service(&node, &ns).unwrap();
+    let server = rr.server_builder().create().unwrap();
+    let client = rr.client_builder().create().unwrap();
+    c.bench_function("iceoryx2 request+reply ControlRequest/ControlReply", |b| {
+        b.iter(|| {
+            let pending = client.send_copy(ControlRequest::default()).unwrap();
+            let req = server.receive().unwrap().unwrap();
+            req.send_copy(ControlReply::accepted(1)).unwrap();
+            drop(req);
+            black_box(*pending.receive().unwrap().unwrap().payload());
+        })
+    });
+
+    // The controller and the daemon's tick on a realistic frame (the chair and arm after
+    // 2 s of whole-body motion).
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenarios/whole_body_reach.toml");
+    let sc = LoadedScenario::load(p).unwrap();
+    let mk = || Controller::new(arm_model(&sc.scene).unwrap(), sc.config.control, HardwareInfo::from_scene(&sc.scene), 20).unwrap();
+    let mut be = SimBackend::new(sc.scene.clone(), 1).unwrap();
+    let mut ctl = mk();
+    let (mut s, mut i) = (SensorFrame::default(), InputFrame::default());
+    be.robot.set_input([1.0, 0.0, 0.0]);
+    for k in 0..2000 {
+        be.read(&mut s, &mut i).unwrap();
+        let mut ev = EventFrame::default();
+        if k == 1 {
+            ev.push(Event::new(EventKind::SetMode, Mode::WholeBody as u8));
+        }
+        let cmd = *ctl.tick(&s, &i, &ev);
+        be.write(&cmd).unwrap();
+        be.step();
+    }
+    let frame = s;
+    let input = i;
+    let ev = EventFrame::default();
+    let mut s2 = frame;
+    let mut ctl2 = mk();
+    // The same warm-up for the executor's controller, so both benchmarks see one state.
+    {
+        let mut be = SimBackend::new(sc.scene.clone(), 1).unwrap();
+        be.robot.set_input([1.0, 0.0, 0.0]);
+        for k in 0..2000 {
+            be.read(&mut s, &mut i).unwrap();
+            let mut ev = EventFrame::default();
+            if k == 1 {
+                ev.push(Event::new(EventKind::SetMode, Mode::WholeBody as u8));
+            }
+            let cmd = *ctl2.tick(&s, &i, &ev);
+            be.write(&cmd).unwrap();
+            be.step();
+        }
+    }
+    c.bench_function("controller tick (whole-body mode)", |b| {
+        b.iter(|| {
+            s2.stamp.tick += 1;
+            let mut i2 = input;
+            i2.stamp = s2.stamp;
+            black_box(ctl.tick(black_box(&s2), &i2, &ev));
+        })
+    });
+    let mut ex = Executor::new(ctl2, Box::new(Fixed(frame, input)), None);
+    let state_pub = services::publisher::<RobotState>(&node, &ns, topic::STATE).unwrap();
+    let sensor_pub = services::publisher::<SensorFrame>(&node, &ns, topic::SENSOR).unwrap();
+    let command_pub = services::publisher::<CommandFrame>(&node, &ns, topic::COMMAND).unwrap();
+    let input_sub = services::subscriber::<InputFrame>(&node, &ns, topic::INPUT).unwrap();
+    c.bench_function("daemon tick: executor + services (controller included, simulator excluded)", |b| {
+        b.iter(|| {
+            let mut events = EventFrame::default();
+            while let Ok(Some(r)) = server.receive() {
+                let _ = r.send_copy(ControlReply::accepted(0));
+            }
+            while let Ok(Some(x)) = input_sub.receive() {
+                black_box(*x.payload());
+            }
+            ex.tick(&mut events, None).unwrap();
+            state_pub.send_copy(ex.ctl.state).unwrap();
+            sensor_pub.send_copy(ex.sensor).unwrap();
+            command_pub.send_copy(ex.command).unwrap();
+        })
+    });
+    drop(node);
+    let _ = services::cleanup_namespace(&ns);
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
