@@ -102,6 +102,7 @@ pub fn fault_text(s: &RobotState) -> String {
         fault_code::STALE => format!("{src} stale (tick {})", s.fault_tick),
         fault_code::TORQUE_LIMIT => format!("torque command beyond a joint limit (tick {})", s.fault_tick),
         fault_code::QP_FAILED => format!("safety QP failed (tick {})", s.fault_tick),
+        fault_code::OVERRUN => format!("sustained deadline overruns of the control loop (tick {})", s.fault_tick),
         c => format!("fault code {c} (tick {})", s.fault_tick),
     }
 }

@@ -187,6 +187,8 @@ pub enum FaultReason {
     TorqueLimit,
     /// The safety QP did not solve.
     QpFailed,
+    /// The control loop overran its deadline too many times in a row (wall-clock mode).
+    Overrun,
 }
 
 /// Where a fault came from.
@@ -280,6 +282,11 @@ impl Supervisor {
     /// Report a failed safety QP.
     pub fn qp_failed(&mut self, tick: u64) {
         self.latch(FaultReason::QpFailed, tick);
+    }
+
+    /// Report sustained deadline overruns of the loop.
+    pub fn overrun(&mut self, tick: u64) {
+        self.latch(FaultReason::Overrun, tick);
     }
 
     /// Recovery only on an explicit command.

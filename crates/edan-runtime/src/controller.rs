@@ -192,7 +192,7 @@ impl Controller {
                 latched()
             }
             Some(EventKind::HeadSwitch) | Some(EventKind::Grasp) => latched(),
-            Some(EventKind::Estop) | Some(EventKind::Shutdown) => Ok(()),
+            Some(EventKind::Estop) | Some(EventKind::Shutdown) | Some(EventKind::Overrun) => Ok(()),
             Some(EventKind::Reset) => {
                 if self.estop || self.sup.fault.is_some() {
                     Ok(())
@@ -271,6 +271,12 @@ impl Controller {
             Some(EventKind::Reset) => {
                 self.estop = false;
                 self.sup.reset();
+                if arm_ok {
+                    self.enter(Mode::Hold);
+                }
+            }
+            Some(EventKind::Overrun) => {
+                self.sup.overrun(self.state.stamp.tick + 1);
                 if arm_ok {
                     self.enter(Mode::Hold);
                 }
@@ -428,6 +434,7 @@ impl Controller {
             Some(FaultReason::Stale(src)) => (fault_code::STALE, src as u8),
             Some(FaultReason::TorqueLimit) => (fault_code::TORQUE_LIMIT, 0),
             Some(FaultReason::QpFailed) => (fault_code::QP_FAILED, 0),
+            Some(FaultReason::Overrun) => (fault_code::OVERRUN, 0),
         };
         let mut tau_ext = [0.0; ARM_DOF];
         tau_ext.copy_from_slice(self.obs.r.as_slice());

@@ -255,6 +255,8 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
     let mut last_teleop_tick: Option<u64> = None;
     let mut shutdown = false;
     let mut reason = String::from("max ticks reached");
+    let mut consecutive_misses = 0u64;
+    let mut overrun_reported = false;
     let mut work_hist = Histogram::default();
     let mut wake_hist = Histogram::default();
     let start = now_ns();
@@ -324,6 +326,10 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
             valid: 1,
             ..Default::default()
         };
+        if opts.realtime && !overrun_reported && consecutive_misses >= cfg.daemon.realtime.overrun_limit {
+            // Sustained overruns: the safe state, recorded as an event so replay sees it.
+            overrun_reported = events.push(Event::new(EventKind::Overrun, 0));
+        }
         if shutdown {
             // The last tick brings the robot to its safe state: chair neutral, arm held.
             events.push(Event::new(EventKind::SetMode, Mode::Hold as u8));
@@ -334,6 +340,9 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
             // A miss: this tick's work ended after the next tick's deadline.
             if ex.stats.wake_late_ns + work_ns > period {
                 ex.stats.deadline_misses += 1;
+                consecutive_misses += 1;
+            } else {
+                consecutive_misses = 0;
             }
         }
         let _ = state_pub.send_copy(ex.ctl.state);

@@ -69,13 +69,15 @@ pub enum EventKind {
     Shutdown = 7,
     /// Close (`arg` = 1) or open (`arg` = 0) the hand.
     Grasp = 8,
+    /// The daemon's report of sustained deadline overruns: latches the safe state.
+    Overrun = 9,
 }
 
 impl EventKind {
     /// From a wire byte.
     pub fn from_u8(b: u8) -> Option<EventKind> {
         use EventKind::*;
-        [None, SetMode, HeadSwitch, Estop, Reset, TaskStart, TaskCancel, Shutdown, Grasp].into_iter().find(|k| *k as u8 == b)
+        [None, SetMode, HeadSwitch, Estop, Reset, TaskStart, TaskCancel, Shutdown, Grasp, Overrun].into_iter().find(|k| *k as u8 == b)
     }
 }
 
