@@ -78,6 +78,9 @@ pub fn daemon(
         exit.stats.deadline_misses,
         exit.stats.record_drops
     );
+    if exit.depth_images > 0 {
+        eprintln!("  depth images published: {}", exit.depth_images);
+    }
     eprintln!("  tick work (read to write): {} over {} ticks", exit.work.summary(), exit.work.count());
     if exit.wake.count() > 0 {
         eprintln!("  wake-up lateness: {}", exit.wake.summary());

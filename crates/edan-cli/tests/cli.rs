@@ -352,3 +352,39 @@ fn a_daemon_with_the_sim_process_backend_and_recovery_after_the_simulator_is_kil
     assert_eq!(d2.cmd(&["shutdown"]).status.code(), Some(0));
     std::fs::remove_file(&rec).ok();
 }
+
+#[test]
+fn depth_images_arrive_over_iceoryx2_from_the_door_scene() {
+    let ns = format!("t{}depth", std::process::id());
+    let scene = asset("scenes/door.toml");
+    let child = Command::new(EDAN)
+        .args(["daemon", "--namespace", &ns, "--scene", scene.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let d = Daemon { child, ns: ns.clone() };
+    d.wait_ready();
+    let node = edan_runtime::services::node(&ns, "depth-test").unwrap();
+    let sub = edan_runtime::services::depth_service(&node, &ns).unwrap().subscriber_builder().create().unwrap();
+    let t0 = Instant::now();
+    let mut got = Vec::new();
+    while got.len() < 3 && t0.elapsed() < Duration::from_secs(10) {
+        while let Ok(Some(img)) = sub.receive() {
+            let im = img.payload();
+            let n = (im.width * im.height) as usize;
+            let valid = im.depth_m[..n].iter().filter(|z| **z > 0.0).count();
+            got.push((im.stamp.tick, im.width, im.height, valid, n));
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(got.len() >= 3, "{got:?}");
+    for (tick, w, h, valid, n) in &got {
+        assert!(*w > 0 && *h > 0 && *valid > n / 2, "image at tick {tick}: {valid} of {n} pixels see something");
+    }
+    // Frames about 33 ticks apart (30 Hz).
+    let gap = got[2].0 - got[1].0;
+    assert!((30..=37).contains(&gap) || (63..=70).contains(&gap), "30 Hz frames: {got:?}");
+    drop(sub);
+    drop(node);
+}

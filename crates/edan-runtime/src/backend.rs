@@ -18,6 +18,14 @@ pub trait Backend {
     fn step(&mut self);
     /// Ground truth, where the backend knows it.
     fn ground_truth(&self) -> Option<GroundTruthMsg>;
+    /// Whether a depth image is due at this tick.
+    fn depth_due(&self) -> bool {
+        false
+    }
+    /// Render or read the depth image due at this tick into `out`; false when none is due.
+    fn read_depth(&mut self, _out: &mut DepthImage) -> std::result::Result<bool, String> {
+        Ok(false)
+    }
     /// The in-process simulator, for a scripted user's hands on its devices.
     fn as_sim(&mut self) -> Option<&mut SimBackend> {
         None
@@ -80,6 +88,15 @@ impl Backend for SimBackend {
 
     fn as_sim(&mut self) -> Option<&mut SimBackend> {
         Some(self)
+    }
+
+    fn depth_due(&self) -> bool {
+        let sim = &self.robot.sim;
+        sim.camera.as_ref().is_some_and(|c| c.due(sim.steps, sim.scene.sim.dt))
+    }
+
+    fn read_depth(&mut self, out: &mut DepthImage) -> std::result::Result<bool, String> {
+        self.robot.read_depth(out).map_err(|e| e.to_string())
     }
 
     fn ground_truth(&self) -> Option<GroundTruthMsg> {

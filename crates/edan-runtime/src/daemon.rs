@@ -125,6 +125,8 @@ pub struct DaemonExit {
     pub stats: LoopStats,
     /// Warnings (permissions for SCHED_FIFO or mlockall).
     pub warnings: Vec<String>,
+    /// Depth images published.
+    pub depth_images: u64,
     /// Tick work durations (read to write).
     pub work: Histogram,
     /// Wake-up lateness against the deadline (paced modes).
@@ -239,6 +241,12 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
         Some(p) => Some(Recorder::start(p, &info, cfg.daemon.record_queue, !opts.realtime, cfg.daemon.viz_rate_hz)?),
         None => None,
     };
+    let depth_pub = if scene.camera.enabled && opts.backend == BackendKind::Sim {
+        Some(services::depth_service(&node, &ns)?.publisher_builder().create().map_err(|e| services::err("publisher depth", e))?)
+    } else {
+        None
+    };
+    let mut depth_images = 0u64;
     let mut ex = Executor::new(ctl, backend, recorder);
     let mut warnings = Vec::new();
     if opts.realtime {
@@ -355,6 +363,21 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
         if k % 10 == 0 {
             let _ = loop_pub.send_copy(ex.stats);
         }
+        // The camera's image, rendered straight into shared memory (zero-copy) when due.
+        if let Some(p) = &depth_pub {
+            if ex.backend.depth_due() {
+                if let Ok(mut sample) = p.loan_uninit() {
+                    // SAFETY: DepthImage is plain numbers, for which all-zero bytes are valid.
+                    let mut sample = unsafe {
+                        std::ptr::write_bytes(sample.payload_mut().as_mut_ptr(), 0, 1);
+                        sample.assume_init()
+                    };
+                    if ex.backend.read_depth(sample.payload_mut()).unwrap_or(false) && sample.send().is_ok() {
+                        depth_images += 1;
+                    }
+                }
+            }
+        }
         k += 1;
         if shutdown {
             break;
@@ -365,7 +388,7 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
         Some(r) => Some(r.finish()?),
         None => None,
     };
-    Ok(DaemonExit { ticks: k, reason, record, stats: ex.stats, warnings, work: work_hist, wake: wake_hist })
+    Ok(DaemonExit { ticks: k, reason, record, stats: ex.stats, warnings, depth_images, work: work_hist, wake: wake_hist })
 }
 
 impl Executor {

@@ -170,6 +170,22 @@ pub fn subscriber<T: ZeroCopySend + Debug + Copy + 'static>(
     pubsub::<T>(node, ns, t)?.subscriber_builder().create().map_err(|e| err(&format!("subscriber {t}"), e))
 }
 
+/// The depth-image service: 1.2 MB samples, so a short buffer (the latest image is what
+/// perception wants).
+pub fn depth_service(node: &Node<ipc::Service>, ns: &str) -> Result<PubSubFactory<ipc::Service, edan_hw::DepthImage, ()>, String> {
+    node.service_builder(&service_name(ns, topic::DEPTH)?)
+        .publish_subscribe::<edan_hw::DepthImage>()
+        .history_size(1)
+        .subscriber_max_buffer_size(2)
+        .subscriber_max_borrowed_samples(2)
+        .enable_safe_overflow(true)
+        .max_publishers(2)
+        .max_subscribers(4)
+        .max_nodes(32)
+        .open_or_create()
+        .map_err(|e| err("service depth", e))
+}
+
 /// The request-response service of the CLI.
 pub fn control_service(
     node: &Node<ipc::Service>,

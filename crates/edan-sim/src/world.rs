@@ -72,6 +72,9 @@ pub struct SimWorld {
     pub scene: Scene,
     /// Noise source.
     pub rng: SimRng,
+    /// The depth camera's own noise stream (so that rendering images or not leaves every
+    /// other sensor's noise unchanged).
+    pub camera_rng: SimRng,
     /// Steps taken.
     pub steps: u64,
     /// Analog volts currently on the port.
@@ -234,6 +237,7 @@ impl SimWorld {
         let power = PowerModule::new(scene.power_module.clone(), scene.analog_port, params.wheel_radius, params.track);
         let nv = robot.model.nv();
         let rng = SimRng::new(scene.sim.seed);
+        let camera_rng = SimRng::new(scene.sim.seed ^ 0x00ca_3e4a_d3b7_0001);
         let camera = if scene.camera.enabled {
             let f = robot.model.frame_id(edan::FRAME_CAMERA)?;
             let fr = &robot.model.frames[f];
@@ -254,6 +258,7 @@ impl SimWorld {
             door,
             scene,
             rng,
+            camera_rng,
             steps: 0,
             analog_volts: [neutral; 2],
             arm_tau: [0.0; 8],
@@ -401,7 +406,7 @@ impl SimWorld {
         let stamp = edan_hw::Stamp::at_tick(steps, (dt * 1e9).round() as u64);
         match &mut self.camera {
             Some(cam) if cam.due(steps, dt) => {
-                cam.render(&self.world, &x_c, &mut self.rng, stamp, out);
+                cam.render(&self.world, &x_c, &mut self.camera_rng, stamp, out);
                 true
             }
             Some(_) | None => false,
