@@ -41,10 +41,18 @@ def test_every_channel_decodes_with_the_python_readers(tmp_path):
             tf = json.loads(message.data)
             assert tf["transforms"][0]["child_frame_id"] == "base_link"
             topics["/tf"] = topics.get("/tf", 0) + 1
+        f.seek(0)
+        for schema, channel, message in make_reader(f).iter_messages(topics=["/scene"]):
+            assert schema.name == "foxglove.SceneUpdate" and schema.encoding == "jsonschema"
+            scene = json.loads(message.data)
+            robot = next(e for e in scene["entities"] if e["id"] == "robot")
+            # The URDF's visual primitives: chassis, wheels, casters, arm links, hand.
+            assert len(robot["cubes"]) + len(robot["cylinders"]) >= 10
+            topics["/scene"] = topics.get("/scene", 0) + 1
     assert meta["edan"]["clock"] == "lockstep" and "[control.velocity]" in meta["edan"]["config_toml"]
     for t in ["/sensor", "/input", "/command", "/state", "/ground_truth"]:
         assert topics[t] == 9000, (t, topics[t])
-    assert topics["/events"] == 1 and topics["/loop"] == 90 and topics["/tf"] == 180
+    assert topics["/events"] == 1 and topics["/loop"] == 90 and topics["/tf"] == 180 and topics["/scene"] == 180
     # Stamps are the tick counter, in order; the mode switch to following (code 4) is visible.
     assert [s.tick for s in states[:3]] == [0, 1, 2] and states[-1].tick == 8999
     assert states[-1].mode == 4 and states[-1].fault == 0

@@ -15,7 +15,7 @@ use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::thread::JoinHandle;
 
 /// Every topic a recording holds, in channel order.
-pub const TOPICS: [&str; 8] = ["/sensor", "/input", "/events", "/command", "/state", "/ground_truth", "/loop", "/tf"];
+pub const TOPICS: [&str; 9] = ["/sensor", "/input", "/events", "/command", "/state", "/ground_truth", "/loop", "/tf", "/scene"];
 
 /// One tick's messages.
 #[derive(Clone, Copy, Debug, Default)]
@@ -211,10 +211,13 @@ fn write_loop(file: File, path: PathBuf, info: RunInfo, rx: Receiver<TickRecord>
     let c_loop = chan(&mut w, "/loop", <LoopStats as Fields>::TYPE, &cdr::schema::<LoopStats>())?;
     let sid = w.add_schema("foxglove.FrameTransforms", "jsonschema", FRAME_TRANSFORMS_SCHEMA.as_bytes()).map_err(e)?;
     let c_tf = w.add_channel(sid, "/tf", "json", &meta).map_err(e)?;
-    let mut seq = [0u32; 8];
+    let sid = w.add_schema("foxglove.SceneUpdate", "jsonschema", crate::viz::SCENE_UPDATE_SCHEMA.as_bytes()).map_err(e)?;
+    let c_scene = w.add_channel(sid, "/scene", "json", &meta).map_err(e)?;
+    let mut viz = crate::viz::Viz::new(&info);
+    let mut seq = [0u32; 9];
     let mut summary = RecordSummary { path: path.clone(), ..Default::default() };
     let mut buf = Vec::with_capacity(1024);
-    let put = |w: &mut mcap::Writer<File>, ch: u16, idx: usize, t: u64, data: &[u8], seq: &mut [u32; 8]| -> Result<(), String> {
+    let put = |w: &mut mcap::Writer<File>, ch: u16, idx: usize, t: u64, data: &[u8], seq: &mut [u32; 9]| -> Result<(), String> {
         seq[idx] = seq[idx].wrapping_add(1);
         w.write_to_known_channel(&mcap::records::MessageHeader { channel_id: ch, sequence: seq[idx], log_time: t, publish_time: t }, data)
             .map_err(e)
@@ -248,6 +251,7 @@ fn write_loop(file: File, path: PathBuf, info: RunInfo, rx: Receiver<TickRecord>
                 if t >= next_viz {
                     next_viz = t + viz_period_ns;
                     put(&mut w, c_tf, 7, t, tf_json(t, &r).as_bytes(), &mut seq)?;
+                    put(&mut w, c_scene, 8, t, viz.scene_update(t, &r).as_bytes(), &mut seq)?;
                 }
             }
         }
