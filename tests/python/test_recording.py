@@ -64,3 +64,30 @@ def test_every_channel_decodes_with_the_python_readers(tmp_path):
     peak = max(abs(s.tau_b[0]) for s in states)
     assert abs(peak - rep["metrics"]["peak_platform_force_n"]) < 1e-12
     assert rep["finished"] and rep["channels"]["/command"] == 9000
+
+
+def test_a_cut_recording_reads_in_python_up_to_its_last_complete_chunk(tmp_path):
+    """What a daemon killed mid-run leaves: the Python stream reader gets every message of
+    the complete chunks before the cut, then stops at the damaged record."""
+    from mcap.records import Channel, Message
+    from mcap.stream_reader import StreamReader
+
+    rec = tmp_path / "run.mcap"
+    edan = edan_binary()
+    subprocess.run([edan, "sim", "run", str(ROOT / "assets/scenarios/following.toml"), "--record", str(rec)],
+                   capture_output=True, text=True, check=True, cwd=tmp_path)
+    data = rec.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) * 6 // 10])
+    channels, ticks, stopped = {}, [], None
+    try:
+        for r in StreamReader(open(cut, "rb")).records:
+            if isinstance(r, Channel):
+                channels[r.id] = r.topic
+            elif isinstance(r, Message) and channels.get(r.channel_id) == "/state":
+                ticks.append(r.log_time // 1_000_000)
+    except Exception as e:  # the damaged last chunk
+        stopped = e
+    assert stopped is not None
+    assert 3000 < len(ticks) < 9000, len(ticks)
+    assert ticks == list(range(len(ticks))), "every tick up to the cut, in order"

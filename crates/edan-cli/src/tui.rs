@@ -159,8 +159,7 @@ pub fn watch(c: &Client) -> Result<ExitCode> {
     }
 }
 
-const KEYMAP: &str = "\
- w / s   axis 1 + / −   (arm: forward/back · chair: forward/back)
+const KEYMAP: &str = " w / s   axis 1 + / −   (arm: forward/back · chair: forward/back)
  a / d   axis 2 + / −   (arm: left/right   · chair: turn left/right)
  r / f   axis 3 + / −   (arm: up/down)
  space   all axes zero          1..9   speed 10 %..90 %
@@ -172,7 +171,9 @@ const KEYMAP: &str = "\
 pub fn teleop(c: &Client) -> Result<ExitCode> {
     let out_pub = TeleopOut::new(c)?;
     let st = services::subscriber::<RobotState>(&c.node, &c.ns, topic::STATE).map_err(|e| anyhow!(e))?;
+    let lp = services::subscriber::<LoopStats>(&c.node, &c.ns, topic::LOOP).map_err(|e| anyhow!(e))?;
     let _screen = Screen::enter()?;
+    let mut l = LoopStats::default();
     let mut axes = [0.0f64; 3];
     let mut speed = 0.5;
     let mut s = RobotState::default();
@@ -180,6 +181,9 @@ pub fn teleop(c: &Client) -> Result<ExitCode> {
     loop {
         while let Ok(Some(x)) = st.receive() {
             s = *x.payload();
+        }
+        while let Ok(Some(x)) = lp.receive() {
+            l = *x.payload();
         }
         out_pub.send(axes);
         let mut out = stdout();
@@ -195,7 +199,7 @@ pub fn teleop(c: &Client) -> Result<ExitCode> {
             Some(Color::Green),
         )?;
         line(&mut out, r + 1, &msg, Some(Color::Yellow))?;
-        draw_state(&mut out, r + 3, &s, &LoopStats::default(), &c.ns)?;
+        draw_state(&mut out, r + 3, &s, &l, &c.ns)?;
         out.flush()?;
         if !event::poll(Duration::from_millis(20))? {
             continue;
