@@ -75,7 +75,7 @@ enum Cmd {
         #[arg(long)]
         realtime: bool,
         /// Lockstep pace relative to real time (0: as fast as possible).
-        #[arg(long, default_value_t = 1.0)]
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
         pace: f64,
         /// Stop after this many ticks.
         #[arg(long)]

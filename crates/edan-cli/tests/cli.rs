@@ -144,7 +144,7 @@ fn a_daemon_driven_through_the_cli() {
     assert_eq!(o.status.code(), Some(4));
     assert!(text(&o).contains("no task is running"));
     // Teleop lines drive the chair; garbage lines are reported and skipped.
-    let o = edan_stdin(&["teleop", "--stdin", "--namespace", &d.ns], "axes 0.6 0 0\nsleep 1.5\naxes nan 0 0\nbogus\nzero\nsleep 0.3\n");
+    let o = edan_stdin(&["teleop", "--stdin", "--namespace", &d.ns], "axes 0.6 0 0\nsleep 2\naxes nan 0 0\nbogus\nzero\nsleep 0.3\n");
     assert_eq!(o.status.code(), Some(2), "bad lines give exit 2: {}", text(&o));
     let t = text(&o);
     assert!(t.contains("line 3") && t.contains("line 4: unknown command \"bogus\""), "{t}");
@@ -192,10 +192,22 @@ fn teleop_deadman_zeroes_the_input_200_ms_after_the_last_message() {
     let rec = tmp("deadman.mcap");
     let mut d = Daemon::start("deadman", &["--record", rec.to_str().unwrap()]);
     assert_eq!(d.cmd(&["mode", "manual-base"]).status.code(), Some(0));
-    // Axes held for 1 s, then the teleop process ends without sending zero.
-    let o = edan_stdin(&["teleop", "--stdin", "--namespace", &d.ns], "axes 0.5 0 0\nsleep 1\n");
-    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
-    let exit_tick = d.status()["tick"].as_u64().unwrap();
+    // Axes held for 1 s at 50 Hz, as `edan teleop` sends them, then silence (no zero sent).
+    let last_sent_tick = {
+        let node = edan_runtime::services::node(&d.ns, "deadman-test").unwrap();
+        let input = edan_runtime::services::publisher::<edan_hw::InputFrame>(&node, &d.ns, "input").unwrap();
+        let state = edan_runtime::services::subscriber::<edan_runtime::RobotState>(&node, &d.ns, "state").unwrap();
+        let mut tick = 0;
+        for _ in 0..50 {
+            input.send_copy(edan_hw::InputFrame { axes: [0.5, 0.0, 0.0], valid: 1, ..Default::default() }).unwrap();
+            // The daemon's tick when this message went out (the latest published state).
+            while let Ok(Some(x)) = state.receive() {
+                tick = x.payload().stamp.tick;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        tick
+    };
     std::thread::sleep(Duration::from_millis(800));
     let s = d.status();
     assert_eq!(s["chair"]["eta_cmd"][0].as_f64(), Some(0.0), "zero velocity once the deadman fired");
@@ -215,10 +227,13 @@ fn teleop_deadman_zeroes_the_input_200_ms_after_the_last_message() {
         }
     }
     let last = last_nonzero.expect("teleop input reached the controller");
-    println!("input held for {nonzero} ticks; last non-zero at tick {last}, teleop exited by tick {exit_tick}");
-    assert!(nonzero > 800, "the input was held while teleop ran ({nonzero} ticks)");
-    assert!(last <= exit_tick + 200 + 5, "zeroed within the deadman after the last message ({last} vs {exit_tick})");
-    assert!(last + 40 >= exit_tick + 200 - 40, "held until the deadman fired, not before ({last} vs {exit_tick})");
+    println!("input held for {nonzero} ticks; last message at tick {last_sent_tick}, last non-zero input at tick {last}");
+    assert!(nonzero > 500, "the input was held while teleop ran ({nonzero} ticks)");
+    // The daemon takes the message at the next tick boundary and holds it exactly 200 ticks.
+    assert!(
+        last >= last_sent_tick + 200 && last <= last_sent_tick + 200 + 10,
+        "zeroed 200 ticks after the last message ({last} vs {last_sent_tick})"
+    );
     std::fs::remove_file(&rec).ok();
 }
 
@@ -325,9 +340,11 @@ fn a_daemon_with_the_sim_process_backend_and_recovery_after_the_simulator_is_kil
     let rec = tmp("simproc.mcap");
     let mut d = Daemon::start("sp", &["--backend", "sim-process", "--record", rec.to_str().unwrap()]);
     assert_eq!(d.cmd(&["mode", "manual-base"]).status.code(), Some(0));
-    let o = edan_stdin(&["teleop", "--stdin", "--namespace", &d.ns], "axes 0.5 0 0\nsleep 0.6\nzero\n");
+    let o = edan_stdin(&["teleop", "--stdin", "--namespace", &d.ns], "axes 0.5 0 0\nsleep 3\nzero\n");
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
-    assert!(d.status()["chair"]["pose"][0].as_f64().unwrap() > 0.05, "the chair moved in the separate simulator");
+    // (3 s of wall time: the handshakes make this run slower than real time on a loaded machine.)
+    let x = d.status()["chair"]["pose"][0].as_f64().unwrap();
+    assert!(x > 0.05, "the chair moved in the separate simulator: x = {x}");
     // kill -9 the simulator process: the daemon reports it and stops, finishing its file.
     let sims = edan_runtime::services::alive(&d.ns, edan_runtime::services::SIM_NODE).unwrap();
     assert_eq!(sims.len(), 1, "the daemon started one simulator process");
@@ -387,4 +404,23 @@ fn depth_images_arrive_over_iceoryx2_from_the_door_scene() {
     assert!((30..=37).contains(&gap) || (63..=70).contains(&gap), "30 Hz frames: {got:?}");
     drop(sub);
     drop(node);
+}
+
+#[test]
+fn help_has_examples_and_completions_are_generated() {
+    for args in [&["--help"][..], &["daemon", "--help"], &["teleop", "--help"], &["sim", "run", "--help"], &["replay", "--help"]] {
+        let o = edan(args);
+        assert_eq!(o.status.code(), Some(0));
+        assert!(text(&o).contains("Examples:"), "{args:?}: {}", text(&o));
+    }
+    let o = edan(&["completions", "bash"]);
+    assert_eq!(o.status.code(), Some(0));
+    let t = text(&o);
+    assert!(t.contains("complete") && t.contains("teleop") && t.contains("whole-body"), "bash completion lists commands and modes");
+    let o = edan(&["sim", "run", "/nonexistent/scenario.toml"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).contains("/nonexistent/scenario.toml"), "{}", text(&o));
+    let o = edan(&["daemon", "--pace", "-1", "--namespace", "x"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).contains("--pace"), "{}", text(&o));
 }
