@@ -1,0 +1,124 @@
+"""Figures of the paper from a run: ``python -m edan.plots run.mcap --out DIR``.
+
+Writes PNGs (matplotlib, no display needed):
+- ``fig4_odometry.png``: odometry against ground truth, top-down (paper Fig. 4);
+- ``fig5_velocity.png``: commanded against actual forward and angular velocity (Fig. 5);
+- ``fig7_topdown.png``: the hand and the chair seen from above (Fig. 7);
+- ``fig8_springs.png``: virtual-spring elongations h1, h2 and the commanded platform
+  velocities of whole-body control (Fig. 8);
+- ``fig10_following.png``: the estimated force/torque on the platform and the resulting
+  velocities in following mode (Fig. 10).
+Figures whose data the run lacks (no ground truth) are skipped with a note.
+"""
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _start_frame(chair):
+    """Ground-truth poses in the frame of the first pose (where odometry starts)."""
+    x0, y0, th0 = chair[0]
+    c, s = np.cos(th0), np.sin(th0)
+    dx, dy = chair[:, 0] - x0, chair[:, 1] - y0
+    return np.stack([c * dx + s * dy, -s * dx + c * dy, chair[:, 2] - th0], axis=1)
+
+
+def make_figures(log, out) -> list[pathlib.Path]:
+    """Write the figures of `log` (an ``edan.Log``) into directory `out`; returns the files."""
+    plt = _plt()
+    out = pathlib.Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    st = log["/state"]
+    t = st["time_ns"] * 1e-9
+    written = []
+    gt = log["/ground_truth"] if "/ground_truth" in log else None
+
+    def save(fig, name):
+        p = out / name
+        fig.tight_layout()
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        written.append(p)
+
+    if gt is not None:
+        truth = _start_frame(gt["chair"])
+        fig, ax = plt.subplots(figsize=(6, 5))
+        ax.plot(truth[:, 0], truth[:, 1], label="ground truth")
+        ax.plot(st["chair_pose"][:, 0], st["chair_pose"][:, 1], "--", label="odometry")
+        ax.set_xlabel("x [m]"), ax.set_ylabel("y [m]"), ax.axis("equal"), ax.legend(), ax.set_title("Fig. 4: odometry")
+        save(fig, "fig4_odometry.png")
+
+        fig, axs = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+        for k, (name, unit) in enumerate([("forward", "m/s"), ("angular", "rad/s")]):
+            axs[k].plot(t, st["eta_cmd"][:, k], label="commanded")
+            axs[k].plot(t, gt["chair_eta"][:, k], label="actual")
+            axs[k].set_ylabel(f"{name} [{unit}]")
+            axs[k].legend()
+        axs[1].set_xlabel("t [s]")
+        axs[0].set_title("Fig. 5: platform velocity tracking")
+        save(fig, "fig5_velocity.png")
+
+        fig, ax = plt.subplots(figsize=(6, 6))
+        ax.plot(gt["chair"][:, 0], gt["chair"][:, 1], label="chair (C)")
+        ax.plot(gt["ee"][:, 0], gt["ee"][:, 1], label="hand (E)")
+        step = max(1, len(t) // 12)
+        for i in range(0, len(t), step):
+            x, y, th = gt["chair"][i]
+            ax.arrow(x, y, 0.15 * np.cos(th), 0.15 * np.sin(th), head_width=0.03, color="grey")
+        ax.set_xlabel("x [m]"), ax.set_ylabel("y [m]"), ax.axis("equal"), ax.legend(), ax.set_title("Fig. 7: top-down view")
+        save(fig, "fig7_topdown.png")
+    else:
+        print("no /ground_truth channel: Fig. 4, 5 and 7 skipped", file=sys.stderr)
+
+    fig, axs = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    axs[0].plot(t, st["h"][:, 0], label="h1 (forward)")
+    axs[0].plot(t, st["h"][:, 1], label="h2 (lateral)")
+    axs[0].set_ylabel("elongation [m]"), axs[0].legend(), axs[0].set_title("Fig. 8: virtual springs and platform commands")
+    axs[1].plot(t, st["eta_cmd"][:, 0], label="v_d [m/s]")
+    axs[1].plot(t, st["eta_cmd"][:, 1], label="ω_d [rad/s]")
+    axs[1].set_xlabel("t [s]"), axs[1].legend()
+    save(fig, "fig8_springs.png")
+
+    fig, axs = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    axs[0].plot(t, st["tau_b"][:, 0], label="force [N]")
+    axs[0].plot(t, st["tau_b"][:, 1], label="torque [N·m]")
+    axs[0].set_ylabel("τ_b"), axs[0].legend(), axs[0].set_title("Fig. 10: following mode")
+    axs[1].plot(t, st["eta"][:, 0], label="v [m/s]")
+    axs[1].plot(t, st["eta"][:, 1], label="ω [rad/s]")
+    axs[1].set_xlabel("t [s]"), axs[1].legend()
+    save(fig, "fig10_following.png")
+    return written
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m edan.plots", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("recording", help="an MCAP file of `edan sim run` or `edan daemon --record`")
+    ap.add_argument("--out", default="figures", help="output directory (default: figures)")
+    a = ap.parse_args(argv)
+    from . import read_log
+
+    try:
+        log = read_log(a.recording)
+    except (OSError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    for p in make_figures(log, a.out):
+        print(p)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
