@@ -195,3 +195,20 @@ def test_plots_from_a_real_run(tmp_path):
         assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f.stat().st_size > 10_000
     bad = subprocess.run([sys.executable, "-m", "edan.plots", "/nonexistent.mcap"], capture_output=True, text=True)
     assert bad.returncode == 2 and "nonexistent.mcap" in bad.stderr
+
+
+def test_the_readme_python_example_runs_as_printed(monkeypatch):
+    import os
+    import re
+
+    text = (ROOT / "README.md").read_text()
+    code = re.search(r"```python\n(.*?)```", text, re.S).group(1)
+    monkeypatch.chdir(ROOT)
+    ns = {}
+    try:
+        exec(compile(code, "README.md", "exec"), ns)
+        assert ns["log"]["/state"]["eta"].shape == (9000, 2)
+        assert ns["res"]["passed"] in (True, False) and ns["df"].shape[0] == 9000
+    finally:
+        if os.path.exists(ROOT / "run.mcap"):
+            os.remove(ROOT / "run.mcap")
