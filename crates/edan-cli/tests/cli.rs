@@ -374,13 +374,14 @@ fn a_daemon_with_the_sim_process_backend_and_recovery_after_the_simulator_is_kil
 fn depth_images_arrive_over_iceoryx2_from_the_door_scene() {
     let ns = format!("t{}depth", std::process::id());
     let scene = asset("scenes/door.toml");
+    let rec = tmp("depth.mcap");
     let child = Command::new(EDAN)
-        .args(["daemon", "--namespace", &ns, "--scene", scene.to_str().unwrap()])
+        .args(["daemon", "--namespace", &ns, "--scene", scene.to_str().unwrap(), "--record", rec.to_str().unwrap()])
         .stdout(Stdio::null())
-        .stderr(Stdio::null())
+        .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let d = Daemon { child, ns: ns.clone() };
+    let mut d = Daemon { child, ns: ns.clone() };
     d.wait_ready();
     let node = edan_runtime::services::node(&ns, "depth-test").unwrap();
     let sub = edan_runtime::services::depth_service(&node, &ns).unwrap().subscriber_builder().create().unwrap();
@@ -404,6 +405,14 @@ fn depth_images_arrive_over_iceoryx2_from_the_door_scene() {
     assert!((30..=37).contains(&gap) || (63..=70).contains(&gap), "30 Hz frames: {got:?}");
     drop(sub);
     drop(node);
+    // The recording keeps them at daemon.depth_record_hz (2 Hz), decodable like the rest.
+    std::thread::sleep(Duration::from_millis(1200));
+    assert_eq!(d.cmd(&["shutdown"]).status.code(), Some(0));
+    d.wait_exit();
+    let o = edan(&["report", rec.to_str().unwrap(), "--json"]);
+    let rep: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(rep["channels"]["/depth"].as_u64().unwrap() >= 2, "{rep}");
+    std::fs::remove_file(&rec).ok();
 }
 
 #[test]

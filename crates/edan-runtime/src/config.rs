@@ -35,6 +35,8 @@ pub struct DaemonConfig {
     pub record_queue: usize,
     /// Rate of the Foxglove 3D topics in recordings, Hz.
     pub viz_rate_hz: f64,
+    /// Rate at which the daemon records depth images (every image goes over iceoryx2), Hz.
+    pub depth_record_hz: f64,
     /// Wall-clock mode.
     pub realtime: RealtimeConfig,
 }
@@ -129,6 +131,9 @@ impl EdanConfig {
         }
         if !(d.viz_rate_hz.is_finite() && d.viz_rate_hz > 0.0 && d.viz_rate_hz <= 100.0) {
             return bad(format!("daemon.viz_rate_hz = {}: expected a rate in (0, 100] Hz", d.viz_rate_hz));
+        }
+        if !(d.depth_record_hz.is_finite() && d.depth_record_hz > 0.0 && d.depth_record_hz <= 30.0) {
+            return bad(format!("daemon.depth_record_hz = {}: expected a rate in (0, 30] Hz", d.depth_record_hz));
         }
         if !(1..=99).contains(&d.realtime.priority) {
             return bad(format!("daemon.realtime.priority = {}: expected a SCHED_FIFO priority in 1..=99", d.realtime.priority));

@@ -247,6 +247,7 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
         None
     };
     let mut depth_images = 0u64;
+    let depth_record_every = ((scene.camera.rate_hz / cfg.daemon.depth_record_hz).round() as u64).max(1);
     let mut ex = Executor::new(ctl, backend, recorder);
     let mut warnings = Vec::new();
     if opts.realtime {
@@ -372,8 +373,15 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
                         std::ptr::write_bytes(sample.payload_mut().as_mut_ptr(), 0, 1);
                         sample.assume_init()
                     };
-                    if ex.backend.read_depth(sample.payload_mut()).unwrap_or(false) && sample.send().is_ok() {
-                        depth_images += 1;
+                    if ex.backend.read_depth(sample.payload_mut()).unwrap_or(false) {
+                        if depth_images % depth_record_every == 0 {
+                            if let Some(r) = ex.recorder.as_mut() {
+                                r.push_depth(sample.payload());
+                            }
+                        }
+                        if sample.send().is_ok() {
+                            depth_images += 1;
+                        }
                     }
                 }
             }

@@ -7,15 +7,23 @@
 
 use crate::cdr::{self, Fields, GroundTruthMsg};
 use crate::messages::*;
-use edan_hw::{CommandFrame, InputFrame, SensorFrame};
+use edan_hw::{CommandFrame, DepthImage, InputFrame, SensorFrame};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::path::{Path, PathBuf};
-use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
 
 /// Every topic a recording holds, in channel order.
-pub const TOPICS: [&str; 9] = ["/sensor", "/input", "/events", "/command", "/state", "/ground_truth", "/loop", "/tf", "/scene"];
+pub const TOPICS: [&str; 10] = ["/sensor", "/input", "/events", "/command", "/state", "/ground_truth", "/loop", "/tf", "/scene", "/depth"];
+
+/// Depth images buffered between the control thread and the recorder.
+const DEPTH_POOL: usize = 3;
+
+enum Item {
+    Tick(TickRecord),
+    Depth(Box<DepthImage>),
+}
 
 /// One tick's messages.
 #[derive(Clone, Copy, Debug, Default)]
@@ -96,7 +104,11 @@ pub struct RecordSummary {
 
 /// The control thread's end of the recorder.
 pub struct Recorder {
-    tx: Option<SyncSender<TickRecord>>,
+    tx: Option<SyncSender<Item>>,
+    pool: Receiver<Box<DepthImage>>,
+    pool_ret: SyncSender<Box<DepthImage>>,
+    /// Depth images not recorded because no buffer was free (wall-clock mode only).
+    pub depth_drops: u64,
     thread: Option<JoinHandle<Result<RecordSummary, String>>>,
     /// Records dropped because the queue was full (wall-clock mode only).
     pub drops: u64,
@@ -112,27 +124,60 @@ impl Recorder {
     /// is the rate of the Foxglove `/tf` topic.
     pub fn start(path: &Path, info: &RunInfo, queue: usize, blocking: bool, viz_rate_hz: f64) -> Result<Recorder, RecordError> {
         let file = File::create(path).map_err(|e| format!("cannot create recording {}: {e}", path.display()))?;
-        let (tx, rx) = sync_channel::<TickRecord>(queue);
+        let (tx, rx) = sync_channel::<Item>(queue);
+        // Depth-image buffers, allocated once, cycling control thread → recorder → pool.
+        let (pool_tx, pool) = sync_channel::<Box<DepthImage>>(DEPTH_POOL);
+        for _ in 0..DEPTH_POOL {
+            pool_tx.send(DepthImage::boxed()).map_err(|_| "depth pool".to_string())?;
+        }
+        let pool_ret = pool_tx.clone();
         let info = info.clone();
         let p = path.to_path_buf();
         let viz_period_ns = (1e9 / viz_rate_hz.clamp(0.1, 100.0)) as u64;
         let thread = std::thread::Builder::new()
             .name("edan-recorder".into())
-            .spawn(move || write_loop(file, p, info, rx, viz_period_ns))
+            .spawn(move || write_loop(file, p, info, rx, pool_tx, viz_period_ns))
             .map_err(|e| format!("cannot start the recorder thread: {e}"))?;
-        Ok(Recorder { tx: Some(tx), thread: Some(thread), drops: 0, blocking })
+        Ok(Recorder { tx: Some(tx), pool, pool_ret, depth_drops: 0, thread: Some(thread), drops: 0, blocking })
     }
 
     /// Hand one tick over (a copy into the preallocated queue: no allocation).
     pub fn push(&mut self, r: &TickRecord) {
         let Some(tx) = &self.tx else { return };
-        let ok = if self.blocking {
-            tx.send(*r).is_ok()
-        } else {
-            !matches!(tx.try_send(*r), Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)))
-        };
+        let ok = if self.blocking { tx.send(Item::Tick(*r)).is_ok() } else { tx.try_send(Item::Tick(*r)).is_ok() };
         if !ok {
             self.drops += 1;
+        }
+    }
+
+    /// Hand a depth image over (copied into a pooled buffer: no allocation). In lockstep
+    /// this waits for a free buffer; in wall-clock mode a busy pool drops the image, counted.
+    pub fn push_depth(&mut self, img: &DepthImage) {
+        let Some(tx) = &self.tx else { return };
+        let b = if self.blocking { self.pool.recv().ok() } else { self.pool.try_recv().ok() };
+        let Some(mut b) = b else {
+            self.depth_drops += 1;
+            return;
+        };
+        let n = ((img.width * img.height) as usize).min(img.depth_m.len());
+        b.stamp = img.stamp;
+        b.width = img.width;
+        b.height = img.height;
+        b.intrinsics = img.intrinsics;
+        b.x_camera_in_chair = img.x_camera_in_chair;
+        b.depth_m[..n].copy_from_slice(&img.depth_m[..n]);
+        let sent = if self.blocking {
+            tx.send(Item::Depth(b)).map_err(|e| e.0)
+        } else {
+            tx.try_send(Item::Depth(b)).map_err(|e| match e {
+                std::sync::mpsc::TrySendError::Full(i) | std::sync::mpsc::TrySendError::Disconnected(i) => i,
+            })
+        };
+        if let Err(item) = sent {
+            self.depth_drops += 1;
+            if let Item::Depth(b) = item {
+                let _ = self.pool_ret.try_send(b); // the buffer goes back to the pool
+            }
         }
     }
 
@@ -188,7 +233,37 @@ fn tf_json(t_ns: u64, r: &TickRecord) -> String {
 /// JSON schema of foxglove.FrameTransforms (the subset written).
 const FRAME_TRANSFORMS_SCHEMA: &str = r#"{"title":"foxglove.FrameTransforms","type":"object","properties":{"transforms":{"type":"array","items":{"type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"parent_frame_id":{"type":"string"},"child_frame_id":{"type":"string"},"translation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}},"rotation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}}}}}}"#;
 
-fn write_loop(file: File, path: PathBuf, info: RunInfo, rx: Receiver<TickRecord>, viz_period_ns: u64) -> Result<RecordSummary, String> {
+/// The `.msg` schema of a recorded depth image.
+pub const DEPTH_SCHEMA: &str =
+    "uint64 tick\nuint64 time_ns\nuint32 width\nuint32 height\nfloat64[4] intrinsics\nfloat64[16] x_camera_in_chair\nfloat32[] depth_m\n";
+
+/// CDR of a depth image (`DEPTH_SCHEMA`).
+pub fn encode_depth(img: &DepthImage, out: &mut Vec<u8>) {
+    out.clear();
+    out.extend_from_slice(&[0, 1, 0, 0]);
+    out.extend_from_slice(&img.stamp.tick.to_le_bytes());
+    out.extend_from_slice(&img.stamp.time_ns.to_le_bytes());
+    out.extend_from_slice(&img.width.to_le_bytes());
+    out.extend_from_slice(&img.height.to_le_bytes());
+    let k = img.intrinsics;
+    for v in [k.fx, k.fy, k.cx, k.cy].iter().chain(img.x_camera_in_chair.iter()) {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    let n = ((img.width * img.height) as usize).min(img.depth_m.len());
+    out.extend_from_slice(&(n as u32).to_le_bytes());
+    for z in &img.depth_m[..n] {
+        out.extend_from_slice(&z.to_le_bytes());
+    }
+}
+
+fn write_loop(
+    file: File,
+    path: PathBuf,
+    info: RunInfo,
+    rx: Receiver<Item>,
+    pool: SyncSender<Box<DepthImage>>,
+    viz_period_ns: u64,
+) -> Result<RecordSummary, String> {
     let e = |x: mcap::McapError| format!("{}: {x}", path.display());
     let opts = mcap::WriteOptions::new()
         .compression(Some(mcap::Compression::Lz4))
@@ -213,19 +288,25 @@ fn write_loop(file: File, path: PathBuf, info: RunInfo, rx: Receiver<TickRecord>
     let c_tf = w.add_channel(sid, "/tf", "json", &meta).map_err(e)?;
     let sid = w.add_schema("foxglove.SceneUpdate", "jsonschema", crate::viz::SCENE_UPDATE_SCHEMA.as_bytes()).map_err(e)?;
     let c_scene = w.add_channel(sid, "/scene", "json", &meta).map_err(e)?;
+    let c_depth = chan(&mut w, "/depth", "edan_msgs/msg/DepthImage", DEPTH_SCHEMA)?;
     let mut viz = crate::viz::Viz::new(&info);
-    let mut seq = [0u32; 9];
+    let mut seq = [0u32; 10];
     let mut summary = RecordSummary { path: path.clone(), ..Default::default() };
     let mut buf = Vec::with_capacity(1024);
-    let put = |w: &mut mcap::Writer<File>, ch: u16, idx: usize, t: u64, data: &[u8], seq: &mut [u32; 9]| -> Result<(), String> {
+    let put = |w: &mut mcap::Writer<File>, ch: u16, idx: usize, t: u64, data: &[u8], seq: &mut [u32; 10]| -> Result<(), String> {
         seq[idx] = seq[idx].wrapping_add(1);
         w.write_to_known_channel(&mcap::records::MessageHeader { channel_id: ch, sequence: seq[idx], log_time: t, publish_time: t }, data)
             .map_err(e)
     };
     let mut next_viz = 0u64;
-    for r in rx {
-        {
-            {
+    for item in rx {
+        match item {
+            Item::Depth(img) => {
+                encode_depth(&img, &mut buf);
+                put(&mut w, c_depth, 9, img.stamp.time_ns, &buf, &mut seq)?;
+                let _ = pool.try_send(img);
+            }
+            Item::Tick(r) => {
                 let t = r.sensor.stamp.time_ns;
                 cdr::encode(&r.sensor, &mut buf);
                 put(&mut w, c_sensor, 0, t, &buf, &mut seq)?;
