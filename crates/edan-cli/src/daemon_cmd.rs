@@ -67,9 +67,6 @@ pub fn daemon(
     let exit = daemon::run(opts, &STOP);
     let _ = edan_runtime::services::cleanup_namespace(&ns);
     let exit = exit.map_err(|e| anyhow!(e))?;
-    for w in &exit.warnings {
-        eprintln!("warning: {w}");
-    }
     eprintln!(
         "edan daemon: stopped ({}) after {} ticks; max tick {:.1} µs, deadline misses {}, record drops {}",
         exit.reason,

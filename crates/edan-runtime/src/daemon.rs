@@ -255,6 +255,10 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
         ex.stats.realtime = 1;
         ex.stats.fifo = fifo as u8;
         ex.stats.locked = locked as u8;
+        // Said at start-up, before the loop runs (the control thread itself never logs).
+        for x in &w {
+            eprintln!("warning: {x}");
+        }
         warnings = w;
     }
 
