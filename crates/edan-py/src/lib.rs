@@ -369,11 +369,11 @@ fn columns_of<T: Fields>(msgs: &[T]) -> Columns {
     c
 }
 
-fn columns_dict<'py>(py: Python<'py>, c: Columns, rows: usize) -> PyResult<Bound<'py, PyDict>> {
+fn columns_dict<'py>(py: Python<'py>, mut c: Columns, rows: usize) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     for (i, (name, w, float)) in c.names.iter().enumerate() {
         if *float {
-            let v = c.f[i].clone();
+            let v = std::mem::take(&mut c.f[i]);
             if *w == 1 {
                 d.set_item(name, Array1::from(v).into_pyarray(py))?;
             } else {

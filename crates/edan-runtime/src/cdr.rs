@@ -233,26 +233,31 @@ pub fn decode<T: Fields>(buf: &[u8]) -> Result<T, DecodeError> {
     }
 }
 
-fn stamp(v: &mut dyn Visitor, prefix: &str, s: &mut Stamp) {
-    v.u64(&format!("{prefix}tick"), &mut s.tick);
-    v.u64(&format!("{prefix}time_ns"), &mut s.time_ns);
+/// A stamp's two fields, named `<prefix>tick` and `<prefix>time_ns` (names are static:
+/// decoding a long log visits millions of messages).
+macro_rules! stamp {
+    ($v:expr, $prefix:literal, $s:expr) => {{
+        let s: &mut Stamp = $s;
+        $v.u64(concat!($prefix, "tick"), &mut s.tick);
+        $v.u64(concat!($prefix, "time_ns"), &mut s.time_ns);
+    }};
 }
 
 impl Fields for SensorFrame {
     const TYPE: &'static str = "edan_msgs/msg/SensorFrame";
     fn visit(&mut self, v: &mut dyn Visitor) {
-        stamp(v, "", &mut self.stamp);
-        stamp(v, "encoders_", &mut self.encoders.stamp);
+        stamp!(v, "", &mut self.stamp);
+        stamp!(v, "encoders_", &mut self.encoders.stamp);
         v.u32s("encoders_counts", &mut self.encoders.counts);
-        stamp(v, "arm_", &mut self.arm.stamp);
+        stamp!(v, "arm_", &mut self.arm.stamp);
         v.f64s("arm_q", &mut self.arm.q);
         v.f64s("arm_dq", &mut self.arm.dq);
         v.f64s("arm_tau_sensed", &mut self.arm.tau_sensed);
         v.u32("arm_status", &mut self.arm.status);
         v.u32("arm_reserved", &mut self.arm.reserved);
-        stamp(v, "hand_", &mut self.hand.stamp);
+        stamp!(v, "hand_", &mut self.hand.stamp);
         v.u8("hand_state", &mut self.hand.state);
-        stamp(v, "head_switch_", &mut self.head_switch.stamp);
+        stamp!(v, "head_switch_", &mut self.head_switch.stamp);
         v.u8("head_switch_level", &mut self.head_switch.level);
     }
 }
@@ -260,12 +265,12 @@ impl Fields for SensorFrame {
 impl Fields for CommandFrame {
     const TYPE: &'static str = "edan_msgs/msg/CommandFrame";
     fn visit(&mut self, v: &mut dyn Visitor) {
-        stamp(v, "", &mut self.stamp);
-        stamp(v, "arm_", &mut self.arm.stamp);
+        stamp!(v, "", &mut self.stamp);
+        stamp!(v, "arm_", &mut self.arm.stamp);
         v.f64s("arm_tau", &mut self.arm.tau);
-        stamp(v, "analog_", &mut self.analog.stamp);
+        stamp!(v, "analog_", &mut self.analog.stamp);
         v.f64s("analog_volts", &mut self.analog.volts);
-        stamp(v, "hand_", &mut self.hand.stamp);
+        stamp!(v, "hand_", &mut self.hand.stamp);
         v.u8("hand_grasp", &mut self.hand.grasp);
     }
 }
@@ -273,7 +278,7 @@ impl Fields for CommandFrame {
 impl Fields for InputFrame {
     const TYPE: &'static str = "edan_msgs/msg/InputFrame";
     fn visit(&mut self, v: &mut dyn Visitor) {
-        stamp(v, "", &mut self.stamp);
+        stamp!(v, "", &mut self.stamp);
         v.f64s("axes", &mut self.axes);
         v.u8("source", &mut self.source);
         v.u8("valid", &mut self.valid);
@@ -283,7 +288,7 @@ impl Fields for InputFrame {
 impl Fields for EventFrame {
     const TYPE: &'static str = "edan_msgs/msg/EventFrame";
     fn visit(&mut self, v: &mut dyn Visitor) {
-        stamp(v, "", &mut self.stamp);
+        stamp!(v, "", &mut self.stamp);
         v.u32("count", &mut self.count);
         let mut kinds = [0u8; MAX_EVENTS];
         let mut args = [0u8; MAX_EVENTS];
@@ -302,7 +307,7 @@ impl Fields for EventFrame {
 impl Fields for RobotState {
     const TYPE: &'static str = "edan_msgs/msg/RobotState";
     fn visit(&mut self, v: &mut dyn Visitor) {
-        stamp(v, "", &mut self.stamp);
+        stamp!(v, "", &mut self.stamp);
         v.f64s("chair_pose", &mut self.chair_pose);
         v.f64s("eta", &mut self.eta);
         v.f64s("eta_ref", &mut self.eta_ref);
@@ -331,7 +336,7 @@ impl Fields for RobotState {
 impl Fields for LoopStats {
     const TYPE: &'static str = "edan_msgs/msg/LoopStats";
     fn visit(&mut self, v: &mut dyn Visitor) {
-        stamp(v, "", &mut self.stamp);
+        stamp!(v, "", &mut self.stamp);
         v.u64("ticks", &mut self.ticks);
         v.u64("last_ns", &mut self.last_ns);
         v.u64("max_ns", &mut self.max_ns);
@@ -375,7 +380,7 @@ pub struct GroundTruthMsg {
 impl Fields for GroundTruthMsg {
     const TYPE: &'static str = "edan_msgs/msg/GroundTruth";
     fn visit(&mut self, v: &mut dyn Visitor) {
-        stamp(v, "", &mut self.stamp);
+        stamp!(v, "", &mut self.stamp);
         v.f64s("chair", &mut self.chair);
         v.f64s("chair_eta", &mut self.chair_eta);
         v.f64s("beta", &mut self.beta);

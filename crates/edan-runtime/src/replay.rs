@@ -78,7 +78,12 @@ pub fn read(path: &Path) -> Result<Recording, String> {
             }
         };
         let topic = m.channel.topic.as_str();
-        *rec.counts.entry(topic.to_string()).or_default() += 1;
+        match rec.counts.get_mut(topic) {
+            Some(c) => *c += 1,
+            None => {
+                rec.counts.insert(topic.to_string(), 1);
+            }
+        }
         let (d, s) = (&m.data[..], m.sequence);
         match topic {
             "/sensor" => decode_into(&mut rec.sensor, d, topic, s)?,
