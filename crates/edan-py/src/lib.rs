@@ -333,35 +333,9 @@ impl Visitor for Push<'_> {
     }
 }
 
-struct Kinds(Vec<(String, usize, bool)>);
-impl Visitor for Kinds {
-    fn u8(&mut self, n: &str, _: &mut u8) {
-        self.0.push((n.into(), 1, false))
-    }
-    fn u32(&mut self, n: &str, _: &mut u32) {
-        self.0.push((n.into(), 1, false))
-    }
-    fn u64(&mut self, n: &str, _: &mut u64) {
-        self.0.push((n.into(), 1, false))
-    }
-    fn f64(&mut self, n: &str, _: &mut f64) {
-        self.0.push((n.into(), 1, true))
-    }
-    fn f64s(&mut self, n: &str, x: &mut [f64]) {
-        self.0.push((n.into(), x.len(), true))
-    }
-    fn u32s(&mut self, n: &str, x: &mut [u32]) {
-        self.0.push((n.into(), x.len(), false))
-    }
-    fn u8s(&mut self, n: &str, x: &mut [u8]) {
-        self.0.push((n.into(), x.len(), false))
-    }
-}
-
 fn columns_of<T: Fields>(msgs: &[T]) -> Columns {
-    let mut k = Kinds(Vec::new());
-    T::default().visit(&mut k);
-    let mut c = Columns { f: vec![Vec::new(); k.0.len()], u: vec![Vec::new(); k.0.len()], names: k.0 };
+    let names = cdr::columns::<T>();
+    let mut c = Columns { f: vec![Vec::new(); names.len()], u: vec![Vec::new(); names.len()], names };
     for m in msgs {
         let mut m = *m;
         m.visit(&mut Push(&mut c, 0));
@@ -436,14 +410,17 @@ fn _read_log<'py>(py: Python<'py>, path: PathBuf) -> PyResult<(Bound<'py, PyDict
 /// The recorded channels' field names and widths: {topic: [(field, width), ...]}.
 #[pyfunction]
 fn channel_fields(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    fn pairs(c: Vec<(String, usize, bool)>) -> Vec<(String, usize)> {
+        c.into_iter().map(|(n, w, _)| (n, w)).collect()
+    }
     let d = PyDict::new(py);
-    d.set_item("/sensor", cdr::columns::<edan_hw::SensorFrame>())?;
-    d.set_item("/input", cdr::columns::<edan_hw::InputFrame>())?;
-    d.set_item("/command", cdr::columns::<edan_hw::CommandFrame>())?;
-    d.set_item("/state", cdr::columns::<RobotState>())?;
-    d.set_item("/ground_truth", cdr::columns::<GroundTruthMsg>())?;
-    d.set_item("/loop", cdr::columns::<LoopStats>())?;
-    d.set_item("/events", cdr::columns::<EventFrame>())?;
+    d.set_item("/sensor", pairs(cdr::columns::<edan_hw::SensorFrame>()))?;
+    d.set_item("/input", pairs(cdr::columns::<edan_hw::InputFrame>()))?;
+    d.set_item("/command", pairs(cdr::columns::<edan_hw::CommandFrame>()))?;
+    d.set_item("/state", pairs(cdr::columns::<RobotState>()))?;
+    d.set_item("/ground_truth", pairs(cdr::columns::<GroundTruthMsg>()))?;
+    d.set_item("/loop", pairs(cdr::columns::<LoopStats>()))?;
+    d.set_item("/events", pairs(cdr::columns::<EventFrame>()))?;
     Ok(d)
 }
 

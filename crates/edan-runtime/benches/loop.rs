@@ -76,28 +76,11 @@ fn bench(c: &mut Criterion) {
     let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenarios/whole_body_reach.toml");
     let sc = LoadedScenario::load(p).unwrap();
     let mk = || Controller::new(arm_model(&sc.scene).unwrap(), sc.config.control, HardwareInfo::from_scene(&sc.scene), 20).unwrap();
-    let mut be = SimBackend::new(sc.scene.clone(), 1).unwrap();
-    let mut ctl = mk();
-    let (mut s, mut i) = (SensorFrame::default(), InputFrame::default());
-    be.robot.set_input([1.0, 0.0, 0.0]);
-    for k in 0..2000 {
-        be.read(&mut s, &mut i).unwrap();
-        let mut ev = EventFrame::default();
-        if k == 1 {
-            ev.push(Event::new(EventKind::SetMode, Mode::WholeBody as u8));
-        }
-        let cmd = *ctl.tick(&s, &i, &ev);
-        be.write(&cmd).unwrap();
-        be.step();
-    }
-    let frame = s;
-    let input = i;
-    let ev = EventFrame::default();
-    let mut s2 = frame;
-    let mut ctl2 = mk();
-    // The same warm-up for the executor's controller, so both benchmarks see one state.
-    {
+    // Whole-body mode for 2 s from the start pose: returns the controller and the last frames.
+    let warm = || {
         let mut be = SimBackend::new(sc.scene.clone(), 1).unwrap();
+        let mut ctl = mk();
+        let (mut s, mut i) = (SensorFrame::default(), InputFrame::default());
         be.robot.set_input([1.0, 0.0, 0.0]);
         for k in 0..2000 {
             be.read(&mut s, &mut i).unwrap();
@@ -105,11 +88,19 @@ fn bench(c: &mut Criterion) {
             if k == 1 {
                 ev.push(Event::new(EventKind::SetMode, Mode::WholeBody as u8));
             }
-            let cmd = *ctl2.tick(&s, &i, &ev);
+            let cmd = *ctl.tick(&s, &i, &ev);
             be.write(&cmd).unwrap();
             be.step();
         }
-    }
+        (ctl, s, i)
+    };
+    let (mut ctl, s, i) = warm();
+    let frame = s;
+    let input = i;
+    let ev = EventFrame::default();
+    let mut s2 = frame;
+    // The same warm-up for the executor's controller, so both benchmarks see one state.
+    let (ctl2, _, _) = warm();
     c.bench_function("controller tick (whole-body mode)", |b| {
         b.iter(|| {
             s2.stamp.tick += 1;

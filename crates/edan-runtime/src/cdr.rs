@@ -17,12 +17,25 @@ pub trait Visitor {
     fn u64(&mut self, name: &str, x: &mut u64);
     /// A `float64`.
     fn f64(&mut self, name: &str, x: &mut f64);
-    /// A fixed array of `float64`.
-    fn f64s(&mut self, name: &str, x: &mut [f64]);
+    /// A fixed array of `float64` (by default: its elements in order, which is also their
+    /// CDR layout).
+    fn f64s(&mut self, name: &str, x: &mut [f64]) {
+        for v in x {
+            self.f64(name, v)
+        }
+    }
     /// A fixed array of `uint32`.
-    fn u32s(&mut self, name: &str, x: &mut [u32]);
+    fn u32s(&mut self, name: &str, x: &mut [u32]) {
+        for v in x {
+            self.u32(name, v)
+        }
+    }
     /// A fixed array of `uint8`.
-    fn u8s(&mut self, name: &str, x: &mut [u8]);
+    fn u8s(&mut self, name: &str, x: &mut [u8]) {
+        for v in x {
+            self.u8(name, v)
+        }
+    }
 }
 
 /// A recordable message.
@@ -69,30 +82,31 @@ pub fn schema<T: Fields>() -> String {
     s.0
 }
 
-/// The field names and their element counts, in order (for readers that build columns).
-pub fn columns<T: Fields>() -> Vec<(String, usize)> {
-    struct C(Vec<(String, usize)>);
+/// The field names, their element counts and whether they are `float64`, in order (for
+/// readers that build columns).
+pub fn columns<T: Fields>() -> Vec<(String, usize, bool)> {
+    struct C(Vec<(String, usize, bool)>);
     impl Visitor for C {
         fn u8(&mut self, n: &str, _: &mut u8) {
-            self.0.push((n.into(), 1))
+            self.0.push((n.into(), 1, false))
         }
         fn u32(&mut self, n: &str, _: &mut u32) {
-            self.0.push((n.into(), 1))
+            self.0.push((n.into(), 1, false))
         }
         fn u64(&mut self, n: &str, _: &mut u64) {
-            self.0.push((n.into(), 1))
+            self.0.push((n.into(), 1, false))
         }
         fn f64(&mut self, n: &str, _: &mut f64) {
-            self.0.push((n.into(), 1))
+            self.0.push((n.into(), 1, true))
         }
         fn f64s(&mut self, n: &str, x: &mut [f64]) {
-            self.0.push((n.into(), x.len()))
+            self.0.push((n.into(), x.len(), true))
         }
         fn u32s(&mut self, n: &str, x: &mut [u32]) {
-            self.0.push((n.into(), x.len()))
+            self.0.push((n.into(), x.len(), false))
         }
         fn u8s(&mut self, n: &str, x: &mut [u8]) {
-            self.0.push((n.into(), x.len()))
+            self.0.push((n.into(), x.len(), false))
         }
     }
     let mut c = C(Vec::new());
@@ -124,16 +138,6 @@ impl Visitor for Writer<'_> {
     fn f64(&mut self, _: &str, x: &mut f64) {
         self.align(8);
         self.0.extend_from_slice(&x.to_le_bytes())
-    }
-    fn f64s(&mut self, n: &str, x: &mut [f64]) {
-        for v in x {
-            self.f64(n, v)
-        }
-    }
-    fn u32s(&mut self, n: &str, x: &mut [u32]) {
-        for v in x {
-            self.u32(n, v)
-        }
     }
     fn u8s(&mut self, _: &str, x: &mut [u8]) {
         self.0.extend_from_slice(x)
@@ -200,16 +204,6 @@ impl Visitor for Reader<'_> {
     fn f64(&mut self, n: &str, x: &mut f64) {
         if let Some(b) = self.take(n, 8, 8) {
             *x = f64::from_le_bytes(b.try_into().unwrap())
-        }
-    }
-    fn f64s(&mut self, n: &str, x: &mut [f64]) {
-        for v in x {
-            self.f64(n, v)
-        }
-    }
-    fn u32s(&mut self, n: &str, x: &mut [u32]) {
-        for v in x {
-            self.u32(n, v)
         }
     }
     fn u8s(&mut self, n: &str, x: &mut [u8]) {
