@@ -91,9 +91,31 @@ fn sqrt_spd(a: &Matrix6<f64>) -> Matrix6<f64> {
     e.eigenvectors * d * e.eigenvectors.transpose()
 }
 
-/// Rotation vector of a rotation matrix (angle · axis), robust near 0 and π.
+/// Rotation vector of a rotation matrix (angle · axis), robust near 0 and π and for a
+/// matrix a few ulps off orthonormal (targets composed tick after tick): through the unit
+/// quaternion (Shepperd's method) and an atan2 angle. The trace formula's acos returns NaN
+/// there — it did, for a whole-body target integrated in the floor frame.
 pub fn rotation_vector(r: &Matrix3<f64>) -> Vector3<f64> {
-    nalgebra::Rotation3::from_matrix_unchecked(*r).scaled_axis()
+    nalgebra::UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(*r)).scaled_axis()
+}
+
+#[cfg(test)]
+mod rotation_vector_tests {
+    use super::*;
+
+    #[test]
+    fn finite_and_exact_for_near_identity_non_orthonormal_and_half_turns() {
+        // The matrix of the failing tick: R_ee · R_dᵀ a few ulps from the identity.
+        let r = Matrix3::new(1.0 + 2.2e-16, 0.0, -3.3e-16, 0.0, 1.0, 3.2e-19, 3.3e-16, -3.2e-19, 1.0 + 4.4e-16);
+        let v = rotation_vector(&r);
+        assert!(v.iter().all(|x| x.is_finite()) && v.norm() < 1e-15, "{v}");
+        for (axis, angle) in
+            [(Vector3::x(), 0.3), (Vector3::new(1.0, -2.0, 0.5).normalize(), 2.9), (Vector3::z(), std::f64::consts::PI - 1e-9)]
+        {
+            let m = *nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle).matrix();
+            assert!((rotation_vector(&m) - axis * angle).norm() < 1e-12);
+        }
+    }
 }
 
 impl WholeBodyImpedance {

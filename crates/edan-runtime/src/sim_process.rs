@@ -55,6 +55,7 @@ fn wait_tick<T: Copy + std::fmt::Debug + ZeroCopySend + 'static>(
     stamp: impl Fn(&T) -> u64,
     timeout: Duration,
     give_up: &dyn Fn() -> bool,
+    idle: &dyn Fn(),
 ) -> Result<T, String> {
     let t0 = Instant::now();
     let mut spins = 0u32;
@@ -85,6 +86,7 @@ fn wait_tick<T: Copy + std::fmt::Debug + ZeroCopySend + 'static>(
             }
             continue;
         }
+        idle();
         let _ = listener.timed_wait(|_| {}, Duration::from_millis(50));
     }
 }
@@ -101,8 +103,10 @@ pub struct SimProcessBackend {
     listener: Listener<ipc::Service>,
     tick: u64,
     truth: Option<GroundTruthMsg>,
-    /// How long to wait for the simulator before giving up.
+    /// How long to wait for the simulator's frame of a tick before giving up.
     pub timeout: Duration,
+    /// How long to wait for its first frame (the simulator process starting).
+    pub startup_timeout: Duration,
     child: Option<std::process::Child>,
 }
 
@@ -124,6 +128,7 @@ impl SimProcessBackend {
             tick: 0,
             truth: None,
             timeout: Duration::from_secs(5),
+            startup_timeout: Duration::from_secs(60),
             child,
         })
     }
@@ -169,9 +174,13 @@ impl Backend for SimProcessBackend {
         let ns = self.ns.clone();
         let what = |e: String| format!("simulator process on namespace '{ns}': {e}");
         let never = || false;
-        *s = wait_tick(&self.sensor, &self.listener, self.tick, |f| f.stamp.tick, self.timeout, &never).map_err(what)?;
-        *input = wait_tick(&self.input, &self.listener, self.tick, |f| f.stamp.tick, self.timeout, &never).map_err(what)?;
-        self.truth = Some(wait_tick(&self.truth_sub, &self.listener, self.tick, |f| f.stamp.tick, self.timeout, &never).map_err(what)?);
+        let nothing = || {};
+        // The first frame waits for the simulator to start (building its world takes a
+        // while on a loaded machine); later frames are due within `timeout`.
+        let t = if self.tick == 0 { self.startup_timeout } else { self.timeout };
+        *s = wait_tick(&self.sensor, &self.listener, self.tick, |f| f.stamp.tick, t, &never, &nothing).map_err(what)?;
+        *input = wait_tick(&self.input, &self.listener, self.tick, |f| f.stamp.tick, t, &never, &nothing).map_err(what)?;
+        self.truth = Some(wait_tick(&self.truth_sub, &self.listener, self.tick, |f| f.stamp.tick, t, &never, &nothing).map_err(what)?);
         Ok(())
     }
 
@@ -237,7 +246,19 @@ pub fn serve(ns: &str, scene: Scene, seed: u64, scenario: Option<&LoadedScenario
             false
         };
         let give_up = std::cell::RefCell::new(give_up);
-        match wait_tick(&command, &listener, k, |c| c.stamp.tick, Duration::from_secs(3600), &|| (give_up.borrow_mut())()) {
+        // While waiting, repeat this tick's frames now and then: a subscriber that connected
+        // after the first send gets them (duplicates of a tick are skipped by the reader).
+        let last_sent = std::cell::Cell::new(Instant::now());
+        let resend = || {
+            if last_sent.get().elapsed() > Duration::from_millis(100) {
+                last_sent.set(Instant::now());
+                let _ = sensor.send_copy(s);
+                let _ = input.send_copy(i);
+                let _ = truth.send_copy(g);
+                let _ = notifier.notify();
+            }
+        };
+        match wait_tick(&command, &listener, k, |c| c.stamp.tick, Duration::from_secs(3600), &|| (give_up.borrow_mut())(), &resend) {
             Ok(c) => be.write(&c)?,
             Err(_) => return Ok(k),
         }
