@@ -368,7 +368,7 @@ impl SimWorld {
     }
 
     /// Close (`true`) or open the hand. Closing within [`GRASP_RADIUS`] of the door handle's
-    /// grip point holds the handle rigidly; opening lets go.
+    /// grip point holds the handle at that point (a ball joint); opening lets go.
     pub fn set_hand(&mut self, close: bool) {
         match (close, self.grasp) {
             (true, GraspState::Open) => {
@@ -379,9 +379,14 @@ impl SimWorld {
                 });
                 if let (Some(true), Some(d)) = (near, self.door.as_ref()) {
                     let hand_body = self.robot.bodies[self.robot.model.frames[self.ee_frame].parent];
+                    // The fingers close around the lever at the tcp: a ball joint there. They
+                    // carry force but let the lever turn in the grip (a rigid weld made the
+                    // hand–lever–leaf loop too stiff to press the lever, see ARCHITECTURE.md).
                     let x_hand = *self.world.bodies[hand_body].position();
                     let x_handle = *self.world.bodies[d.handle].position();
-                    let joint = FixedJointBuilder::new().local_frame1(Pose::IDENTITY).local_frame2(x_handle.inverse() * x_hand).build();
+                    let p = Vector::new(ee.x, ee.y, ee.z);
+                    let joint =
+                        SphericalJointBuilder::new().local_anchor1(x_hand.inverse() * p).local_anchor2(x_handle.inverse() * p).build();
                     self.grasp_joint = Some(self.world.impulse_joints.insert(hand_body, d.handle, joint, true));
                     self.grasp = GraspState::Holding;
                 } else {

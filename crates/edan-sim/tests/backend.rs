@@ -155,11 +155,11 @@ fn reach(model: &Model, target: nalgebra::Vector3<f64>, q0: &[f64]) -> Vec<f64> 
 fn the_hand_grasps_the_handle_only_when_closed_on_it_and_lets_go_when_opened() {
     let mut sc = scene("door.toml");
     sc.camera.enabled = false;
-    sc.robot.start = [2.2, 0.0, 0.0];
+    sc.robot.start = [2.35, 0.3, 0.0];
     let w = SimWorld::new(sc).unwrap();
     let grip = w.door.as_ref().unwrap().grip_point(&w.world);
     let arm = Model::from_urdf_file_with(edan_model::edan::default_urdf_path(), &edan_model::edan::arm_options()).unwrap();
-    let target = nalgebra::Vector3::new(grip.x - 2.2, grip.y, grip.z);
+    let target = nalgebra::Vector3::new(grip.x - 2.35, grip.y - 0.3, grip.z);
     let q = reach(&arm, target, &[0.0, 0.6, 0.0, -1.2, 0.0, 0.8, 0.0, 0.0]);
     let mut w = w;
     let mut q_all = vec![0.0; w.robot.model.nv()];
@@ -175,10 +175,30 @@ fn the_hand_grasps_the_handle_only_when_closed_on_it_and_lets_go_when_opened() {
     r.activate().unwrap();
     r.write_hand(&HandCommand { stamp: Stamp::default(), grasp: GraspCommand::Close as u8, reserved: [0; 7] }).unwrap();
     assert_eq!(GraspState::from_u8(r.read_hand().unwrap().state), Some(GraspState::Holding));
-    // Held: the grasp is a rigid joint between the hand and the lever.
-    // Known limitation (issue 3 notes): with that joint in place, neither the arm's torques
-    // nor a 40 N push on the lever turn it — Rapier's solver treats the hand–lever–leaf loop
-    // as nearly rigid — so the door task cannot yet press the lever through the hand.
+    // Held: the grasp is a ball joint at the tcp. The arm in gravity compensation (from
+    // edan-model) with light joint damping, a 30 N downward push on the hand presses the
+    // lever through the grasp past the latch's release angle.
+    let mut d = Data::new(&arm);
+    let hand_body = r.sim.robot.bodies[r.sim.robot.model.frames[r.sim.ee_frame].parent];
+    let mut lever_max: f64 = 0.0;
+    for _ in 0..1500 {
+        let s = r.read_arm().unwrap();
+        let g = edan_model::gravity(&arm, &mut d, &s.q).clone();
+        let mut cmd = ArmCommand::default();
+        for k in 0..8 {
+            cmd.tau[k] = g[k] - 2.0 * s.dq[k];
+        }
+        r.write_arm(&cmd).unwrap();
+        let p = r.sim.ee_pose().trans;
+        r.sim.external_forces =
+            vec![(hand_body, rapier3d_f64::math::Vector::new(0.0, 0.0, -30.0), rapier3d_f64::math::Vector::new(p.x, p.y, p.z))];
+        r.step();
+        lever_max = lever_max.max(r.sim.ground_truth().handle_angle);
+    }
+    r.sim.external_forces.clear();
+    let gt = r.sim.ground_truth();
+    println!("lever pressed to {:.1}°, latched {}", lever_max.to_degrees(), gt.latched);
+    assert!(lever_max.to_degrees() > 31.0 && !gt.latched, "the lever reached only {:.1}°", lever_max.to_degrees());
     let joints_held = r.sim.world.impulse_joints.iter().count();
     r.write_hand(&HandCommand { stamp: Stamp::default(), grasp: GraspCommand::Open as u8, reserved: [0; 7] }).unwrap();
     assert_eq!(GraspState::from_u8(r.read_hand().unwrap().state), Some(GraspState::Open));
