@@ -11,6 +11,7 @@ pub mod estimation;
 pub mod impedance;
 pub mod manual;
 pub mod observer;
+pub mod perception;
 pub mod safety;
 pub mod velocity_control;
 
@@ -21,5 +22,6 @@ pub use estimation::WheelVelocity;
 pub use impedance::{ImpedanceConfig, ImpedanceTarget, WholeBodyImpedance};
 pub use manual::{ManualCommand, ManualConfig, ManualMode, ManualTarget, integrate_target};
 pub use observer::{FollowingMap, MomentumObserver};
+pub use perception::{DoorDetection, DoorFrames, DoorModel, HingeSide, PerceptionConfig, PerceptionError, Pinhole, detect_door};
 pub use safety::{FaultReason, FilterOutcome, SafetyConfig, SafetyFilter, Source, Supervisor, SupervisorConfig};
 pub use velocity_control::{AnalogMap, PiGains, VelocityControlConfig, VelocityController};

@@ -87,7 +87,7 @@ impl Door {
         let hinge = world.impulse_joints.insert(frame, leaf, hinge_joint, true);
         // The lever: pivot on the push side of the leaf, lever pointing toward the hinge.
         let side = -d.opening_sign;
-        let standoff = 0.5 * d.thickness + 0.05;
+        let standoff = 0.5 * d.thickness + 0.06; // lever axis 6 cm off the face, as on real doors
         let pivot_local = Vector::new(0.5 * d.width - d.handle_inset, side * standoff, d.handle_height - clear - 0.5 * d.height);
         let pivot_world = Pose::from_parts(leaf_center, rot) * pivot_local;
         let handle = world.bodies.insert(
