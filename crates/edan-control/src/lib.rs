@@ -13,6 +13,7 @@ pub mod manual;
 pub mod observer;
 pub mod perception;
 pub mod safety;
+pub mod task;
 pub mod velocity_control;
 
 pub use admittance::{Admittance, AdmittanceConfig};
@@ -24,4 +25,5 @@ pub use manual::{ManualCommand, ManualConfig, ManualMode, ManualTarget, integrat
 pub use observer::{FollowingMap, MomentumObserver};
 pub use perception::{DoorDetection, DoorFrames, DoorModel, HingeSide, PerceptionConfig, PerceptionError, Pinhole, detect_door};
 pub use safety::{FaultReason, FilterOutcome, SafetyConfig, SafetyFilter, Source, Supervisor, SupervisorConfig};
+pub use task::{Condition, Grasp, HandSpec, Outcome, PlatformCmd, TaskInput, TaskOutput, TaskRun, TaskSpec};
 pub use velocity_control::{AnalogMap, PiGains, VelocityControlConfig, VelocityController};

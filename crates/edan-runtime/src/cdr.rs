@@ -324,6 +324,26 @@ impl Fields for RobotState {
         v.u8("safety", &mut self.safety);
         v.u8("grasp", &mut self.grasp);
         v.u8("task", &mut self.task);
+        v.u8("task_state", &mut self.task_state);
+        v.u8("task_outcome", &mut self.task_outcome);
+        v.f64("task_progress", &mut self.task_progress);
+        v.f64s("door", &mut self.door);
+    }
+}
+
+impl Fields for DoorMsg {
+    const TYPE: &'static str = "edan_msgs/msg/DoorDetection";
+    fn visit(&mut self, v: &mut dyn Visitor) {
+        stamp!(v, "", &mut self.stamp);
+        v.f64s("normal", &mut self.normal);
+        v.f64s("plane_point", &mut self.plane_point);
+        v.f64s("handle_centroid", &mut self.handle_centroid);
+        v.f64s("handle_ends", &mut self.handle_ends);
+        v.f64("plane_rms", &mut self.plane_rms);
+        v.f64("normal_sigma", &mut self.normal_sigma);
+        v.f64("handle_sigma", &mut self.handle_sigma);
+        v.u32("plane_inliers", &mut self.plane_inliers);
+        v.u32("handle_pixels", &mut self.handle_pixels);
     }
 }
 

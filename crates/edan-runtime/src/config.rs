@@ -1,7 +1,7 @@
 //! `assets/edan.toml`: the daemon's settings and the control laws' gains in one file,
 //! validated at start-up; every error names the file and the key.
 
-use edan_control::ControlConfig;
+use edan_control::{ControlConfig, TaskSpec};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -37,6 +37,9 @@ pub struct DaemonConfig {
     pub viz_rate_hz: f64,
     /// Rate at which the daemon records depth images (every image goes over iceoryx2), Hz.
     pub depth_record_hz: f64,
+    /// Shared-control task files, relative to the config file; `edan task <name>` starts one.
+    #[serde(default)]
+    pub tasks: Vec<String>,
     /// Wall-clock mode.
     pub realtime: RealtimeConfig,
 }
@@ -55,6 +58,12 @@ pub struct EdanConfig {
     /// The file's text, as read (recorded with every run so replay uses the same gains).
     #[serde(skip)]
     pub text: String,
+    /// The tasks of `daemon.tasks`, read and checked (in that order).
+    #[serde(skip)]
+    pub task_specs: Vec<TaskSpec>,
+    /// Their texts (recorded with every run).
+    #[serde(skip)]
+    pub task_texts: Vec<String>,
 }
 
 /// A configuration error: file, and what is wrong where.
@@ -104,7 +113,38 @@ impl EdanConfig {
         let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: p.clone(), source })?;
         let mut c = Self::parse(&text, &p)?;
         c.dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let mut texts = Vec::new();
+        for (i, t) in c.daemon.tasks.iter().enumerate() {
+            let tp = c.dir.join(t);
+            let text = std::fs::read_to_string(&tp)
+                .map_err(|e| ConfigError::Invalid { path: p.clone(), what: format!("daemon.tasks[{i}] = {t:?}: {}: {e}", tp.display()) })?;
+            texts.push(text);
+        }
+        c.set_tasks(texts, &p)?;
         Ok(c)
+    }
+
+    /// Parse the task files' `texts` (in `daemon.tasks` order); `name` is used in errors.
+    pub fn set_tasks(&mut self, texts: Vec<String>, name: &str) -> Result<(), ConfigError> {
+        let mut specs = Vec::new();
+        for (i, text) in texts.iter().enumerate() {
+            let origin = self.daemon.tasks.get(i).cloned().unwrap_or_else(|| format!("task {i}"));
+            let spec = TaskSpec::parse(text, &origin)
+                .map_err(|what| ConfigError::Invalid { path: name.into(), what: format!("daemon.tasks[{i}]: {what}") })?;
+            if specs.iter().any(|s: &TaskSpec| s.name == spec.name) {
+                return Err(ConfigError::Invalid {
+                    path: name.into(),
+                    what: format!("daemon.tasks[{i}]: a second task named {:?}", spec.name),
+                });
+            }
+            specs.push(spec);
+        }
+        if specs.len() > 250 {
+            return Err(ConfigError::Invalid { path: name.into(), what: "daemon.tasks: at most 250 tasks".into() });
+        }
+        self.task_specs = specs;
+        self.task_texts = texts;
+        Ok(())
     }
 
     /// Parse and validate text; `name` is used in errors.

@@ -5,6 +5,7 @@
 //! construction, so the daemon, the scenario runner and replay all run the same code.
 
 use crate::messages::*;
+use edan_control::task::{self, PlatformCmd};
 use edan_control::*;
 use edan_hw::*;
 use edan_model::platform::{Odometry, PlatformParams};
@@ -89,6 +90,11 @@ pub struct Controller {
     grasp_cmd: u8,
     last_finite_tau: [f64; ARM_DOF],
     presses: u32,
+    /// One run per configured task, built once (starting a task allocates nothing).
+    runs: Vec<TaskRun>,
+    active: Option<usize>,
+    pending_door: Option<DoorDetection>,
+    door_f: Option<DoorFrames>,
     /// The command of the last tick.
     pub command: CommandFrame,
     /// The state after the last tick.
@@ -156,10 +162,43 @@ impl Controller {
             grasp_cmd: GraspCommand::Open as u8,
             last_finite_tau: [0.0; ARM_DOF],
             presses: 0,
+            runs: Vec::new(),
+            active: None,
+            pending_door: None,
+            door_f: None,
             command: CommandFrame::default(),
             state: RobotState::default(),
             model,
         })
+    }
+
+    /// The shared-control tasks this controller can run (`TaskStart` with code i + 1 starts
+    /// `tasks[i]`).
+    pub fn with_tasks(mut self, tasks: &[TaskSpec]) -> Controller {
+        self.runs = tasks.iter().map(|t| TaskRun::new(t.clone(), Vector3::zeros())).collect();
+        self
+    }
+
+    /// Names of the configured tasks, in code order.
+    pub fn task_names(&self) -> impl Iterator<Item = &str> {
+        self.runs.iter().map(|r| r.spec.name.as_str())
+    }
+
+    /// The running task, if any.
+    pub fn task(&self) -> Option<&TaskRun> {
+        self.active.map(|i| &self.runs[i])
+    }
+
+    /// Whether the running task waits for a door detection (the executor then runs
+    /// perception on the next depth image and hands the result over with [`Self::set_door`]).
+    pub fn wants_door(&self) -> bool {
+        self.mode == Mode::Task && self.active.is_some() && self.door_f.is_none() && self.pending_door.is_none()
+    }
+
+    /// A door detection in C, taken at the coming tick: the tick expresses it in F with the
+    /// odometry pose and the task's door model.
+    pub fn set_door(&mut self, det: &DoorDetection) {
+        self.pending_door = Some(*det);
     }
 
     /// The arm model.
@@ -188,7 +227,9 @@ impl Controller {
             None => Err("unknown event code"),
             Some(EventKind::None) => Err("empty event"),
             Some(EventKind::SetMode) => {
-                Mode::from_u8(e.arg).ok_or("unknown mode code")?;
+                if Mode::from_u8(e.arg).ok_or("unknown mode code")? == Mode::Task {
+                    return Err("the task mode is entered by starting a task: `edan task <name>`");
+                }
                 latched()
             }
             Some(EventKind::HeadSwitch) | Some(EventKind::Grasp) => latched(),
@@ -201,10 +242,18 @@ impl Controller {
                 }
             }
             Some(EventKind::TaskStart) => {
-                latched()?;
-                Err("no shared-control task is built yet (the door task's state machine is planned, see ARCHITECTURE.md)")
+                if e.arg == 0 || e.arg as usize > self.runs.len() {
+                    return Err("unknown task code (see `edan task --help` for the configured tasks)");
+                }
+                latched()
             }
-            Some(EventKind::TaskCancel) => Err("no task is running"),
+            Some(EventKind::TaskCancel) => {
+                if self.active.is_some() {
+                    Ok(())
+                } else {
+                    Err("no task is running")
+                }
+            }
         }
     }
 
@@ -223,7 +272,10 @@ impl Controller {
             Mode::ManualArm => self.manual.target = ManualTarget::ArmTranslation,
             Mode::ManualBase => self.manual.target = ManualTarget::Chair,
             Mode::WholeBody => self.manual.target = ManualTarget::ArmTranslation,
-            Mode::Hold | Mode::Following => {}
+            Mode::Hold | Mode::Following | Mode::Task => {}
+        }
+        if mode != Mode::Task {
+            self.active = None;
         }
         self.hold_here();
     }
@@ -243,7 +295,7 @@ impl Controller {
                     _ => ManualTarget::ArmTranslation,
                 };
             }
-            Mode::Hold | Mode::Following => {}
+            Mode::Hold | Mode::Following | Mode::Task => {}
         }
     }
 
@@ -282,6 +334,21 @@ impl Controller {
                 }
             }
             Some(EventKind::Grasp) => self.grasp_cmd = if e.arg != 0 { GraspCommand::Close as u8 } else { GraspCommand::Open as u8 },
+            Some(EventKind::TaskStart) => {
+                if arm_ok {
+                    self.enter(Mode::Task);
+                    let i = e.arg as usize - 1;
+                    self.runs[i].restart();
+                    self.active = Some(i);
+                    self.door_f = None;
+                    self.pending_door = None;
+                }
+            }
+            Some(EventKind::TaskCancel) => {
+                if arm_ok {
+                    self.enter(Mode::Hold);
+                }
+            }
             _ => {}
         }
     }
@@ -333,6 +400,11 @@ impl Controller {
         let cmd = self.manual.update(axes);
         let xi = self.odo.xi();
         let x_cf = Se3::new(rot_z(xi[2]), Vector3::new(xi[0], xi[1], 0.0));
+        if let (Some(det), Some(i)) = (self.pending_door.take(), self.active) {
+            self.door_f = Some(det.transformed(&x_cf).frames(&self.runs[i].spec.door));
+        }
+        let mut task_platform = PlatformCmd::Stop;
+        let mut task_bounds = None;
         // 3. Mode: the arm's target and the platform's reference.
         match self.mode {
             Mode::ManualArm => {
@@ -351,6 +423,38 @@ impl Controller {
                 self.limit_lead(&x_ee.trans);
                 self.target_f = x_cf.mul(&self.target.x_ee_d);
             }
+            Mode::Task => {
+                if let Some(i) = self.active {
+                    let grasp = match GraspState::from_u8(s.hand.state) {
+                        Some(GraspState::Holding) => task::Grasp::Holding,
+                        Some(GraspState::ClosedEmpty) => task::Grasp::ClosedEmpty,
+                        _ => task::Grasp::Open,
+                    };
+                    let db = self.cfg.manual.deadband;
+                    let axes = axes.map(|a| if a.abs() < db { 0.0 } else { a.clamp(-1.0, 1.0) });
+                    let out = self.runs[i].update(&TaskInput {
+                        tick,
+                        dt,
+                        x_fc: &x_cf,
+                        p_hand: x_cf.act_point(&x_ee.trans),
+                        axes,
+                        grasp,
+                        presses: self.presses,
+                        door: self.door_f.as_ref(),
+                    });
+                    self.target_f.trans = out.target;
+                    self.target.x_ee_d = x_cf.inverse().mul(&self.target_f);
+                    self.limit_lead(&x_ee.trans);
+                    self.target_f = x_cf.mul(&self.target.x_ee_d);
+                    match out.hand {
+                        HandSpec::Open => self.grasp_cmd = GraspCommand::Open as u8,
+                        HandSpec::Close => self.grasp_cmd = GraspCommand::Close as u8,
+                        HandSpec::Keep => {}
+                    }
+                    task_platform = out.platform;
+                    task_bounds = out.boundaries;
+                }
+            }
             Mode::Hold | Mode::ManualBase | Mode::Following => {}
         }
         // 4. Arm: τ_m = τ_imp + τ_null + g_m (18)-(20).
@@ -366,7 +470,8 @@ impl Controller {
         }
         // 5. Platform: τ_b → admittance (9) → η_ref.
         let p_w = self.x_w.inverse().act_point(&x_ee.trans);
-        let (bh1, bh2) = (h1(&self.cfg.boundaries, p_w.x, p_w.y), h2(&self.cfg.boundaries, p_w.y));
+        let bounds = task::boundaries_with(&self.cfg.boundaries, task_bounds);
+        let (bh1, bh2) = (h1(&bounds, p_w.x, p_w.y), h2(&bounds, p_w.y));
         let mut tau_b = [0.0; 2];
         let eta_ref = match self.mode {
             Mode::Hold => [0.0; 2],
@@ -381,6 +486,26 @@ impl Controller {
                 }
                 self.adm.update(tau_b, dt)
             }
+            Mode::Task => match task_platform {
+                PlatformCmd::Stop => {
+                    self.adm.reset();
+                    [0.0; 2]
+                }
+                PlatformCmd::Wbc => {
+                    tau_b = platform_wrench(&bounds, p_w.x, p_w.y); // (23)
+                    self.adm.update(tau_b, dt)
+                }
+                PlatformCmd::Forward(w) => {
+                    // One degree of freedom from the whole-body controller, the heading from
+                    // the task's absolute orientation controller.
+                    tau_b = [platform_wrench(&bounds, p_w.x, p_w.y)[0], 0.0];
+                    [self.adm.update(tau_b, dt)[0], w]
+                }
+                PlatformCmd::Drive(eta) => {
+                    self.adm.reset();
+                    eta
+                }
+            },
         };
         // 6. Safety filter: limits and the user-distance barrier.
         let held = s.hand.state == GraspState::Holding as u8;
@@ -461,7 +586,19 @@ impl Controller {
             estop: self.estop as u8,
             safety: outcome as u8,
             grasp: s.hand.state,
-            task: 0,
+            task: self.active.map_or(0, |i| i as u8 + 1),
+            task_state: self.active.map_or(0, |i| self.runs[i].state as u8 + 1),
+            task_outcome: match self.active.and_then(|i| self.runs[i].outcome) {
+                None => 0,
+                Some(Outcome::Success) => 1,
+                Some(Outcome::Failure) => 2,
+            },
+            reserved: [0; 5],
+            task_progress: self.active.map_or(0.0, |i| self.runs[i].progress),
+            door: match &self.door_f {
+                Some(d) => [d.door.trans.x, d.door.trans.y, d.door.rot[(1, 1)].atan2(d.door.rot[(0, 1)])],
+                None => [0.0; 3],
+            },
         };
         &self.command
     }

@@ -212,7 +212,8 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
         cfg.control,
         HardwareInfo::from_scene(&scene),
         cfg.daemon.head_switch_debounce_ticks,
-    )?;
+    )?
+    .with_tasks(&cfg.task_specs);
     let backend: Box<dyn Backend> = match opts.backend {
         BackendKind::Sim => Box::new(SimBackend::new(scene.clone(), seed)?),
         BackendKind::SimProcess => {
@@ -236,6 +237,7 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
             BackendKind::SimProcess => "sim-process",
         }
         .into(),
+        tasks_toml: cfg.task_texts.clone(),
     };
     let recorder = match &opts.record {
         Some(p) => Some(Recorder::start(p, &info, cfg.daemon.record_queue, !opts.realtime, cfg.daemon.viz_rate_hz)?),
@@ -249,6 +251,8 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
     let mut depth_images = 0u64;
     let depth_record_every = ((scene.camera.rate_hz / cfg.daemon.depth_record_hz).round() as u64).max(1);
     let mut ex = Executor::new(ctl, backend, recorder);
+    // With a depth publisher the daemon offers every image to perception itself.
+    ex.reads_camera = depth_pub.is_none();
     let mut warnings = Vec::new();
     if opts.realtime {
         let (fifo, locked, w) = realtime_setup(cfg.daemon.realtime.priority, cfg.daemon.realtime.lock_memory);
@@ -378,6 +382,7 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
                         sample.assume_init()
                     };
                     if ex.backend.read_depth(sample.payload_mut()).unwrap_or(false) {
+                        ex.offer_depth(sample.payload());
                         if depth_images % depth_record_every == 0 {
                             if let Some(r) = ex.recorder.as_mut() {
                                 r.push_depth(sample.payload());

@@ -6,7 +6,10 @@ use crate::backend::Backend;
 use crate::controller::Controller;
 use crate::messages::*;
 use crate::record::{Recorder, TickRecord};
-use edan_hw::{CommandFrame, InputFrame, SensorFrame};
+use edan_control::perception::{DoorDetection, PerceptionConfig, Pinhole, detect_door};
+use edan_hw::{CommandFrame, DepthImage, InputFrame, SensorFrame};
+use edan_model::Se3;
+use nalgebra::{Matrix3, Vector3};
 
 /// The executor's state.
 pub struct Executor {
@@ -26,6 +29,21 @@ pub struct Executor {
     pub command: CommandFrame,
     /// The last tick's record.
     pub last: TickRecord,
+    /// Door perception's parameters.
+    pub perception: PerceptionConfig,
+    /// Whether the executor reads the camera itself when the controller wants a door
+    /// detection (the daemon, which publishes every image, offers them instead).
+    pub reads_camera: bool,
+    /// Images perception found no door in, and the last reason.
+    pub perception_failures: (u64, String),
+    depth: Option<Box<DepthImage>>,
+    door_next: Option<DoorDetection>,
+}
+
+/// The camera pose K in C carried by an image.
+pub fn camera_pose(img: &DepthImage) -> Se3 {
+    let m = &img.x_camera_in_chair;
+    Se3::new(Matrix3::from_fn(|r, c| m[c * 4 + r]), Vector3::new(m[12], m[13], m[14]))
 }
 
 impl Executor {
@@ -40,6 +58,27 @@ impl Executor {
             input: InputFrame::default(),
             command: CommandFrame::default(),
             last: TickRecord::default(),
+            perception: PerceptionConfig::default(),
+            reads_camera: true,
+            perception_failures: (0, String::new()),
+            depth: Some(DepthImage::boxed()),
+            door_next: None,
+        }
+    }
+
+    /// A depth image taken after the last tick: when the controller waits for a door, run
+    /// perception on it; the next tick takes the result.
+    pub fn offer_depth(&mut self, img: &DepthImage) {
+        if !self.ctl.wants_door() || self.door_next.is_some() {
+            return;
+        }
+        let k = Pinhole { fx: img.intrinsics.fx, fy: img.intrinsics.fy, cx: img.intrinsics.cx, cy: img.intrinsics.cy };
+        match detect_door(&img.depth_m, img.width, img.height, &k, &camera_pose(img), &self.perception) {
+            Ok(d) => self.door_next = Some(d),
+            Err(e) => {
+                self.perception_failures.0 += 1;
+                self.perception_failures.1 = e.to_string();
+            }
         }
     }
 
@@ -55,6 +94,10 @@ impl Executor {
             None => dev_input,
         };
         events.stamp = self.sensor.stamp;
+        let door = self.door_next.take().map(|d| {
+            self.ctl.set_door(&d);
+            DoorMsg::from_detection(self.sensor.stamp, &d)
+        });
         self.command = *self.ctl.tick(&self.sensor, &self.input, events);
         self.backend.write(&self.command)?;
         let ns = t0.elapsed().as_nanos() as u64;
@@ -72,12 +115,23 @@ impl Executor {
             state: self.ctl.state,
             truth,
             stats: if self.sensor.stamp.tick % 100 == 0 { Some(self.stats) } else { None },
+            door,
         };
         if let Some(r) = self.recorder.as_mut() {
             r.push(&self.last);
             self.stats.record_drops = r.drops;
         }
         self.backend.step();
+        if self.reads_camera && self.ctl.wants_door() && self.door_next.is_none() && self.backend.depth_due() {
+            if let Some(mut img) = self.depth.take() {
+                let got = self.backend.read_depth(&mut img);
+                if matches!(got, Ok(true)) {
+                    self.offer_depth(&img);
+                }
+                self.depth = Some(img);
+                got?;
+            }
+        }
         Ok(ns)
     }
 }

@@ -21,16 +21,19 @@ pub enum Mode {
     WholeBody = 3,
     /// Following: a push on the hand moves the chair (Eq. 24).
     Following = 4,
+    /// A shared-control task runs (`edan task <name>`; entered only through a task start).
+    Task = 5,
 }
 
 impl Mode {
     /// All modes with their CLI names.
-    pub const ALL: [(Mode, &'static str); 5] = [
+    pub const ALL: [(Mode, &'static str); 6] = [
         (Mode::Hold, "hold"),
         (Mode::ManualArm, "manual-arm"),
         (Mode::ManualBase, "manual-base"),
         (Mode::WholeBody, "whole-body"),
         (Mode::Following, "following"),
+        (Mode::Task, "task"),
     ];
     /// From a wire byte.
     pub fn from_u8(b: u8) -> Option<Mode> {
@@ -206,8 +209,82 @@ pub struct RobotState {
     pub safety: u8,
     /// Hand state code.
     pub grasp: u8,
-    /// Task state (0: no task).
+    /// Running task: its code (1-based index of the configured tasks; 0: none).
     pub task: u8,
+    /// The task's state (1-based index in its file; 0: none).
+    pub task_state: u8,
+    /// The task's outcome: 0 running, 1 success, 2 failure.
+    pub task_outcome: u8,
+    /// Padding (zero).
+    pub reserved: [u8; 5],
+    /// Progress along the task state's fixture (arc: rad; line: m).
+    pub task_progress: f64,
+    /// The door estimate in F: hinge x, y (m), push heading (rad); all zero without one.
+    pub door: [f64; 3],
+}
+
+/// A door detection handed to the controller (perception's result in the chair frame C at
+/// the tick it was taken), recorded so that replay gives the controller the same estimate.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("edan::DoorMsg")]
+#[repr(C)]
+pub struct DoorMsg {
+    /// Stamp of the tick that takes it.
+    pub stamp: Stamp,
+    /// Door plane normal toward the camera (C).
+    pub normal: [f64; 3],
+    /// A point of the plane (C), m.
+    pub plane_point: [f64; 3],
+    /// Handle blob centre (C), m.
+    pub handle_centroid: [f64; 3],
+    /// Handle blob ends along the door (C), m.
+    pub handle_ends: [f64; 6],
+    /// Plane RMS residual, m.
+    pub plane_rms: f64,
+    /// Normal's standard error, rad.
+    pub normal_sigma: f64,
+    /// Handle centroid's standard error, m.
+    pub handle_sigma: f64,
+    /// Plane inliers.
+    pub plane_inliers: u32,
+    /// Handle pixels.
+    pub handle_pixels: u32,
+}
+
+impl DoorMsg {
+    /// From a detection.
+    pub fn from_detection(stamp: Stamp, d: &edan_control::DoorDetection) -> DoorMsg {
+        let v = |x: &nalgebra::Vector3<f64>| [x.x, x.y, x.z];
+        let [a, b] = d.handle_ends;
+        DoorMsg {
+            stamp,
+            normal: v(&d.normal),
+            plane_point: v(&d.plane_point),
+            handle_centroid: v(&d.handle_centroid),
+            handle_ends: [a.x, a.y, a.z, b.x, b.y, b.z],
+            plane_rms: d.plane_rms,
+            normal_sigma: d.normal_sigma,
+            handle_sigma: d.handle_sigma,
+            plane_inliers: d.plane_inliers as u32,
+            handle_pixels: d.handle_pixels as u32,
+        }
+    }
+
+    /// Back to a detection.
+    pub fn detection(&self) -> edan_control::DoorDetection {
+        let v = |x: &[f64]| nalgebra::Vector3::new(x[0], x[1], x[2]);
+        edan_control::DoorDetection {
+            normal: v(&self.normal),
+            plane_point: v(&self.plane_point),
+            plane_rms: self.plane_rms,
+            plane_inliers: self.plane_inliers as usize,
+            normal_sigma: self.normal_sigma,
+            handle_centroid: v(&self.handle_centroid),
+            handle_ends: [v(&self.handle_ends[..3]), v(&self.handle_ends[3..])],
+            handle_pixels: self.handle_pixels as usize,
+            handle_sigma: self.handle_sigma,
+        }
+    }
 }
 
 /// Loop statistics: the one channel that measures the machine rather than the robot (it

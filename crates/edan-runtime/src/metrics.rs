@@ -25,6 +25,9 @@ pub struct Metrics {
     max_contact: f64,
     state: RobotState,
     odo_err_max: f64,
+    task_start: Option<u64>,
+    task_end: Option<u64>,
+    door_max: f64,
 }
 
 fn wrap(a: f64) -> f64 {
@@ -33,7 +36,7 @@ fn wrap(a: f64) -> f64 {
 
 impl Metrics {
     /// Every metric's name (what scenarios' `expect` may name).
-    pub const NAMES: [&'static str; 19] = [
+    pub const NAMES: [&'static str; 25] = [
         "duration_s",
         "chair_travel_m",
         "chair_path_m",
@@ -53,6 +56,12 @@ impl Metrics {
         "hand_travel_in_chair_m",
         "head_switch_presses",
         "fault",
+        "task_success",
+        "task_time_s",
+        "door_angle_max_rad",
+        "door_angle_final_rad",
+        "door_latched_final",
+        "chair_final_x_m",
     ];
 
     /// Empty.
@@ -81,7 +90,14 @@ impl Metrics {
         self.peak_tau_ext = self.peak_tau_ext.max(s.tau_ext.iter().fold(0.0, |m: f64, t| m.max(t.abs())));
         self.min_user = self.min_user.min(s.user_distance);
         self.max_h1 = self.max_h1.max(s.h[0]);
+        if s.task != 0 && self.task_start.is_none() {
+            self.task_start = Some(self.ticks);
+        }
+        if s.task != 0 && s.task_outcome != 0 && self.task_end.is_none() {
+            self.task_end = Some(self.ticks);
+        }
         if let Some(g) = g {
+            self.door_max = self.door_max.max(g.door_angle);
             if self.start.is_none() {
                 self.start = Some(g.chair);
                 self.start_ee = Some(g.ee);
@@ -136,6 +152,20 @@ impl Metrics {
         m.insert("hand_travel_in_chair_m".into(), hc);
         m.insert("head_switch_presses".into(), s.head_switch_presses as f64);
         m.insert("fault".into(), s.fault as f64);
+        m.insert("task_success".into(), if s.task != 0 && s.task_outcome == 1 { 1.0 } else { 0.0 });
+        let task_time = match (self.task_start, self.task_end) {
+            (Some(a), Some(b)) => (b - a) as f64 * self.dt,
+            _ => nan,
+        };
+        m.insert("task_time_s".into(), task_time);
+        let (door_final, latched, x) = match &self.last {
+            Some(g) => (g.door_angle, g.latched as f64, g.chair[0]),
+            None => (nan, nan, nan),
+        };
+        m.insert("door_angle_max_rad".into(), if self.last.is_some() { self.door_max } else { nan });
+        m.insert("door_angle_final_rad".into(), door_final);
+        m.insert("door_latched_final".into(), latched);
+        m.insert("chair_final_x_m".into(), x);
         m
     }
 }

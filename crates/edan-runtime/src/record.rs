@@ -15,7 +15,8 @@ use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
 
 /// Every topic a recording holds, in channel order.
-pub const TOPICS: [&str; 10] = ["/sensor", "/input", "/events", "/command", "/state", "/ground_truth", "/loop", "/tf", "/scene", "/depth"];
+pub const TOPICS: [&str; 11] =
+    ["/sensor", "/input", "/events", "/command", "/state", "/ground_truth", "/loop", "/tf", "/scene", "/depth", "/door"];
 
 /// Depth images buffered between the control thread and the recorder.
 const DEPTH_POOL: usize = 3;
@@ -42,6 +43,8 @@ pub struct TickRecord {
     pub truth: Option<GroundTruthMsg>,
     /// Loop statistics (written at 10 Hz).
     pub stats: Option<LoopStats>,
+    /// A door detection the tick took.
+    pub door: Option<DoorMsg>,
 }
 
 /// What a recording says about itself (MCAP metadata record `edan`).
@@ -61,6 +64,8 @@ pub struct RunInfo {
     pub seed: u64,
     /// Backend name.
     pub backend: String,
+    /// The task files' texts, in the configuration's `daemon.tasks` order.
+    pub tasks_toml: Vec<String>,
 }
 
 impl RunInfo {
@@ -74,6 +79,9 @@ impl RunInfo {
         m.insert("scenario_toml".into(), self.scenario_toml.clone());
         m.insert("seed".into(), self.seed.to_string());
         m.insert("backend".into(), self.backend.clone());
+        for (i, t) in self.tasks_toml.iter().enumerate() {
+            m.insert(format!("task_toml_{i}"), t.clone());
+        }
         m
     }
     /// From the metadata map.
@@ -87,6 +95,7 @@ impl RunInfo {
             scenario_toml: g("scenario_toml"),
             seed: g("seed").parse().unwrap_or(0),
             backend: g("backend"),
+            tasks_toml: (0..).map_while(|i| m.get(&format!("task_toml_{i}")).cloned()).collect(),
         }
     }
 }
@@ -289,11 +298,12 @@ fn write_loop(
     let sid = w.add_schema("foxglove.SceneUpdate", "jsonschema", crate::viz::SCENE_UPDATE_SCHEMA.as_bytes()).map_err(e)?;
     let c_scene = w.add_channel(sid, "/scene", "json", &meta).map_err(e)?;
     let c_depth = chan(&mut w, "/depth", "edan_msgs/msg/DepthImage", DEPTH_SCHEMA)?;
+    let c_door = chan(&mut w, "/door", <DoorMsg as Fields>::TYPE, &cdr::schema::<DoorMsg>())?;
     let mut viz = crate::viz::Viz::new(&info);
-    let mut seq = [0u32; 10];
+    let mut seq = [0u32; 11];
     let mut summary = RecordSummary { path: path.clone(), ..Default::default() };
     let mut buf = Vec::with_capacity(1024);
-    let put = |w: &mut mcap::Writer<File>, ch: u16, idx: usize, t: u64, data: &[u8], seq: &mut [u32; 10]| -> Result<(), String> {
+    let put = |w: &mut mcap::Writer<File>, ch: u16, idx: usize, t: u64, data: &[u8], seq: &mut [u32; 11]| -> Result<(), String> {
         seq[idx] = seq[idx].wrapping_add(1);
         w.write_to_known_channel(&mcap::records::MessageHeader { channel_id: ch, sequence: seq[idx], log_time: t, publish_time: t }, data)
             .map_err(e)
@@ -327,6 +337,10 @@ fn write_loop(
                 if let Some(s) = &r.stats {
                     cdr::encode(s, &mut buf);
                     put(&mut w, c_loop, 6, t, &buf, &mut seq)?;
+                }
+                if let Some(d) = &r.door {
+                    cdr::encode(d, &mut buf);
+                    put(&mut w, c_door, 10, t, &buf, &mut seq)?;
                 }
                 summary.ticks += 1;
                 if t >= next_viz {

@@ -33,6 +33,8 @@ pub struct Recording {
     pub stats: Vec<LoopStats>,
     /// Events by tick.
     pub events: BTreeMap<u64, EventFrame>,
+    /// Door detections by the tick that took them.
+    pub door: BTreeMap<u64, DoorMsg>,
     /// Messages per topic.
     pub counts: BTreeMap<String, u64>,
     /// Why reading stopped early (a truncated file: a daemon killed mid-run).
@@ -95,6 +97,10 @@ pub fn read(path: &Path) -> Result<Recording, String> {
             "/events" => {
                 let e = cdr::decode::<EventFrame>(d).map_err(|e| format!("{topic} message {s}: {e}"))?;
                 rec.events.insert(e.stamp.tick, e);
+            }
+            "/door" => {
+                let e = cdr::decode::<DoorMsg>(d).map_err(|e| format!("{topic} message {s}: {e}"))?;
+                rec.door.insert(e.stamp.tick, e);
             }
             _ => {}
         }
@@ -180,11 +186,13 @@ pub fn controller_for(info: &RunInfo) -> Result<Controller, String> {
     if info.config_toml.is_empty() || info.scene_toml.is_empty() {
         return Err("the recording has no `edan` metadata (configuration and scene): cannot rebuild its controller".into());
     }
-    let cfg = EdanConfig::parse(&info.config_toml, "recorded configuration").map_err(|e| e.to_string())?;
+    let mut cfg = EdanConfig::parse(&info.config_toml, "recorded configuration").map_err(|e| e.to_string())?;
+    cfg.set_tasks(info.tasks_toml.clone(), "recorded tasks").map_err(|e| e.to_string())?;
     let mut scene = Scene::parse(&info.scene_toml, "recorded scene").map_err(|e| e.to_string())?;
     scene.dir = PathBuf::from(&info.scene_path).parent().map(Path::to_path_buf).unwrap_or_default();
     let model = crate::scenario::arm_model(&scene)?;
-    Controller::new(model, cfg.control, HardwareInfo::from_scene(&scene), cfg.daemon.head_switch_debounce_ticks)
+    Ok(Controller::new(model, cfg.control, HardwareInfo::from_scene(&scene), cfg.daemon.head_switch_debounce_ticks)?
+        .with_tasks(&cfg.task_specs))
 }
 
 /// Replay a recording through the same controller and compare every command and state.
@@ -195,6 +203,9 @@ pub fn verify(rec: &Recording) -> Result<VerifyReport, String> {
         let s = &rec.sensor[i];
         let tick = s.stamp.tick;
         let ev = rec.events.get(&tick).copied().unwrap_or(EventFrame { stamp: s.stamp, ..Default::default() });
+        if let Some(d) = rec.door.get(&tick) {
+            ctl.set_door(&d.detection());
+        }
         let cmd = *ctl.tick(s, &rec.input[i], &ev);
         let diff = |topic: &str, d: Option<(String, String, String)>| {
             d.map(|(field, recorded, replayed)| Divergence { tick, topic: topic.into(), field, recorded, replayed })

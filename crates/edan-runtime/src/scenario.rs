@@ -28,8 +28,19 @@ pub struct Step {
     pub axes: Option<[f64; 3]>,
     /// Press the head switch (the contact closes for 100 ms).
     pub press: Option<bool>,
-    /// Another request: `estop`, `reset`, `grasp`, `release`, `task-door`, `task-cancel`.
+    /// Another request: `estop`, `reset`, `grasp`, `release`, `task-<name>` (a configured task), `task-cancel`.
     pub event: Option<String>,
+}
+
+/// The user reacting to what the task shows: while the running task is in `state`, the 3D
+/// input's axes are `axes` (a person following the task's prompts).
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct React {
+    /// Task state name.
+    pub state: String,
+    /// Axes while in it, normalized.
+    pub axes: [f64; 3],
 }
 
 /// A push on the hand, in the chair frame C, N.
@@ -76,6 +87,9 @@ pub struct Scenario {
     /// The scripted user.
     #[serde(default)]
     pub script: Vec<Step>,
+    /// The user's reactions to task states.
+    #[serde(default)]
+    pub react: Vec<React>,
     /// Pushes on the hand.
     #[serde(default)]
     pub push: Vec<Push>,
@@ -103,6 +117,8 @@ pub struct LoadedScenario {
     pub config: EdanConfig,
     /// Events of the script, resolved to ticks: (tick, event).
     events: Vec<(u64, Event)>,
+    /// Reactions resolved to (task code, task state code, axes).
+    reactions: Vec<(u8, u8, [f64; 3])>,
 }
 
 fn event_named(name: &str) -> Option<Event> {
@@ -111,7 +127,6 @@ fn event_named(name: &str) -> Option<Event> {
         "reset" => Event::new(EventKind::Reset, 0),
         "grasp" => Event::new(EventKind::Grasp, 1),
         "release" => Event::new(EventKind::Grasp, 0),
-        "task-door" => Event::new(EventKind::TaskStart, 1),
         "task-cancel" => Event::new(EventKind::TaskCancel, 0),
         _ => return None,
     })
@@ -171,10 +186,32 @@ impl LoadedScenario {
                 }
             }
             if let Some(e) = &s.event {
-                let ev = event_named(e)
-                    .ok_or_else(|| format!("{} = {e:?}: expected estop, reset, grasp, release, task-door or task-cancel", key("event")))?;
+                let task = e.strip_prefix("task-").and_then(|n| config.task_specs.iter().position(|t| t.name == n));
+                let ev = match task {
+                    Some(i) if e != "task-cancel" => Event::new(EventKind::TaskStart, i as u8 + 1),
+                    _ => event_named(e).ok_or_else(|| {
+                        let names: Vec<String> = config.task_specs.iter().map(|t| format!("task-{}", t.name)).collect();
+                        format!(
+                            "{} = {e:?}: expected estop, reset, grasp, release, task-cancel or one of {}",
+                            key("event"),
+                            names.join(", ")
+                        )
+                    })?,
+                };
                 events.push((tick, ev));
             }
+        }
+        let mut reactions = Vec::new();
+        for (i, r) in sc.react.iter().enumerate() {
+            if !r.axes.iter().all(|x| x.is_finite() && x.abs() <= 1.0) {
+                return Err(format!("{p}: react[{i}].axes = {:?}: expected three normalized values in [-1, 1]", r.axes));
+            }
+            let hit =
+                config.task_specs.iter().enumerate().find_map(|(t, spec)| spec.state_index(&r.state).map(|k| (t as u8 + 1, k as u8 + 1)));
+            let Some((t, k)) = hit else {
+                return Err(format!("{p}: react[{i}].state = {:?}: no configured task has such a state", r.state));
+            };
+            reactions.push((t, k, r.axes));
         }
         for (i, pu) in sc.push.iter().enumerate() {
             if !(pu.from.is_finite() && pu.to.is_finite() && pu.from < pu.to && pu.force.iter().all(|f| f.is_finite() && f.abs() <= 500.0))
@@ -190,7 +227,17 @@ impl LoadedScenario {
                 return Err(format!("{p}: expect[{i}]: give min, max or both"));
             }
         }
-        Ok(LoadedScenario { scenario: sc, text: text.to_string(), path: path.to_path_buf(), scene, scene_text, scene_path, config, events })
+        Ok(LoadedScenario {
+            scenario: sc,
+            text: text.to_string(),
+            path: path.to_path_buf(),
+            scene,
+            scene_text,
+            scene_path,
+            config,
+            events,
+            reactions,
+        })
     }
 
     /// The seed used: `seed` if given, else the scenario's, else the scene's.
@@ -273,7 +320,7 @@ pub fn run_with(
     let seed = sc.seed(seed);
     let cfg = &sc.config;
     let hw = HardwareInfo::from_scene(&sc.scene);
-    let ctl = Controller::new(arm_model(&sc.scene)?, cfg.control, hw, cfg.daemon.head_switch_debounce_ticks)?;
+    let ctl = Controller::new(arm_model(&sc.scene)?, cfg.control, hw, cfg.daemon.head_switch_debounce_ticks)?.with_tasks(&cfg.task_specs);
     let info = RunInfo {
         clock: "lockstep".into(),
         config_toml: cfg.text.clone(),
@@ -286,6 +333,7 @@ pub fn run_with(
             SimLocation::Process { .. } => "sim-process",
         }
         .into(),
+        tasks_toml: cfg.task_texts.clone(),
     };
     let backend: Box<dyn Backend> = match at {
         SimLocation::InProcess => Box::new(SimBackend::new(sc.scene.clone(), seed)?),
@@ -307,6 +355,7 @@ pub fn run_with(
     for k in 0..n {
         // The scripted user acts on the devices at this tick.
         user.act(&sc.scenario, k, dt, &mut step_i, &mut ex.backend);
+        user.react(&sc.reactions, &ex.ctl.state, &mut ex.backend);
         let mut events = EventFrame::default();
         while next_event < sc.events.len() && sc.events[next_event].0 <= k {
             let e = sc.events[next_event].1;
@@ -344,6 +393,21 @@ pub fn run_with(
         record,
         wall_secs: t0.elapsed().as_secs_f64(),
     })
+}
+
+impl ScriptedUser {
+    /// While the running task is in a state the scenario reacts to, the 3D input follows the
+    /// reaction (applied after [`Self::act`]).
+    pub fn react(&mut self, reactions: &[(u8, u8, [f64; 3])], state: &RobotState, backend: &mut Box<dyn Backend>) {
+        if state.task == 0 || state.task_outcome != 0 {
+            return;
+        }
+        if let Some((_, _, axes)) = reactions.iter().find(|(t, k, _)| *t == state.task && *k == state.task_state) {
+            if let Some(be) = backend.as_sim() {
+                be.robot.set_input(*axes);
+            }
+        }
+    }
 }
 
 /// The scripted user's hands on the simulated devices: the 3D input's axes, the head

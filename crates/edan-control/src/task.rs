@@ -1,0 +1,778 @@
+//! Shared control as task state machines (paper Sec. II-B and IV-C). A task is data (a TOML
+//! file, `assets/tasks/*.toml`): states, each with a virtual fixture on the end-effector
+//! (hold, carry, free, a line to a goal, a ray, a circular arc about an axis, a plane), how the
+//! user's 3D command is mapped into the fixture's free direction, the whole-body boundary
+//! parameters (x_min, r_x, y_min, y_max), what the platform may do and what the hand does; and
+//! transitions that fire on conditions (a door estimate, reaching a goal, progress along an
+//! arc, the grasp, the head switch, the chair's alignment or its passage through the door).
+//!
+//! Geometry refers to named frames: the floor F, the door frame D of
+//! [`crate::perception::DoorFrames`], the grip and the lever's pivot (D's axes at those
+//! points), and the chair C as it was when the state was entered. `update` takes time as an
+//! input and does not allocate.
+
+use crate::boundaries::BoundaryConfig;
+use crate::perception::{DoorFrames, DoorModel};
+use edan_model::Se3;
+use nalgebra::{Rotation3, Unit, Vector3};
+use serde::Deserialize;
+
+/// A frame geometry is given in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FrameRef {
+    /// The floor F.
+    Floor,
+    /// The door frame D (origin on the hinge axis at the floor).
+    Door,
+    /// D's axes at the grip point.
+    Grip,
+    /// D's axes at the lever's pivot.
+    Pivot,
+    /// The chair C when the state was entered.
+    Chair,
+}
+
+/// A point in a frame.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PointSpec {
+    /// Frame.
+    pub frame: FrameRef,
+    /// Coordinates, m.
+    pub at: [f64; 3],
+}
+
+/// A direction in a frame.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DirSpec {
+    /// Frame.
+    pub frame: FrameRef,
+    /// Direction (normalized when used).
+    pub dir: [f64; 3],
+}
+
+/// The virtual fixture on the end-effector position in a state. The hand's orientation is
+/// held as it was when the task started.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum FixtureSpec {
+    /// The target stays where it is in the room.
+    Hold,
+    /// The target stays where it is relative to the chair (the chair carries the arm).
+    Carry,
+    /// The user moves the target freely in 3D (whole-body control).
+    Free,
+    /// A line from where the state begins to the goal `to`, travelled only between the two.
+    Line {
+        /// Goal.
+        to: PointSpec,
+    },
+    /// A ray from where the state begins along `dir`, at most `length` long.
+    Ray {
+        /// Direction.
+        dir: DirSpec,
+        /// Length, m.
+        length: f64,
+    },
+    /// A circular arc about the axis through `center` along `axis`, through the point where
+    /// the state begins; the positive sense is the one whose first tangent points along
+    /// `toward`; the angle runs from 0 to `max_angle`.
+    Arc {
+        /// A point of the axis.
+        center: PointSpec,
+        /// Axis direction.
+        axis: DirSpec,
+        /// Which way is forward on the arc.
+        toward: DirSpec,
+        /// Largest angle, rad.
+        max_angle: f64,
+    },
+    /// The plane through the point where the state begins with normal `normal`.
+    Plane {
+        /// Normal.
+        normal: DirSpec,
+    },
+}
+
+/// How the user's 3D command drives the fixture's free direction.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum CommandMap {
+    /// The commanded translation (in the room) projected on the free direction.
+    #[default]
+    Project,
+    /// The command's forward axis is the speed along the fixture.
+    Forward,
+    /// The command's downward axis (−z) is the speed along the fixture.
+    Down,
+    /// The system moves along the fixture at the task's speed by itself (stowing the hand
+    /// before the chair drives).
+    Auto,
+}
+
+/// What the platform does in a state.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum PlatformSpec {
+    /// Stands still.
+    Stop,
+    /// Both degrees of freedom from the whole-body controller (Eq. 23 through Eq. 9).
+    Free,
+    /// Forward and backward from the whole-body controller; the heading from an absolute
+    /// orientation controller keeping the chair normal to the door on its passing line.
+    Forward,
+    /// Drives itself to the pose at `at` facing the door's push direction (rotate, drive,
+    /// rotate), the paper's alignment normal to the door, with the lateral placement a
+    /// 0.95 m door needs.
+    Approach {
+        /// Where the chair frame C should end up.
+        at: PointSpec,
+    },
+}
+
+/// What the hand does in a state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HandSpec {
+    /// Open.
+    Open,
+    /// Close (grasp).
+    Close,
+    /// As it was.
+    Keep,
+}
+
+/// The grasp state the machine sees.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Grasp {
+    /// Open.
+    Open,
+    /// Closed on the handle.
+    Holding,
+    /// Closed on nothing.
+    ClosedEmpty,
+}
+
+/// A transition's condition.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Condition {
+    /// A door estimate is available.
+    Detected,
+    /// The head switch was pressed in this state.
+    HeadSwitch,
+    /// The hand holds the handle.
+    Holding,
+    /// The hand is open.
+    Released,
+    /// The hand closed on nothing.
+    GraspMissed,
+    /// The measured hand is within this distance of the fixture's goal, m.
+    AtGoal(f64),
+    /// The measured progress along the fixture (arc: rad; line, ray: m) reached this.
+    Progress(f64),
+    /// The chair is at its approach pose within [position m, heading rad].
+    Aligned([f64; 2]),
+    /// The chair frame C is this far beyond the door's plane in the push direction, m.
+    PastDoor(f64),
+    /// This long in the state, s.
+    After(f64),
+}
+
+/// A transition.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Transition {
+    /// The state it leads to.
+    pub to: String,
+    /// When it fires.
+    pub when: Condition,
+}
+
+/// How a task ends.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// Done.
+    Success,
+    /// Given up.
+    Failure,
+}
+
+/// One state.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StateSpec {
+    /// Name.
+    pub name: String,
+    /// What happens in it (shown to the user).
+    #[serde(default)]
+    pub description: String,
+    /// The fixture.
+    pub fixture: FixtureSpec,
+    /// Command mapping.
+    #[serde(default)]
+    pub map: CommandMap,
+    /// Platform.
+    pub platform: PlatformSpec,
+    /// Hand.
+    pub hand: HandSpec,
+    /// Boundaries [x_min, r_x, y_min, y_max] in this state, m (default: the configuration's).
+    pub boundaries: Option<[f64; 4]>,
+    /// The task ends here.
+    pub end: Option<Outcome>,
+    /// Transitions, checked in order.
+    #[serde(default)]
+    pub transition: Vec<Transition>,
+}
+
+/// Gains of the platform's own controllers in a task.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DriveConfig {
+    /// Largest forward speed when the chair drives itself, m/s.
+    pub v_max: f64,
+    /// Largest yaw rate, rad/s.
+    pub w_max: f64,
+    /// Position gain, 1/s.
+    pub k_position: f64,
+    /// Heading gain, 1/s.
+    pub k_heading: f64,
+    /// Lateral gain of the passing line, rad/m.
+    pub k_lateral: f64,
+    /// Heading error below which the chair starts driving toward its goal, rad.
+    pub turn_tolerance: f64,
+    /// Position error below which the chair turns to its final heading, m.
+    pub position_tolerance: f64,
+}
+
+/// A task: states and transitions, read from a file and checked.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskSpec {
+    /// Name (the CLI's `edan task <name>`).
+    pub name: String,
+    /// What it does.
+    #[serde(default)]
+    pub description: String,
+    /// The first state.
+    pub initial: String,
+    /// Largest speed along a fixture, m/s (the user's full command).
+    pub speed: f64,
+    /// Largest lead of the target over the measured hand along a fixture, m.
+    pub lead_max: f64,
+    /// What is known of the door.
+    pub door: DoorModel,
+    /// The platform's own controllers.
+    pub drive: DriveConfig,
+    /// States.
+    pub state: Vec<StateSpec>,
+}
+
+impl TaskSpec {
+    /// Read and check a task file; errors name the file and the key.
+    pub fn load(path: impl AsRef<std::path::Path>) -> Result<TaskSpec, String> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    /// Parse and check task text (`origin` names it in errors).
+    pub fn parse(text: &str, origin: &str) -> Result<TaskSpec, String> {
+        let t: TaskSpec = toml::from_str(text).map_err(|e| format!("{origin}: {e}"))?;
+        t.validate().map_err(|e| format!("{origin}: {e}"))?;
+        Ok(t)
+    }
+
+    /// Index of the state called `name`.
+    pub fn state_index(&self, name: &str) -> Option<usize> {
+        self.state.iter().position(|s| s.name == name)
+    }
+
+    /// Check names, references, numbers and that every state is reachable.
+    pub fn validate(&self) -> Result<(), String> {
+        let pos =
+            |key: String, v: f64| if v.is_finite() && v > 0.0 { Ok(()) } else { Err(format!("{key} = {v}: expected a finite number > 0")) };
+        pos("speed".into(), self.speed)?;
+        pos("lead_max".into(), self.lead_max)?;
+        let d = &self.drive;
+        for (k, v) in [
+            ("v_max", d.v_max),
+            ("w_max", d.w_max),
+            ("k_position", d.k_position),
+            ("k_heading", d.k_heading),
+            ("turn_tolerance", d.turn_tolerance),
+            ("position_tolerance", d.position_tolerance),
+        ] {
+            pos(format!("drive.{k}"), v)?;
+        }
+        if !(d.k_lateral.is_finite() && d.k_lateral >= 0.0) {
+            return Err(format!("drive.k_lateral = {}: expected a finite number ≥ 0", d.k_lateral));
+        }
+        let m = &self.door;
+        for (k, v) in [("grip_from_hinge", m.grip_from_hinge), ("grip_standoff", m.grip_standoff), ("grip_fraction", m.grip_fraction)] {
+            pos(format!("door.{k}"), v)?;
+        }
+        if !(m.lever_radius.is_finite() && m.lever_radius >= 0.0) || m.grip_fraction > 1.0 {
+            return Err("door.lever_radius must be ≥ 0 and door.grip_fraction in (0, 1]".into());
+        }
+        if self.state.is_empty() {
+            return Err("state: a task needs at least one state".into());
+        }
+        for (i, s) in self.state.iter().enumerate() {
+            let key = |k: &str| format!("state[{i}] ({}).{k}", s.name);
+            if s.name.is_empty() || self.state.iter().filter(|o| o.name == s.name).count() > 1 {
+                return Err(format!("{}: state names must be non-empty and unique", key("name")));
+            }
+            let finite3 = |k: &str, v: [f64; 3]| {
+                if v.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(format!("{} = {v:?}: expected finite numbers", key(k))) }
+            };
+            let dir = |k: &str, v: &DirSpec| {
+                finite3(k, v.dir)?;
+                if Vector3::from(v.dir).norm() < 1e-9 {
+                    Err(format!("{} = {:?}: expected a non-zero direction", key(k), v.dir))
+                } else {
+                    Ok(())
+                }
+            };
+            match &s.fixture {
+                FixtureSpec::Hold | FixtureSpec::Carry | FixtureSpec::Free => {}
+                FixtureSpec::Line { to } => finite3("fixture.to.at", to.at)?,
+                FixtureSpec::Ray { dir: d, length } => {
+                    dir("fixture.dir", d)?;
+                    pos(key("fixture.length"), *length)?;
+                }
+                FixtureSpec::Arc { center, axis, toward, max_angle } => {
+                    finite3("fixture.center.at", center.at)?;
+                    dir("fixture.axis", axis)?;
+                    dir("fixture.toward", toward)?;
+                    pos(key("fixture.max_angle"), *max_angle)?;
+                }
+                FixtureSpec::Plane { normal } => dir("fixture.normal", normal)?,
+            }
+            if let PlatformSpec::Approach { at } = &s.platform {
+                finite3("platform.at.at", at.at)?;
+            }
+            if let Some(b) = s.boundaries {
+                let [x_min, r_x, y_min, y_max] = b;
+                if !(b.iter().all(|x| x.is_finite()) && r_x > 0.0 && x_min < r_x && y_min < y_max) {
+                    return Err(format!(
+                        "{} = {b:?}: expected [x_min, r_x, y_min, y_max] with r_x > 0, x_min < r_x, y_min < y_max",
+                        key("boundaries")
+                    ));
+                }
+            }
+            if s.end.is_some() && !s.transition.is_empty() {
+                return Err(format!("{}: an end state has no transitions", key("transition")));
+            }
+            if s.end.is_none() && s.transition.is_empty() {
+                return Err(format!("{}: a state that is not an end needs a transition (or `end = \"success\"`)", key("transition")));
+            }
+            for (j, t) in s.transition.iter().enumerate() {
+                if self.state_index(&t.to).is_none() {
+                    return Err(format!("{}.to = {:?}: no such state", key(&format!("transition[{j}]")), t.to));
+                }
+                let bad = match t.when {
+                    Condition::AtGoal(v) | Condition::PastDoor(v) | Condition::After(v) => !(v.is_finite() && v >= 0.0),
+                    Condition::Progress(v) => !v.is_finite(),
+                    Condition::Aligned([p, h]) => !(p.is_finite() && p > 0.0 && h.is_finite() && h > 0.0),
+                    _ => false,
+                };
+                if bad {
+                    return Err(format!("{}.when = {:?}: expected finite, non-negative values", key(&format!("transition[{j}]")), t.when));
+                }
+                if matches!(t.when, Condition::AtGoal(_)) && !matches!(s.fixture, FixtureSpec::Line { .. } | FixtureSpec::Hold) {
+                    return Err(format!("{}.when: at_goal needs a line or hold fixture", key(&format!("transition[{j}]"))));
+                }
+                if matches!(t.when, Condition::Aligned(_)) && !matches!(s.platform, PlatformSpec::Approach { .. }) {
+                    return Err(format!("{}.when: aligned needs an approach platform", key(&format!("transition[{j}]"))));
+                }
+            }
+        }
+        let start = self.state_index(&self.initial).ok_or_else(|| format!("initial = {:?}: no such state", self.initial))?;
+        let mut seen = vec![false; self.state.len()];
+        let mut todo = vec![start];
+        while let Some(i) = todo.pop() {
+            if std::mem::replace(&mut seen[i], true) {
+                continue;
+            }
+            todo.extend(self.state[i].transition.iter().filter_map(|t| self.state_index(&t.to)));
+        }
+        if let Some(i) = seen.iter().position(|s| !s) {
+            return Err(format!("state[{i}] ({}): unreachable from the initial state", self.state[i].name));
+        }
+        Ok(())
+    }
+}
+
+/// What the machine sees each tick (all in the floor frame F).
+#[derive(Clone, Copy, Debug)]
+pub struct TaskInput<'a> {
+    /// Tick.
+    pub tick: u64,
+    /// Period, s.
+    pub dt: f64,
+    /// The chair's pose (odometry).
+    pub x_fc: &'a Se3,
+    /// The measured hand position.
+    pub p_hand: Vector3<f64>,
+    /// The user's command, normalized, in C's axes (x forward, z up).
+    pub axes: [f64; 3],
+    /// The grasp.
+    pub grasp: Grasp,
+    /// Head-switch presses so far.
+    pub presses: u32,
+    /// The door estimate.
+    pub door: Option<&'a DoorFrames>,
+}
+
+/// What the platform is asked to do.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PlatformCmd {
+    /// Stand still.
+    Stop,
+    /// Whole-body control on both degrees of freedom.
+    Wbc,
+    /// Whole-body control forward, this yaw rate from the orientation controller, rad/s.
+    Forward(f64),
+    /// Drive at this (forward m/s, yaw rad/s).
+    Drive([f64; 2]),
+}
+
+/// The machine's output.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TaskOutput {
+    /// The end-effector's position target in F.
+    pub target: Vector3<f64>,
+    /// The hand.
+    pub hand: HandSpec,
+    /// The platform.
+    pub platform: PlatformCmd,
+    /// Boundaries in this state (None: the configuration's).
+    pub boundaries: Option<[f64; 4]>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Fixture {
+    Hold(Vector3<f64>),
+    Carry(Vector3<f64>),
+    Free,
+    Line { p0: Vector3<f64>, d: Vector3<f64>, len: f64, s: f64 },
+    Arc { c: Vector3<f64>, a: Unit<Vector3<f64>>, r0: Vector3<f64>, theta: f64, max: f64 },
+    Plane { n: Vector3<f64> },
+}
+
+/// A running task.
+#[derive(Clone, Debug)]
+pub struct TaskRun {
+    /// The task.
+    pub spec: TaskSpec,
+    /// The current state.
+    pub state: usize,
+    /// The outcome once an end state is reached.
+    pub outcome: Option<Outcome>,
+    /// Progress along the current fixture (arc: rad, line and ray: m).
+    pub progress: f64,
+    /// Tick at which the current state was entered.
+    pub entered_tick: u64,
+    /// Why the task failed to enter a state, if it did.
+    pub error: Option<&'static str>,
+    fixture: Fixture,
+    target: Vector3<f64>,
+    entry_chair: Se3,
+    presses_at_entry: u32,
+    /// Approach: the goal pose (x, y, heading) and the phase (0 turn, 1 drive, 2 final turn).
+    goal: Option<([f64; 3], u8)>,
+    /// The passing line: a point and its heading.
+    line: Option<([f64; 2], f64)>,
+    started: bool,
+}
+
+fn wrap(a: f64) -> f64 {
+    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}
+
+fn heading(x: &Se3) -> f64 {
+    x.rot[(1, 0)].atan2(x.rot[(0, 0)])
+}
+
+impl TaskRun {
+    /// Start `spec` with the current end-effector target `target` (F).
+    pub fn new(spec: TaskSpec, target: Vector3<f64>) -> TaskRun {
+        let state = spec.state_index(&spec.initial).unwrap_or(0);
+        TaskRun {
+            spec,
+            state,
+            outcome: None,
+            progress: 0.0,
+            entered_tick: 0,
+            error: None,
+            fixture: Fixture::Hold(target),
+            target,
+            entry_chair: Se3::identity(),
+            presses_at_entry: 0,
+            goal: None,
+            line: None,
+            started: false,
+        }
+    }
+
+    /// Start again from the initial state (no allocation).
+    pub fn restart(&mut self) {
+        self.state = self.spec.state_index(&self.spec.initial).unwrap_or(0);
+        self.outcome = None;
+        self.progress = 0.0;
+        self.error = None;
+        self.goal = None;
+        self.line = None;
+        self.started = false;
+    }
+
+    /// The current state's name.
+    pub fn state_name(&self) -> &str {
+        &self.spec.state[self.state].name
+    }
+
+    fn point(&self, p: &PointSpec, door: Option<&DoorFrames>) -> Option<Vector3<f64>> {
+        let v = Vector3::from(p.at);
+        Some(match p.frame {
+            FrameRef::Floor => v,
+            FrameRef::Chair => self.entry_chair.act_point(&v),
+            FrameRef::Door => door?.door.act_point(&v),
+            FrameRef::Grip => door?.grip + door?.door.rot * v,
+            FrameRef::Pivot => door?.pivot + door?.door.rot * v,
+        })
+    }
+
+    fn dir(&self, d: &DirSpec, door: Option<&DoorFrames>) -> Option<Vector3<f64>> {
+        let v = Vector3::from(d.dir).normalize();
+        Some(match d.frame {
+            FrameRef::Floor => v,
+            FrameRef::Chair => self.entry_chair.rot * v,
+            FrameRef::Door | FrameRef::Grip | FrameRef::Pivot => door?.door.rot * v,
+        })
+    }
+
+    fn enter(&mut self, i: usize, inp: &TaskInput) {
+        self.state = i;
+        self.entered_tick = inp.tick;
+        self.entry_chair = *inp.x_fc;
+        self.presses_at_entry = inp.presses;
+        self.progress = 0.0;
+        let (fixture, platform, end) = {
+            let s = &self.spec.state[i];
+            (s.fixture, s.platform, s.end)
+        };
+        self.outcome = end;
+        let p0 = self.target;
+        let door = inp.door;
+        let built = (|| {
+            Some(match fixture {
+                FixtureSpec::Hold => Fixture::Hold(p0),
+                FixtureSpec::Carry => Fixture::Carry(self.entry_chair.inverse().act_point(&p0)),
+                FixtureSpec::Free => Fixture::Free,
+                FixtureSpec::Line { to } => {
+                    let g = self.point(&to, door)?;
+                    let len = (g - p0).norm();
+                    let d = if len > 1e-9 { (g - p0) / len } else { Vector3::x() };
+                    Fixture::Line { p0, d, len, s: 0.0 }
+                }
+                FixtureSpec::Ray { dir, length } => Fixture::Line { p0, d: self.dir(&dir, door)?, len: length, s: 0.0 },
+                FixtureSpec::Arc { center, axis, toward, max_angle } => {
+                    let c = self.point(&center, door)?;
+                    let mut a = self.dir(&axis, door)?;
+                    let r0 = p0 - c;
+                    let r0 = r0 - a * a.dot(&r0);
+                    if a.cross(&r0).dot(&self.dir(&toward, door)?) < 0.0 {
+                        a = -a;
+                    }
+                    Fixture::Arc { c, a: Unit::new_normalize(a), r0, theta: 0.0, max: max_angle }
+                }
+                FixtureSpec::Plane { normal } => Fixture::Plane { n: self.dir(&normal, door)? },
+            })
+        })();
+        self.fixture = match built {
+            Some(f) => f,
+            None => {
+                self.error = Some("the state needs a door estimate and there is none");
+                self.outcome = Some(Outcome::Failure);
+                Fixture::Hold(p0)
+            }
+        };
+        self.goal = None;
+        if let PlatformSpec::Approach { at } = platform {
+            match (self.point(&at, door), door) {
+                (Some(g), Some(d)) => {
+                    let push = d.door.rot.column(1);
+                    self.goal = Some(([g.x, g.y, push.y.atan2(push.x)], 0));
+                    self.line = Some(([g.x, g.y], push.y.atan2(push.x)));
+                }
+                _ => {
+                    self.error = Some("the approach needs a door estimate and there is none");
+                    self.outcome = Some(Outcome::Failure);
+                }
+            }
+        }
+        if matches!(platform, PlatformSpec::Forward) && self.line.is_none() {
+            let h = heading(inp.x_fc);
+            let h = door.map(|d| d.door.rot.column(1)).map(|p| p.y.atan2(p.x)).unwrap_or(h);
+            self.line = Some(([inp.x_fc.trans.x, inp.x_fc.trans.y], h));
+        }
+    }
+
+    fn condition(&self, c: &Condition, inp: &TaskInput) -> bool {
+        match *c {
+            Condition::Detected => inp.door.is_some(),
+            Condition::HeadSwitch => inp.presses != self.presses_at_entry,
+            Condition::Holding => inp.grasp == Grasp::Holding,
+            Condition::Released => inp.grasp == Grasp::Open,
+            Condition::GraspMissed => inp.grasp == Grasp::ClosedEmpty,
+            Condition::AtGoal(tol) => match self.fixture {
+                Fixture::Line { p0, d, len, .. } => (inp.p_hand - (p0 + d * len)).norm() <= tol,
+                Fixture::Hold(p) => (inp.p_hand - p).norm() <= tol,
+                _ => false,
+            },
+            Condition::Progress(v) => self.progress >= v,
+            Condition::Aligned([pt, ht]) => match self.goal {
+                Some((g, phase)) => {
+                    let e = (inp.x_fc.trans.x - g[0]).hypot(inp.x_fc.trans.y - g[1]);
+                    phase == 2 && e <= pt && wrap(g[2] - heading(inp.x_fc)).abs() <= ht
+                }
+                None => false,
+            },
+            Condition::PastDoor(dist) => match inp.door {
+                Some(d) => {
+                    let push = d.door.rot.column(1);
+                    let rel = inp.x_fc.trans - d.door.trans;
+                    rel.x * push.x + rel.y * push.y >= dist
+                }
+                None => false,
+            },
+            Condition::After(s) => (inp.tick.saturating_sub(self.entered_tick)) as f64 * inp.dt >= s,
+        }
+    }
+
+    /// The measured progress along the fixture.
+    fn measure(&self, p: &Vector3<f64>) -> f64 {
+        match self.fixture {
+            Fixture::Line { p0, d, .. } => (p - p0).dot(&d),
+            Fixture::Arc { c, a, r0, .. } => {
+                let r = p - c;
+                let r = r - a.into_inner() * a.dot(&r);
+                a.dot(&r0.cross(&r)).atan2(r0.dot(&r))
+            }
+            _ => 0.0,
+        }
+    }
+
+    /// One tick: transitions, the fixture's target and the platform's command.
+    pub fn update(&mut self, inp: &TaskInput) -> TaskOutput {
+        if !self.started {
+            self.started = true;
+            self.target = inp.p_hand;
+            let s = self.state;
+            self.enter(s, inp);
+        }
+        if self.outcome.is_none() {
+            let hit = self.spec.state[self.state]
+                .transition
+                .iter()
+                .find(|t| self.condition(&t.when, inp))
+                .and_then(|t| self.spec.state_index(&t.to));
+            if let Some(i) = hit {
+                self.enter(i, inp);
+            }
+        }
+        let s = &self.spec.state[self.state];
+        let (map, hand, platform, boundaries) = (s.map, s.hand, s.platform, s.boundaries);
+        let dt = inp.dt;
+        let speed = self.spec.speed;
+        let v_user = inp.x_fc.rot * Vector3::from(inp.axes) * speed;
+        let along = |t: &Vector3<f64>| match map {
+            CommandMap::Project => v_user.dot(t),
+            CommandMap::Forward => inp.axes[0] * speed,
+            CommandMap::Down => -inp.axes[2] * speed,
+            CommandMap::Auto => speed,
+        };
+        let measured = self.measure(&inp.p_hand);
+        let lead = self.spec.lead_max;
+        let active = self.outcome.is_none();
+        match &mut self.fixture {
+            Fixture::Hold(p) => self.target = *p,
+            Fixture::Carry(p_c) => self.target = inp.x_fc.act_point(p_c),
+            Fixture::Free => {
+                if active {
+                    self.target += v_user * dt;
+                }
+            }
+            Fixture::Line { p0, d, len, s } => {
+                if active {
+                    *s = (*s + along(d) * dt).clamp(0.0, *len).min(measured + lead);
+                }
+                self.target = *p0 + *d * *s;
+            }
+            Fixture::Arc { c, a, r0, theta, max } => {
+                let r = r0.norm().max(1e-3);
+                let tangent = Rotation3::from_axis_angle(a, *theta) * a.cross(r0) / r;
+                if active {
+                    *theta = (*theta + along(&tangent) / r * dt).clamp(0.0, *max).min(measured + lead / r);
+                }
+                self.target = *c + Rotation3::from_axis_angle(a, *theta) * *r0 + (self.target - *c).dot(a) * a.into_inner();
+            }
+            Fixture::Plane { n } => {
+                if active {
+                    self.target += (v_user - *n * n.dot(&v_user)) * dt;
+                }
+            }
+        }
+        self.progress = measured;
+        let d = self.spec.drive;
+        let th = heading(inp.x_fc);
+        let platform = match platform {
+            PlatformSpec::Stop => PlatformCmd::Stop,
+            PlatformSpec::Free => PlatformCmd::Wbc,
+            PlatformSpec::Forward => {
+                let ([lx, ly], lh) = self.line.unwrap_or(([inp.x_fc.trans.x, inp.x_fc.trans.y], th));
+                // Signed lateral offset from the passing line (left positive), steered back.
+                let e = -(inp.x_fc.trans.x - lx) * lh.sin() + (inp.x_fc.trans.y - ly) * lh.cos();
+                let h_ref = lh - (d.k_lateral * e).atan();
+                PlatformCmd::Forward((d.k_heading * wrap(h_ref - th)).clamp(-d.w_max, d.w_max))
+            }
+            PlatformSpec::Approach { .. } => match &mut self.goal {
+                None => PlatformCmd::Stop,
+                Some((g, phase)) => {
+                    let (dx, dy) = (g[0] - inp.x_fc.trans.x, g[1] - inp.x_fc.trans.y);
+                    let rho = dx.hypot(dy);
+                    let bearing = wrap(dy.atan2(dx) - th);
+                    if *phase < 2 && rho < d.position_tolerance {
+                        *phase = 2;
+                    }
+                    if *phase == 0 && bearing.abs() < d.turn_tolerance {
+                        *phase = 1;
+                    }
+                    if *phase == 1 && bearing.abs() > std::f64::consts::FRAC_PI_2 {
+                        *phase = 2; // passed the goal
+                    }
+                    let w = |e: f64| (d.k_heading * e).clamp(-d.w_max, d.w_max);
+                    match *phase {
+                        0 => PlatformCmd::Drive([0.0, w(bearing)]),
+                        1 => PlatformCmd::Drive([(d.k_position * rho * bearing.cos()).min(d.v_max), w(bearing)]),
+                        _ => PlatformCmd::Drive([0.0, w(wrap(g[2] - th))]),
+                    }
+                }
+            },
+        };
+        let platform = if self.outcome.is_some() && !matches!(platform, PlatformCmd::Stop) { PlatformCmd::Stop } else { platform };
+        TaskOutput { target: self.target, hand, platform, boundaries }
+    }
+}
+
+/// The configuration's boundaries with a state's override applied.
+pub fn boundaries_with(base: &BoundaryConfig, o: Option<[f64; 4]>) -> BoundaryConfig {
+    match o {
+        Some([x_min, r_x, y_min, y_max]) => BoundaryConfig { x_min, r_x, y_min, y_max, ..*base },
+        None => *base,
+    }
+}
