@@ -66,6 +66,12 @@ impl Executor {
         }
     }
 
+    /// The detection waiting for the next tick, taken out (for callers that drive the
+    /// controller themselves).
+    pub fn take_door_detection(&mut self) -> Option<DoorDetection> {
+        self.door_next.take()
+    }
+
     /// A depth image taken after the last tick: when the controller waits for a door, run
     /// perception on it; the next tick takes the result.
     pub fn offer_depth(&mut self, img: &DepthImage) {

@@ -125,3 +125,33 @@ fn bad_scenarios_name_the_key() {
     let e = err(&base.replace("event = \"estop\"", "event = \"explode\""));
     assert!(e.contains("script[7].event"), "{e}");
 }
+
+#[test]
+fn the_door_task_succeeds_is_deterministic_and_replays_bit_exact() {
+    let sc = LoadedScenario::load(asset("scenarios/door.toml")).unwrap();
+    let (a, b) = (tmp("door_a.mcap"), tmp("door_b.mcap"));
+    let out = scenario::run(&sc, None, Some(&a), &mut |_| {}).unwrap();
+    for c in &out.checks {
+        println!("door: {} = {:.4} ({})", c.metric, c.value, if c.passed { "ok" } else { "FAIL" });
+    }
+    println!("door: task {:.1} s, peak contact {:.1} N", out.metrics["task_time_s"], out.metrics["max_contact_force_n"]);
+    assert!(out.passed, "the door scenario failed its expectations");
+    scenario::run(&sc, None, Some(&b), &mut |_| {}).unwrap();
+    let (pa, pb) = (payloads(&a), payloads(&b));
+    for topic in ["/state", "/command", "/sensor", "/door", "/ground_truth"] {
+        assert!(pa[topic] == pb[topic], "{topic}: payloads differ between two runs with the same seed");
+    }
+    assert_eq!(pa["/door"].len(), 1, "one door detection taken");
+    let rec = replay::read(&a).unwrap();
+    assert_eq!(rec.info.tasks_toml.len(), 1, "the task file travels with the recording");
+    let r = replay::verify(&rec).unwrap();
+    assert!(r.divergence.is_none(), "{:?}", r.divergence);
+    // Without the recorded detection the replayed controller never leaves `detect`: the
+    // estimate is an input like any other.
+    let mut blind = rec.clone();
+    blind.door.clear();
+    assert!(replay::verify(&blind).unwrap().divergence.is_some());
+    for p in [a, b] {
+        std::fs::remove_file(p).ok();
+    }
+}

@@ -1,0 +1,226 @@
+//! Task state machines: the packaged door task is valid, malformed tasks are refused with
+//! the key named, and the fixtures hold their geometry (a hand that follows its target
+//! exactly stays on the line or the circle; the chair's own approach converges).
+
+use edan_control::perception::{DoorFrames, DoorModel, HingeSide};
+use edan_control::task::*;
+use edan_model::Se3;
+use nalgebra::{Matrix3, Vector3};
+
+fn door_task_text() -> String {
+    std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/tasks/door.toml")).unwrap()
+}
+
+/// A small task around one state under test.
+fn one_state(fixture: &str, map: &str, platform: &str, when: &str) -> String {
+    format!(
+        r#"name = "t"
+initial = "s"
+speed = 0.1
+lead_max = 0.05
+[door]
+hinge_side = "right"
+grip_from_hinge = 0.79
+grip_standoff = 0.08
+grip_fraction = 0.7
+lever_radius = 0.012
+[drive]
+v_max = 0.3
+w_max = 0.4
+k_position = 0.8
+k_heading = 1.5
+k_lateral = 1.0
+turn_tolerance = 0.03
+position_tolerance = 0.015
+[[state]]
+name = "s"
+fixture = {fixture}
+map = "{map}"
+platform = {platform}
+hand = "open"
+[[state.transition]]
+to = "end"
+when = {when}
+[[state]]
+name = "end"
+fixture = {{ kind = "hold" }}
+platform = {{ kind = "stop" }}
+hand = "open"
+end = "success"
+"#
+    )
+}
+
+/// The door of the scene: hinge at (3.05, −0.3), leaf along +y, push toward +x.
+fn door() -> DoorFrames {
+    let rot = Matrix3::from_columns(&[Vector3::y(), Vector3::x(), -Vector3::z()]);
+    let door = Se3::new(rot, Vector3::new(3.05, -0.3, 0.0));
+    let grip = Vector3::new(2.97, 0.489, 0.95);
+    DoorFrames { door, grip, pivot: grip + Vector3::y() * 0.091 }
+}
+
+#[test]
+fn the_packaged_door_task_is_valid_and_every_state_reachable() {
+    let t = TaskSpec::parse(&door_task_text(), "door.toml").unwrap();
+    assert_eq!(t.name, "door");
+    for s in ["detect", "align", "reach", "insert", "grasp", "press", "open", "release", "tuck", "pass", "through"] {
+        assert!(t.state_index(s).is_some(), "state {s}");
+    }
+    assert_eq!(
+        t.door,
+        DoorModel { hinge_side: HingeSide::Right, grip_from_hinge: 0.789, grip_standoff: 0.08, grip_fraction: 0.7, lever_radius: 0.012 }
+    );
+}
+
+#[test]
+fn malformed_tasks_are_refused_naming_the_key() {
+    let ok = one_state(r#"{ kind = "free" }"#, "project", r#"{ kind = "stop" }"#, r#"{ after = 1.0 }"#);
+    TaskSpec::parse(&ok, "t.toml").unwrap();
+    let err = |text: String| TaskSpec::parse(&text, "t.toml").unwrap_err();
+    let has = |e: String, parts: &[&str]| {
+        for p in parts {
+            assert!(e.contains(p), "{e:?} should contain {p:?}");
+        }
+    };
+    has(err(ok.replace("to = \"end\"", "to = \"nowhere\"")), &["t.toml", "transition[0].to", "nowhere"]);
+    has(err(ok.replace("initial = \"s\"", "initial = \"x\"")), &["initial", "\"x\""]);
+    has(err(ok.replace("speed = 0.1", "speed = -1.0")), &["speed"]);
+    has(err(ok.replace("speed = 0.1", "speed = nan")), &["speed"]);
+    has(err(ok.replace("end = \"success\"", "end = \"success\"\n[[state.transition]]\nto = \"s\"\nwhen = \"holding\"")), &["end state"]);
+    has(
+        err(ok
+            .replace("hand = \"open\"\n[[state.transition]]", "hand = \"open\"\nboundaries = [0.9, 0.8, -0.5, 0.5]\n[[state.transition]]")),
+        &["boundaries"],
+    );
+    has(err(ok.replace("map = \"project\"", "map = \"sideways\"")), &["t.toml", "sideways"]);
+    has(err(ok.replace("lead_max = 0.05", "lead_max = 0.05\ncolour = 1")), &["colour"]);
+    // at_goal needs a goal; aligned needs the approach.
+    has(err(one_state(r#"{ kind = "free" }"#, "project", r#"{ kind = "stop" }"#, "{ at_goal = 0.01 }")), &["at_goal"]);
+    has(err(one_state(r#"{ kind = "free" }"#, "project", r#"{ kind = "stop" }"#, "{ aligned = [0.03, 0.02] }")), &["aligned"]);
+    // A state no transition leads to.
+    let unreachable = format!(
+        "{ok}[[state]]\nname = \"island\"\nfixture = {{ kind = \"hold\" }}\nplatform = {{ kind = \"stop\" }}\nhand = \"open\"\nend = \"failure\"\n"
+    );
+    has(err(unreachable), &["island", "unreachable"]);
+    has(err(ok.replace("name = \"end\"", "name = \"s\"")), &["unique"]);
+}
+
+/// Run `spec` with a hand that reaches its target exactly each tick and a chair that stands
+/// (or integrates the machine's drive command as a unicycle); returns the targets.
+fn run(spec: TaskSpec, p0: Vector3<f64>, axes: [f64; 3], ticks: u64, chair: &mut Se3) -> (Vec<Vector3<f64>>, TaskRun) {
+    let mut run = TaskRun::new(spec, p0);
+    let d = door();
+    let mut p = p0;
+    let mut out = Vec::new();
+    for k in 0..ticks {
+        let o = run.update(&TaskInput { tick: k, dt: 1e-3, x_fc: chair, p_hand: p, axes, grasp: Grasp::Open, presses: 0, door: Some(&d) });
+        p = o.target;
+        out.push(o.target);
+        if let PlatformCmd::Drive([v, w]) = o.platform {
+            let th = chair.rot[(1, 0)].atan2(chair.rot[(0, 0)]) + w * 1e-3;
+            let t = chair.trans + Vector3::new(th.cos(), th.sin(), 0.0) * v * 1e-3;
+            *chair = Se3::new(*nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), th).matrix(), t);
+        }
+    }
+    (out, run)
+}
+
+#[test]
+fn an_arc_keeps_the_hand_on_the_circle_about_the_hinge_and_stops_at_its_end() {
+    let text = one_state(
+        r#"{ kind = "arc", center = { frame = "door", at = [0.0, 0.0, 0.0] }, axis = { frame = "door", dir = [0.0, 0.0, 1.0] }, toward = { frame = "door", dir = [0.0, 1.0, 0.0] }, max_angle = 1.2 }"#,
+        "forward",
+        r#"{ kind = "stop" }"#,
+        "{ progress = 5.0 }",
+    );
+    let spec = TaskSpec::parse(&text, "arc").unwrap();
+    let p0 = door().grip;
+    let hinge = Vector3::new(3.05, -0.3, 0.0);
+    let r0 = (p0 - hinge).xy().norm();
+    let (targets, run) = run(spec, p0, [1.0, 0.0, 0.0], 20_000, &mut Se3::identity());
+    for t in &targets {
+        assert!(((t - hinge).xy().norm() - r0).abs() < 1e-9, "off the circle: {t:?}");
+        assert!((t.z - p0.z).abs() < 1e-12);
+    }
+    // Forward opens (the first step goes into the push direction +x), and it stops at max.
+    assert!(targets[10].x > p0.x);
+    assert!((run.progress - 1.2).abs() < 1e-9, "progress {}", run.progress);
+    // 0.1 m/s along a 0.79 m radius: 1.2 rad takes 9.5 s; by 20 s it has stopped at the end.
+    let k_end = targets.iter().position(|t| (t - targets[19_999]).norm() < 1e-12).unwrap();
+    let expect = 1.2 * r0 / 0.1 / 1e-3;
+    assert!((k_end as f64 - expect).abs() < 5.0, "reached the end at tick {k_end}, expected {expect:.0}");
+}
+
+#[test]
+fn a_line_guides_only_toward_its_goal_and_the_lead_is_bounded() {
+    let text = one_state(
+        r#"{ kind = "line", to = { frame = "grip", at = [0.0, -0.1, 0.0] } }"#,
+        "project",
+        r#"{ kind = "stop" }"#,
+        "{ at_goal = 0.005 }",
+    );
+    let spec = TaskSpec::parse(&text, "line").unwrap();
+    let p0 = Vector3::new(2.5, -0.2, 0.8);
+    let goal = door().grip - Vector3::x() * 0.1;
+    let dir = (goal - p0).normalize();
+    // A command partly against the line moves nothing; one toward the goal moves along it.
+    let (t_back, _) = run(spec.clone(), p0, [-(dir.x), -(dir.y), -(dir.z)], 500, &mut Se3::identity());
+    assert!((t_back[499] - p0).norm() < 1e-12, "pushed back past the start: {:?}", t_back[499]);
+    let (t, run) = run(spec, p0, [dir.x, dir.y, dir.z], 20_000, &mut Se3::identity());
+    for x in &t {
+        let off = (x - p0) - dir * (x - p0).dot(&dir);
+        assert!(off.norm() < 1e-9, "off the line");
+    }
+    assert_eq!(run.state_name(), "end", "at_goal fired");
+    assert!((t.last().unwrap() - goal).norm() < 0.006);
+    // A hand held back (it stays at the start): the target leads it by at most lead_max.
+    let mut held = TaskRun::new(
+        TaskSpec::parse(
+            &one_state(
+                r#"{ kind = "line", to = { frame = "grip", at = [0.0, -0.1, 0.0] } }"#,
+                "project",
+                r#"{ kind = "stop" }"#,
+                "{ at_goal = 0.005 }",
+            ),
+            "line",
+        )
+        .unwrap(),
+        p0,
+    );
+    let d = door();
+    let mut lead: f64 = 0.0;
+    for k in 0..5000 {
+        let o = held.update(&TaskInput {
+            tick: k,
+            dt: 1e-3,
+            x_fc: &Se3::identity(),
+            p_hand: p0,
+            axes: [dir.x, dir.y, dir.z],
+            grasp: Grasp::Open,
+            presses: 0,
+            door: Some(&d),
+        });
+        lead = lead.max((o.target - p0).norm());
+    }
+    assert!((lead - 0.05).abs() < 1e-9, "lead {lead}");
+}
+
+#[test]
+fn the_approach_drives_a_unicycle_to_its_pose_and_reports_aligned() {
+    let text = one_state(
+        r#"{ kind = "carry" }"#,
+        "project",
+        r#"{ kind = "approach", at = { frame = "door", at = [0.575, -0.85, 0.0] } }"#,
+        "{ aligned = [0.03, 0.015] }",
+    );
+    let spec = TaskSpec::parse(&text, "approach").unwrap();
+    for start in [[1.2, 0.0, 0.0], [1.0, -0.4, 0.3], [1.4, 0.6, -0.25]] {
+        let mut chair =
+            Se3::new(*nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), start[2]).matrix(), Vector3::new(start[0], start[1], 0.0));
+        let (_, run) = run(spec.clone(), Vector3::new(2.0, 0.0, 0.9), [0.0; 3], 30_000, &mut chair);
+        let th = chair.rot[(1, 0)].atan2(chair.rot[(0, 0)]);
+        println!("from {start:?}: ended at ({:.3}, {:.3}, {:.4}) in state {}", chair.trans.x, chair.trans.y, th, run.state_name());
+        assert_eq!(run.state_name(), "end", "aligned from {start:?}");
+        assert!((chair.trans.x - 2.2).abs() < 0.03 && (chair.trans.y - 0.275).abs() < 0.03 && th.abs() < 0.015);
+    }
+}
