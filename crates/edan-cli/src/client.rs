@@ -38,12 +38,17 @@ pub fn connect(ns: &str) -> Result<std::result::Result<Client, ExitCode>> {
 impl Client {
     /// Send one event; wait for the reply.
     pub fn request(&self, e: Event) -> Result<ControlReply> {
+        self.request_with(ControlRequest::new(e))
+    }
+
+    /// Send one request; wait for the reply.
+    pub fn request_with(&self, req: ControlRequest) -> Result<ControlReply> {
         let client = services::control_service(&self.node, &self.ns)
             .map_err(|e| anyhow!(e))?
             .client_builder()
             .create()
             .map_err(|e| anyhow!("iceoryx2 client: {e:?}"))?;
-        let pending = client.send_copy(ControlRequest { event: e }).map_err(|e| anyhow!("sending the request: {e:?}"))?;
+        let pending = client.send_copy(req).map_err(|e| anyhow!("sending the request: {e:?}"))?;
         let t0 = Instant::now();
         while t0.elapsed() < Duration::from_secs(3) {
             if let Some(r) = pending.receive().map_err(|e| anyhow!("receiving the reply: {e:?}"))? {
@@ -78,11 +83,16 @@ impl Client {
 
 /// Send `e` and report the reply; exit 0 accepted, 4 rejected.
 pub fn send(ns: &str, e: Event, what: &str, as_json: bool) -> Result<ExitCode> {
+    send_request(ns, ControlRequest::new(e), what, as_json)
+}
+
+/// Send a request (an event, or a task start by name) and report the reply.
+pub fn send_request(ns: &str, req: ControlRequest, what: &str, as_json: bool) -> Result<ExitCode> {
     let c = match connect(ns)? {
         Ok(c) => c,
         Err(code) => return Ok(code),
     };
-    let r = c.request(e)?;
+    let r = c.request_with(req)?;
     if as_json {
         println!("{}", json!({"request": what, "accepted": r.accepted == 1, "tick": r.tick, "reason": r.reason()}));
     } else if r.accepted == 1 {
@@ -111,13 +121,39 @@ pub fn manual_target_name(t: u8) -> &'static str {
     ["translation", "rotation", "chair"].get(t as usize).copied().unwrap_or("?")
 }
 
+/// Task and state names for the codes in the state, from the packaged configuration's task
+/// files (the daemon's own list when it runs the default configuration); codes otherwise.
+pub fn task_names(s: &RobotState) -> Option<(String, String)> {
+    static TASKS: std::sync::OnceLock<Vec<edan_control::TaskSpec>> = std::sync::OnceLock::new();
+    if s.task == 0 {
+        return None;
+    }
+    let tasks = TASKS.get_or_init(|| {
+        edan_runtime::config::EdanConfig::load(edan_runtime::config::default_config_path()).map(|c| c.task_specs).unwrap_or_default()
+    });
+    let t = tasks.get(s.task as usize - 1);
+    let task = t.map(|t| t.name.clone()).unwrap_or_else(|| format!("task {}", s.task));
+    let state = t
+        .and_then(|t| t.state.get((s.task_state as usize).wrapping_sub(1)))
+        .map(|st| st.name.clone())
+        .unwrap_or_else(|| format!("state {}", s.task_state));
+    Some((task, state))
+}
+
+fn outcome_name(o: u8) -> &'static str {
+    ["running", "succeeded", "failed"].get(o as usize).copied().unwrap_or("?")
+}
+
 pub fn status_json(s: &RobotState, l: &LoopStats) -> serde_json::Value {
     json!({
         "tick": s.stamp.tick,
         "time_s": s.stamp.time_ns as f64 * 1e-9,
         "mode": Mode::from_u8(s.mode).map(|m| m.name()).unwrap_or("?"),
         "manual_target": manual_target_name(s.manual_target),
-        "task": if s.task == 0 { serde_json::Value::Null } else { json!(s.task) },
+        "task": match task_names(s) {
+            None => serde_json::Value::Null,
+            Some((task, state)) => json!({"name": task, "code": s.task, "state": state, "outcome": outcome_name(s.task_outcome), "progress": s.task_progress}),
+        },
         "estop": s.estop == 1,
         "fault": if s.fault == 0 { serde_json::Value::Null } else { json!(fault_text(s)) },
         "chair": {"pose": s.chair_pose, "eta": s.eta, "eta_cmd": s.eta_cmd},
@@ -143,6 +179,9 @@ pub fn status_text(s: &RobotState, l: &LoopStats) -> String {
     );
     o += if s.estop == 1 { "  EMERGENCY STOP\n" } else { "\n" };
     o += &format!("fault: {}\n", fault_text(s));
+    if let Some((task, state)) = task_names(s) {
+        o += &format!("task: {task}, state {state} ({}), progress {:.3}\n", outcome_name(s.task_outcome), s.task_progress);
+    }
     o += &format!(
         "chair: x {:+.3} m  y {:+.3} m  θ {:+.1}°   v {:+.3} m/s  ω {:+.3} rad/s  (cmd {:+.3}, {:+.3})\n",
         s.chair_pose[0],

@@ -109,10 +109,11 @@ enum Cmd {
         json: bool,
     },
     /// Start or cancel a shared-control task.
-    #[command(after_help = "Examples:\n  edan task door\n  edan task cancel")]
+    #[command(
+        after_help = "Examples:\n  edan task door\n  edan task cancel\n\nThe daemon's configuration lists its tasks (daemon.tasks); the packaged one has `door`."
+    )]
     Task {
-        /// door or cancel.
-        #[arg(value_parser = ["door", "cancel"])]
+        /// A configured task's name, or `cancel`.
         task: String,
         #[command(flatten)]
         ns: Ns,
@@ -166,6 +167,23 @@ enum Cmd {
     /// Simulation: run scenarios.
     #[command(subcommand)]
     Sim(SimCmd),
+    /// The paper's door task in the simulator: open the door, drive through; a progress bar,
+    /// a summary of the phases, the recording (door.mcap).
+    #[command(after_help = "Examples:\n  edan demo\n  edan demo --seed 3 --record /tmp/door.mcap\n  edan demo --json")]
+    Demo {
+        /// Another scenario than the packaged door scenario.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Seed (default: the scenario's).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Where to write the recording (default: door.mcap here).
+        #[arg(long)]
+        record: Option<PathBuf>,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+    },
     /// Feed a recording's sensor frames, inputs and events through the same controller;
     /// with --verify, compare every recorded command and state bit for bit.
     #[command(after_help = "Examples:\n  edan replay run.mcap --verify")]
@@ -270,12 +288,18 @@ fn main() -> ExitCode {
             client::send(&ns.namespace, edan_runtime::Event::new(edan_runtime::EventKind::SetMode, m as u8), &format!("mode {mode}"), json)
         }
         Cmd::Task { task, ns, json } => {
-            let e = if task == "door" {
-                edan_runtime::Event::new(edan_runtime::EventKind::TaskStart, 1)
+            let req = if task == "cancel" {
+                edan_runtime::ControlRequest::new(edan_runtime::Event::new(edan_runtime::EventKind::TaskCancel, 0))
             } else {
-                edan_runtime::Event::new(edan_runtime::EventKind::TaskCancel, 0)
+                match edan_runtime::ControlRequest::start_task(&task) {
+                    Some(r) => r,
+                    None => {
+                        eprintln!("error: task name {task:?}: expected 1 to 32 bytes");
+                        return ExitCode::from(2);
+                    }
+                }
             };
-            client::send(&ns.namespace, e, &format!("task {task}"), json)
+            client::send_request(&ns.namespace, req, &format!("task {task}"), json)
         }
         Cmd::Switch { ns, json } => {
             client::send(&ns.namespace, edan_runtime::Event::new(edan_runtime::EventKind::HeadSwitch, 0), "switch", json)
@@ -300,6 +324,7 @@ fn main() -> ExitCode {
             offline::sim_run(&scenario, seed, record, no_record, json, matches!(backend, BackendArg::SimProcess))
         }
         Cmd::Sim(SimCmd::Serve { ns, scene, seed, scenario }) => daemon_cmd::serve(&ns.namespace, scene, seed, scenario),
+        Cmd::Demo { scenario, seed, record, json } => offline::demo(scenario, seed, record, json),
         Cmd::Replay { file, verify, json } => offline::replay(&file, verify, json),
         Cmd::Report { file, json } => offline::report(&file, json),
         Cmd::Completions { shell } => {

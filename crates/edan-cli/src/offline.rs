@@ -107,6 +107,73 @@ pub fn sim_run(
     Ok(if out.passed { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
+/// The packaged door scenario (`edan demo`).
+pub fn demo_scenario() -> PathBuf {
+    edan_runtime::config::default_config_path().parent().map(|d| d.join("scenarios/door.toml")).unwrap_or_default()
+}
+
+/// `edan demo`: the door task of the paper in the simulator, with a progress bar, a readable
+/// summary and the recording.
+pub fn demo(scenario_path: Option<PathBuf>, seed: Option<u64>, record: Option<PathBuf>, as_json: bool) -> Result<ExitCode> {
+    let path = scenario_path.unwrap_or_else(demo_scenario);
+    let path = std::fs::canonicalize(&path).unwrap_or(path);
+    let sc = LoadedScenario::load(&path).map_err(|e| anyhow!(e))?;
+    let record = record.unwrap_or_else(|| PathBuf::from(format!("{}.mcap", sc.scenario.name)));
+    if !as_json {
+        println!("edan demo: {} ({})", sc.scenario.description, path.display());
+        println!("  the simulated EDAN before a closed, latched door; the scripted user starts the door task and");
+        println!("  gives 3D commands as the task asks (toward the handle, down on the lever, forward)");
+    }
+    let out = scenario::run(&sc, seed, Some(&record), &mut bar("door")).map_err(|e| anyhow!(e))?;
+    let m = &out.metrics;
+    let sim_secs = out.ticks as f64 * sc.config.dt();
+    if as_json {
+        let phases: Vec<_> = out.phases.iter().map(|(t, task, s)| json!({"t": t, "task": task, "state": s})).collect();
+        let v = json!({
+            "scenario": out.name,
+            "seed": out.seed,
+            "passed": out.passed,
+            "phases": phases,
+            "metrics": metrics_json(m),
+            "record": record.display().to_string(),
+            "real_time_factor": sim_secs / out.wall_secs,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(if out.passed { ExitCode::SUCCESS } else { ExitCode::from(1) });
+    }
+    println!("\nphases (simulated time):");
+    for (i, (t, _, s)) in out.phases.iter().enumerate() {
+        let next = out.phases.get(i + 1).map(|p| p.0);
+        let len = next.map(|n| format!("{:5.1} s", n - t)).unwrap_or_else(|| "    end".into());
+        println!("  {t:6.2} s  {s:<10} {len}");
+    }
+    let g = |k: &str| m.get(k).copied().unwrap_or(f64::NAN);
+    println!("\nresult: {}", if g("task_success") == 1.0 { "through the door" } else { "the task did not succeed" });
+    println!("  task time            {:6.1} s", g("task_time_s"));
+    println!("  door opened to       {:6.1}°", g("door_angle_max_rad").to_degrees());
+    println!("  chair ends at x =    {:6.2} m (the wall is at 3.02-3.08 m)", g("chair_final_x_m"));
+    println!("  chair travelled      {:6.2} m", g("chair_path_m"));
+    println!("  hand–user distance ≥ {:6.2} m", g("min_user_distance_m"));
+    println!("  robot–world contact  {:6.1} N peak", g("max_contact_force_n"));
+    println!("  odometry error       {:6.3} m at the end", g("odometry_error_m"));
+    println!("  faults               {}", if g("fault") == 0.0 { "none".to_string() } else { format!("code {}", g("fault")) });
+    if out.perception_failures.0 > 0 {
+        println!("  perception failures  {} (last: {})", out.perception_failures.0, out.perception_failures.1);
+    }
+    println!(
+        "\n{:.1} s simulated in {:.1} s ({:.1}x real time); recorded {}",
+        sim_secs,
+        out.wall_secs,
+        sim_secs / out.wall_secs,
+        record.display()
+    );
+    println!("  inspect: edan report {0}  ·  edan replay {0} --verify  ·  Foxglove Studio (/tf, /scene)", record.display());
+    for c in out.checks.iter().filter(|c| !c.passed) {
+        println!("  FAIL {} = {:.4} (bounds {:?}..{:?})", c.metric, c.value, c.min, c.max);
+    }
+    Ok(if out.passed { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
 pub fn replay(path: &Path, verify: bool, as_json: bool) -> Result<ExitCode> {
     let rec = replay::read(path).map_err(|e| anyhow!(e))?;
     if let Some(w) = &rec.truncated {

@@ -136,13 +136,24 @@ fn a_daemon_driven_through_the_cli() {
     assert_eq!(s["mode"], "manual-base");
     assert_eq!(s["manual_target"], "chair");
     assert!(s["tick"].as_u64().unwrap() >= at);
-    // A task start is rejected, saying why; so is a cancel with no task.
-    let o = d.cmd(&["task", "door"]);
-    assert_eq!(o.status.code(), Some(4));
-    assert!(text(&o).contains("rejected: no shared-control task is built yet"), "{}", text(&o));
+    // A cancel with no task is rejected, saying why; so is an unknown task. The door task
+    // starts (it waits for a door in the depth image), shows in status, and cancels.
     let o = d.cmd(&["task", "cancel"]);
     assert_eq!(o.status.code(), Some(4));
     assert!(text(&o).contains("no task is running"));
+    let o = d.cmd(&["task", "nosuch"]);
+    assert_eq!(o.status.code(), Some(4));
+    assert!(text(&o).contains("no task of that name"), "{}", text(&o));
+    let o = d.cmd(&["task", "door"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let s = d.status();
+    assert_eq!(s["mode"], "task", "{s}");
+    assert_eq!(s["task"]["name"], "door", "{s}");
+    let o = d.cmd(&["task", "cancel"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert_eq!(d.status()["mode"], "hold");
+    let o = d.cmd(&["mode", "manual-base"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     // Teleop lines drive the chair; garbage lines are reported and skipped.
     let o = edan_stdin(&["teleop", "--stdin", "--namespace", &d.ns], "axes 0.6 0 0\nsleep 2\naxes nan 0 0\nbogus\nzero\nsleep 0.3\n");
     assert_eq!(o.status.code(), Some(2), "bad lines give exit 2: {}", text(&o));
@@ -432,4 +443,20 @@ fn help_has_examples_and_completions_are_generated() {
     let o = edan(&["daemon", "--pace", "-1", "--namespace", "x"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o).contains("--pace"), "{}", text(&o));
+}
+
+#[test]
+fn demo_runs_the_door_task_and_writes_its_recording() {
+    let rec = std::env::temp_dir().join(format!("edan_demo_{}.mcap", std::process::id()));
+    let o = edan(&["demo", "--json", "--record", rec.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["passed"], true);
+    let states: Vec<&str> = v["phases"].as_array().unwrap().iter().map(|p| p["state"].as_str().unwrap()).collect();
+    assert_eq!(states.first(), Some(&"detect"));
+    assert_eq!(states.last(), Some(&"through"), "{states:?}");
+    assert!(v["metrics"]["task_time_s"].as_f64().unwrap() > 10.0);
+    let o = edan(&["replay", rec.to_str().unwrap(), "--verify"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    std::fs::remove_file(rec).ok();
 }

@@ -303,12 +303,24 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
         let mut events = EventFrame::default();
         let mut estop_queued = false;
         while let Ok(Some(req)) = server.receive() {
-            let e = req.payload().event;
+            let mut e = req.payload().event;
             let kind = EventKind::from_u8(e.kind);
+            // A task start by name: the code of the configured task of that name.
+            let mut unknown_task = false;
+            if kind == Some(EventKind::TaskStart) {
+                if let Some(name) = req.payload().task_name() {
+                    match ex.ctl.task_names().position(|n| n == name) {
+                        Some(i) => e.arg = i as u8 + 1,
+                        None => unknown_task = true,
+                    }
+                }
+            }
             let reply = if shutdown {
                 ControlReply::rejected(tick, "the daemon is shutting down")
             } else if kind == Some(EventKind::None) {
                 ControlReply::accepted(tick) // a ping
+            } else if unknown_task {
+                ControlReply::rejected(tick, "no task of that name is configured (daemon.tasks in the configuration)")
             } else if estop_queued && !matches!(kind, Some(EventKind::Estop) | Some(EventKind::Shutdown)) {
                 ControlReply::rejected(tick, "the emergency stop is latched: `edan reset` releases it")
             } else {

@@ -324,6 +324,33 @@ pub struct LoopStats {
 pub struct ControlRequest {
     /// The event asked for.
     pub event: Event,
+    /// For a task start: the task's name (UTF-8, zero-padded), which the daemon resolves to
+    /// the code of its configured task (the client need not know the daemon's task list).
+    pub name: [u8; 32],
+}
+
+impl ControlRequest {
+    /// A request for `event`.
+    pub fn new(event: Event) -> ControlRequest {
+        ControlRequest { event, name: [0; 32] }
+    }
+
+    /// A request to start the task called `name` (at most 32 bytes).
+    pub fn start_task(name: &str) -> Option<ControlRequest> {
+        let b = name.as_bytes();
+        if b.is_empty() || b.len() > 32 {
+            return None;
+        }
+        let mut r = ControlRequest::new(Event::new(EventKind::TaskStart, 0));
+        r.name[..b.len()].copy_from_slice(b);
+        Some(r)
+    }
+
+    /// The task name carried, if any.
+    pub fn task_name(&self) -> Option<&str> {
+        let n = self.name.iter().position(|c| *c == 0).unwrap_or(32);
+        if n == 0 { None } else { std::str::from_utf8(&self.name[..n]).ok() }
+    }
 }
 
 /// Longest reason text in a reply.

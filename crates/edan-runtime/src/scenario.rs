@@ -280,6 +280,10 @@ pub struct RunOutcome {
     pub record: Option<RecordSummary>,
     /// Wall-clock duration of the run, s.
     pub wall_secs: f64,
+    /// The task states the run went through: (time entered, s; task; state).
+    pub phases: Vec<(f64, String, String)>,
+    /// Door detections that failed, and the last reason.
+    pub perception_failures: (u64, String),
 }
 
 /// Build the arm model for a configuration and scene.
@@ -352,6 +356,8 @@ pub fn run_with(
     let mut next_event = 0;
     let mut step_i = 0;
     let mut user = ScriptedUser::default();
+    let mut phases = Vec::new();
+    let mut last_phase = (0u8, 0u8);
     for k in 0..n {
         // The scripted user acts on the devices at this tick.
         user.act(&sc.scenario, k, dt, &mut step_i, &mut ex.backend);
@@ -367,6 +373,13 @@ pub fn run_with(
         }
         ex.tick(&mut events, None)?;
         metrics.update(&ex.ctl.state, ex.last.truth.as_ref(), dt);
+        let st = &ex.ctl.state;
+        if (st.task, st.task_state) != last_phase {
+            last_phase = (st.task, st.task_state);
+            if let Some(t) = ex.ctl.task() {
+                phases.push((k as f64 * dt, t.spec.name.clone(), t.state_name().to_string()));
+            }
+        }
         if k % (n / 100).max(1) == 0 {
             progress(k as f64 / n as f64);
         }
@@ -392,6 +405,8 @@ pub fn run_with(
         checks,
         record,
         wall_secs: t0.elapsed().as_secs_f64(),
+        phases,
+        perception_failures: ex.perception_failures.clone(),
     })
 }
 
