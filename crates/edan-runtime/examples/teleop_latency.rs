@@ -37,7 +37,7 @@ fn main() {
     let input = services::publisher::<InputFrame>(&node, &ns, topic::INPUT).unwrap();
     let state = services::subscriber::<RobotState>(&node, &ns, topic::STATE).unwrap();
     let client = services::control_service(&node, &ns).unwrap().client_builder().create().unwrap();
-    let p = client.send_copy(ControlRequest { event: Event::new(EventKind::SetMode, Mode::ManualBase as u8) }).unwrap();
+    let p = client.send_copy(ControlRequest::new(Event::new(EventKind::SetMode, Mode::ManualBase as u8))).unwrap();
     std::thread::sleep(Duration::from_millis(50));
     assert!(p.receive().unwrap().is_some_and(|r| r.payload().accepted == 1));
     let (mut ticks, mut wall) = (Vec::new(), Vec::new());
@@ -87,7 +87,7 @@ fn main() {
         q(&wall, 0.9),
         wall.last().unwrap()
     );
-    let p = client.send_copy(ControlRequest { event: Event::new(EventKind::Shutdown, 0) }).unwrap();
+    let p = client.send_copy(ControlRequest::new(Event::new(EventKind::Shutdown, 0))).unwrap();
     std::thread::sleep(Duration::from_millis(20));
     let _ = p.receive();
     let _ = d.join();
