@@ -184,6 +184,27 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
+    /// The door task over seeded variations (door 0.3 m nearer or farther, 0.2 m to either
+    /// side, rotated up to ±10°, depth noise, hinge friction); the success rate and the mean
+    /// task time. Exit 0 only if every run succeeds.
+    #[command(after_help = "Examples:\n  edan sweep --runs 50 --jobs 2\n  edan sweep --runs 10 --seed 7 --json")]
+    Sweep {
+        /// Another scenario than the packaged door scenario.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Number of variations.
+        #[arg(long, default_value_t = 50)]
+        runs: u32,
+        /// Seed of the variations.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Parallel runs.
+        #[arg(long, default_value_t = 2)]
+        jobs: usize,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+    },
     /// Feed a recording's sensor frames, inputs and events through the same controller;
     /// with --verify, compare every recorded command and state bit for bit.
     #[command(after_help = "Examples:\n  edan replay run.mcap --verify")]
@@ -325,6 +346,7 @@ fn main() -> ExitCode {
         }
         Cmd::Sim(SimCmd::Serve { ns, scene, seed, scenario }) => daemon_cmd::serve(&ns.namespace, scene, seed, scenario),
         Cmd::Demo { scenario, seed, record, json } => offline::demo(scenario, seed, record, json),
+        Cmd::Sweep { scenario, runs, seed, jobs, json } => offline::sweep(scenario, runs, seed, jobs, json),
         Cmd::Replay { file, verify, json } => offline::replay(&file, verify, json),
         Cmd::Report { file, json } => offline::report(&file, json),
         Cmd::Completions { shell } => {

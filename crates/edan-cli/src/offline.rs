@@ -151,10 +151,12 @@ pub fn demo(scenario_path: Option<PathBuf>, seed: Option<u64>, record: Option<Pa
     println!("\nresult: {}", if g("task_success") == 1.0 { "through the door" } else { "the task did not succeed" });
     println!("  task time            {:6.1} s", g("task_time_s"));
     println!("  door opened to       {:6.1}°", g("door_angle_max_rad").to_degrees());
-    println!("  chair ends at x =    {:6.2} m (the wall is at 3.02-3.08 m)", g("chair_final_x_m"));
+    println!("  chair past the door  {:6.2} m (C beyond the door's plane; its rear is 0.63 m behind C)", g("chair_past_door_m"));
     println!("  chair travelled      {:6.2} m", g("chair_path_m"));
     println!("  hand–user distance ≥ {:6.2} m", g("min_user_distance_m"));
-    println!("  robot–world contact  {:6.1} N peak", g("max_contact_force_n"));
+    println!("  hand–handle force    {:6.1} N peak", g("max_hand_force_n"));
+    println!("  contact robot–frame  {:6.1} N peak (walls, door frame)", g("max_frame_contact_force_n"));
+    println!("  contact robot–leaf   {:6.1} N peak", g("max_door_contact_force_n"));
     println!("  odometry error       {:6.3} m at the end", g("odometry_error_m"));
     println!("  faults               {}", if g("fault") == 0.0 { "none".to_string() } else { format!("code {}", g("fault")) });
     if out.perception_failures.0 > 0 {
@@ -172,6 +174,85 @@ pub fn demo(scenario_path: Option<PathBuf>, seed: Option<u64>, record: Option<Pa
         println!("  FAIL {} = {:.4} (bounds {:?}..{:?})", c.metric, c.value, c.min, c.max);
     }
     Ok(if out.passed { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+/// `edan sweep`: the door task over seeded variations of the door and its sensors.
+pub fn sweep(scenario_path: Option<PathBuf>, runs: u32, seed: u64, jobs: usize, as_json: bool) -> Result<ExitCode> {
+    use edan_runtime::sweep::{Ranges, sweep};
+    let path = scenario_path.unwrap_or_else(demo_scenario);
+    let sc = LoadedScenario::load(&path).map_err(|e| anyhow!(e))?;
+    if runs == 0 || runs > 10_000 {
+        eprintln!("error: --runs {runs}: expected 1..=10000");
+        return Ok(ExitCode::from(2));
+    }
+    let r = Ranges::default();
+    let tty = std::io::stderr().is_terminal();
+    let t0 = std::time::Instant::now();
+    let res = sweep(&sc, runs, seed, &r, jobs.max(1), &|done, n| {
+        if tty {
+            eprint!("\rsweep: {done}/{n} runs");
+            let _ = std::io::stderr().flush();
+        }
+    });
+    if tty {
+        eprintln!();
+    }
+    let ok = |o: &scenario::RunOutcome| o.passed;
+    let passed = res.iter().filter(|x| x.outcome.as_ref().map(ok).unwrap_or(false)).count();
+    let times: Vec<f64> = res.iter().filter_map(|x| x.outcome.as_ref().ok().filter(|o| ok(o)).map(|o| o.metrics["task_time_s"])).collect();
+    let mean = if times.is_empty() { f64::NAN } else { times.iter().sum::<f64>() / times.len() as f64 };
+    let rate = passed as f64 / runs as f64;
+    if as_json {
+        let rows: Vec<_> = res
+            .iter()
+            .map(|x| {
+                let v = &x.variation;
+                let (passed, metrics, error) = match &x.outcome {
+                    Ok(o) => (o.passed, metrics_json(&o.metrics), Value::Null),
+                    Err(e) => (false, Value::Null, json!(e)),
+                };
+                let last = x.outcome.as_ref().ok().and_then(|o| o.phases.last().map(|p| p.2.clone()));
+                json!({"index": v.index, "seed": v.seed, "shift": v.shift, "yaw_rad": v.yaw, "noise_at_1m": v.noise_at_1m,
+                       "hinge_friction": v.hinge_friction, "passed": passed, "last_state": last, "metrics": metrics, "error": error})
+            })
+            .collect();
+        let v = json!({"scenario": sc.scenario.name, "runs": runs, "passed": passed, "success_rate": rate, "mean_task_time_s": num(mean),
+                       "wall_secs": t0.elapsed().as_secs_f64(), "results": rows});
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!("  run  seed  farther   left    yaw°  noise@1m  hinge N·m  result      task s  last state");
+        for x in &res {
+            let v = &x.variation;
+            let (verdict, t, last) = match &x.outcome {
+                Ok(o) => (
+                    if o.passed { "ok" } else { "FAIL" },
+                    o.metrics["task_time_s"],
+                    o.phases.last().map(|p| p.2.clone()).unwrap_or_default(),
+                ),
+                Err(e) => ("ERROR", f64::NAN, e.clone()),
+            };
+            println!(
+                "  {:3}  {:4}  {:+.3}  {:+.3}  {:+5.1}  {:.4}    {:.2}       {:<10}  {:6.1}  {}",
+                v.index,
+                v.seed,
+                v.shift[0],
+                v.shift[1],
+                v.yaw.to_degrees(),
+                v.noise_at_1m,
+                v.hinge_friction,
+                verdict,
+                t,
+                last
+            );
+        }
+        println!(
+            "{passed}/{runs} succeeded ({:.0} %), mean task time {mean:.1} s, {:.0} s wall on {} threads",
+            rate * 100.0,
+            t0.elapsed().as_secs_f64(),
+            jobs.max(1)
+        );
+    }
+    Ok(if passed == runs as usize { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
 pub fn replay(path: &Path, verify: bool, as_json: bool) -> Result<ExitCode> {

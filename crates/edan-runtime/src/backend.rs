@@ -110,6 +110,9 @@ impl Backend for SimBackend {
             door_angle: g.door_angle,
             handle_angle: g.handle_angle,
             contact_force: g.contact_force,
+            door_contact_force: g.door_contact_force,
+            hand_force: g.hand_force,
+            chair_past_door: g.chair_past_door,
             latched: g.latched as u8,
             reserved: [0; 7],
         })

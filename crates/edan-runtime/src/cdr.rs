@@ -385,6 +385,12 @@ pub struct GroundTruthMsg {
     pub handle_angle: f64,
     /// Contact force robot–world, N.
     pub contact_force: f64,
+    /// Contact force robot–door leaf (part of `contact_force`), N.
+    pub door_contact_force: f64,
+    /// Force through the grasp, hand–handle, N.
+    pub hand_force: f64,
+    /// C's distance past the closed door's plane in the push direction, m.
+    pub chair_past_door: f64,
     /// Latch engaged.
     pub latched: u8,
     /// Padding (zero).
@@ -402,6 +408,9 @@ impl Fields for GroundTruthMsg {
         v.f64("door_angle", &mut self.door_angle);
         v.f64("handle_angle", &mut self.handle_angle);
         v.f64("contact_force", &mut self.contact_force);
+        v.f64("door_contact_force", &mut self.door_contact_force);
+        v.f64("hand_force", &mut self.hand_force);
+        v.f64("chair_past_door", &mut self.chair_past_door);
         v.u8("latched", &mut self.latched);
     }
 }

@@ -17,6 +17,7 @@ pub mod replay;
 pub mod scenario;
 pub mod services;
 pub mod sim_process;
+pub mod sweep;
 pub mod viz;
 
 pub use config::EdanConfig;

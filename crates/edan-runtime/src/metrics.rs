@@ -25,6 +25,9 @@ pub struct Metrics {
     max_contact: f64,
     state: RobotState,
     odo_err_max: f64,
+    max_frame_contact: f64,
+    max_door_contact: f64,
+    max_hand_force: f64,
     task_start: Option<u64>,
     task_end: Option<u64>,
     door_max: f64,
@@ -36,7 +39,7 @@ fn wrap(a: f64) -> f64 {
 
 impl Metrics {
     /// Every metric's name (what scenarios' `expect` may name).
-    pub const NAMES: [&'static str; 25] = [
+    pub const NAMES: [&'static str; 29] = [
         "duration_s",
         "chair_travel_m",
         "chair_path_m",
@@ -62,6 +65,10 @@ impl Metrics {
         "door_angle_final_rad",
         "door_latched_final",
         "chair_final_x_m",
+        "chair_past_door_m",
+        "max_frame_contact_force_n",
+        "max_door_contact_force_n",
+        "max_hand_force_n",
     ];
 
     /// Empty.
@@ -111,6 +118,9 @@ impl Metrics {
                 self.n_v += 1;
             }
             self.max_contact = self.max_contact.max(g.contact_force);
+            self.max_frame_contact = self.max_frame_contact.max(g.contact_force - g.door_contact_force);
+            self.max_door_contact = self.max_door_contact.max(g.door_contact_force);
+            self.max_hand_force = self.max_hand_force.max(g.hand_force);
             self.odo_err_max = self.odo_err_max.max(self.odo_error(s, g).0);
             self.last = Some(*g);
         }
@@ -166,6 +176,11 @@ impl Metrics {
         m.insert("door_angle_final_rad".into(), door_final);
         m.insert("door_latched_final".into(), latched);
         m.insert("chair_final_x_m".into(), x);
+        let gt = |v: f64| if self.last.is_some() { v } else { nan };
+        m.insert("chair_past_door_m".into(), self.last.map(|g| g.chair_past_door).unwrap_or(nan));
+        m.insert("max_frame_contact_force_n".into(), gt(self.max_frame_contact));
+        m.insert("max_door_contact_force_n".into(), gt(self.max_door_contact));
+        m.insert("max_hand_force_n".into(), gt(self.max_hand_force));
         m
     }
 }

@@ -134,7 +134,10 @@ impl Viz {
                 .walls
                 .iter()
                 .map(|w| {
-                    let x = Se3::new(Matrix3::identity(), Vector3::new(w.center[0], w.center[1], w.center[2]));
+                    let x = Se3::new(
+                        *nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), w.yaw).matrix(),
+                        Vector3::new(w.center[0], w.center[1], w.center[2]),
+                    );
                     format!(
                         r#"{{"pose":{},"size":{{"x":{},"y":{},"z":{}}},"color":{wall}}}"#,
                         pose_json(&x),

@@ -195,8 +195,11 @@ impl Default for PowerModuleConfig {
 pub struct WallConfig {
     /// Centre, m.
     pub center: [f64; 3],
-    /// Full size, m.
+    /// Full size, m (along the wall's own x, y, z).
     pub size: [f64; 3],
+    /// Rotation about the vertical, rad.
+    #[serde(default)]
+    pub yaw: f64,
 }
 
 /// The door: a leaf on a hinge with friction, a lever handle with a return spring, a latch,
@@ -398,6 +401,7 @@ impl Scene {
                 finite(&format!("walls[{i}].center[{k}]"), w.center[k])?;
                 pos(&format!("walls[{i}].size[{k}]"), w.size[k])?;
             }
+            finite(&format!("walls[{i}].yaw"), w.yaw)?;
         }
         if let Some(d) = &self.door {
             for (k, v) in [

@@ -39,6 +39,13 @@ pub struct GroundTruth {
     pub latched: bool,
     /// Sum of contact force magnitudes between the robot and the world (walls, door), N.
     pub contact_force: f64,
+    /// The part of it between the robot and the door leaf, N.
+    pub door_contact_force: f64,
+    /// Force the hand transmits to the handle through the grasp, N (0 when not holding).
+    pub hand_force: f64,
+    /// Signed distance of C beyond the closed door's plane in the push direction, m (0
+    /// without a door).
+    pub chair_past_door: f64,
 }
 
 /// Indices of EDAN's joints in the simulation's body structure.
@@ -144,7 +151,10 @@ impl SimWorld {
             .build();
         world.colliders.insert_with_parent(floor_col, floor, &mut world.bodies);
         for w in &scene.walls {
-            let b = world.bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(w.center[0], w.center[1], w.center[2])));
+            let b = world.bodies.insert(
+                RigidBodyBuilder::fixed()
+                    .pose(Pose::from_parts(Vector::new(w.center[0], w.center[1], w.center[2]), Rotation::from_rotation_z(w.yaw))),
+            );
             let c = ColliderBuilder::cuboid(0.5 * w.size[0], 0.5 * w.size[1], 0.5 * w.size[2])
                 .collision_groups(InteractionGroups::new(
                     groups::WORLD,
@@ -325,9 +335,20 @@ impl SimWorld {
         let (xi, xid) = self.robot.root_state(&self.world);
         let theta = xi[2];
         let x_ee = self.ee_pose();
-        let (door_angle, handle_angle, latched) = match &self.door {
-            Some(d) => (d.angle(&self.world), d.handle_angle(&self.world), d.latched),
-            None => (0.0, 0.0, false),
+        let (door_angle, handle_angle, latched, past) = match &self.door {
+            Some(d) => {
+                let a = d.cfg.along;
+                let n = a[0].hypot(a[1]);
+                let push = [-a[1] / n * d.cfg.opening_sign, a[0] / n * d.cfg.opening_sign];
+                let past = (xi[0] - d.cfg.hinge[0]) * push[0] + (xi[1] - d.cfg.hinge[1]) * push[1];
+                (d.angle(&self.world), d.handle_angle(&self.world), d.latched, past)
+            }
+            None => (0.0, 0.0, false, 0.0),
+        };
+        let (contact_force, door_contact_force) = self.contact_forces();
+        let hand_force = match self.grasp_joint.and_then(|j| self.world.impulse_joints.get(j)) {
+            Some(j) => (j.impulses[0].powi(2) + j.impulses[1].powi(2) + j.impulses[2].powi(2)).sqrt() / self.scene.sim.dt,
+            None => 0.0,
         };
         GroundTruth {
             time: self.time(),
@@ -338,13 +359,23 @@ impl SimWorld {
             door_angle,
             handle_angle,
             latched,
-            contact_force: self.contact_force(),
+            contact_force,
+            door_contact_force,
+            hand_force,
+            chair_past_door: past,
         }
     }
 
     /// Sum of contact force magnitudes between robot colliders and world colliders, N.
     pub fn contact_force(&self) -> f64 {
+        self.contact_forces().0
+    }
+
+    /// Contact force magnitudes robot–world, and robot–door leaf (a part of the first), N.
+    pub fn contact_forces(&self) -> (f64, f64) {
         let dt = self.scene.sim.dt;
+        let leaf = self.door.as_ref().map(|d| d.leaf);
+        let mut door = 0.0;
         let mut total = 0.0;
         for pair in self.world.narrow_phase.contact_pairs() {
             let (Some(c1), Some(c2)) = (self.world.colliders.get(pair.collider1), self.world.colliders.get(pair.collider2)) else {
@@ -355,10 +386,14 @@ impl SimWorld {
             let robot_world = (g1.intersects(groups::ROBOT) && g2.intersects(groups::WORLD))
                 || (g2.intersects(groups::ROBOT) && g1.intersects(groups::WORLD));
             if robot_world {
-                total += pair.total_impulse_magnitude() / dt;
+                let f = pair.total_impulse_magnitude() / dt;
+                total += f;
+                if leaf.is_some() && (c1.parent() == leaf || c2.parent() == leaf) {
+                    door += f;
+                }
             }
         }
-        total
+        (total, door)
     }
 
     /// World pose of the end-effector frame (tcp).

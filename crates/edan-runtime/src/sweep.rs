@@ -1,0 +1,136 @@
+//! Robustness sweeps: the same scenario over seeded variations of its door (nearer or
+//! farther, to either side, rotated), depth noise and hinge friction, run in parallel.
+
+use crate::scenario::{self, LoadedScenario, RunOutcome};
+use edan_sim::scene::Scene;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// The ranges varied (issue 6 and `../shared/ROBOT.md`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ranges {
+    /// Door shift toward (−) or away from (+) the chair's start, m.
+    pub nearer_farther: f64,
+    /// Door shift to either side, m.
+    pub sideways: f64,
+    /// Door rotation about the opening's centre, rad.
+    pub yaw: f64,
+    /// Depth noise at 1 m, m (from, to).
+    pub noise_at_1m: [f64; 2],
+    /// Hinge friction, N·m (from, to).
+    pub hinge_friction: [f64; 2],
+}
+
+impl Default for Ranges {
+    fn default() -> Self {
+        Ranges { nearer_farther: 0.3, sideways: 0.2, yaw: 10f64.to_radians(), noise_at_1m: [0.002, 0.006], hinge_friction: [0.5, 2.0] }
+    }
+}
+
+/// One variation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Variation {
+    /// Its index in the sweep.
+    pub index: u32,
+    /// Seed of the run (sensor noise, RANSAC).
+    pub seed: u64,
+    /// Door shift in the floor frame (x: farther, y: to the left), m.
+    pub shift: [f64; 2],
+    /// Door rotation, rad.
+    pub yaw: f64,
+    /// Depth noise at 1 m, m.
+    pub noise_at_1m: f64,
+    /// Hinge friction, N·m.
+    pub hinge_friction: f64,
+}
+
+fn splitmix(x: &mut u64) -> f64 {
+    *x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *x;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+}
+
+impl Variation {
+    /// The `index`-th variation of a sweep with `base_seed`, uniform in `r`.
+    pub fn draw(index: u32, base_seed: u64, r: &Ranges) -> Variation {
+        let mut s = base_seed.wrapping_mul(1_000_003).wrapping_add(index as u64);
+        let mut u = |lo: f64, hi: f64| lo + (hi - lo) * splitmix(&mut s);
+        Variation {
+            index,
+            seed: base_seed.wrapping_add(index as u64),
+            shift: [u(-r.nearer_farther, r.nearer_farther), u(-r.sideways, r.sideways)],
+            yaw: u(-r.yaw, r.yaw),
+            noise_at_1m: u(r.noise_at_1m[0], r.noise_at_1m[1]),
+            hinge_friction: u(r.hinge_friction[0], r.hinge_friction[1]),
+        }
+    }
+
+    /// Apply to a scene: walls and door moved rigidly about the opening's centre.
+    pub fn apply(&self, scene: &mut Scene) -> Result<(), String> {
+        let d = scene.door.as_mut().ok_or("the scene has no door to vary")?;
+        let n = d.along[0].hypot(d.along[1]);
+        let c = [d.hinge[0] + d.along[0] / n * 0.5 * d.width, d.hinge[1] + d.along[1] / n * 0.5 * d.width];
+        let (s, co) = self.yaw.sin_cos();
+        let map = |p: [f64; 2]| {
+            let (x, y) = (p[0] - c[0], p[1] - c[1]);
+            [c[0] + co * x - s * y + self.shift[0], c[1] + s * x + co * y + self.shift[1]]
+        };
+        d.hinge = map(d.hinge);
+        d.along = [co * d.along[0] - s * d.along[1], s * d.along[0] + co * d.along[1]];
+        d.hinge_friction = self.hinge_friction;
+        for w in &mut scene.walls {
+            let p = map([w.center[0], w.center[1]]);
+            w.center[0] = p[0];
+            w.center[1] = p[1];
+            w.yaw += self.yaw;
+        }
+        scene.camera.noise_at_1m = self.noise_at_1m;
+        scene.sim.seed = self.seed;
+        Ok(())
+    }
+}
+
+/// One run of a sweep.
+#[derive(Clone, Debug)]
+pub struct SweepRun {
+    /// The variation.
+    pub variation: Variation,
+    /// Its outcome, or why it could not run.
+    pub outcome: Result<RunOutcome, String>,
+}
+
+/// Run `runs` variations of `sc` on `jobs` threads; `progress(done, runs)` after each.
+pub fn sweep(
+    sc: &LoadedScenario,
+    runs: u32,
+    base_seed: u64,
+    ranges: &Ranges,
+    jobs: usize,
+    progress: &(dyn Fn(u32, u32) + Sync),
+) -> Vec<SweepRun> {
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let out = Mutex::new(Vec::with_capacity(runs as usize));
+    std::thread::scope(|s| {
+        for _ in 0..jobs.max(1) {
+            s.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::SeqCst) as u32;
+                    if i >= runs {
+                        break;
+                    }
+                    let v = Variation::draw(i, base_seed, ranges);
+                    let mut one = sc.clone();
+                    let outcome = v.apply(&mut one.scene).and_then(|_| scenario::run(&one, Some(v.seed), None, &mut |_| {}));
+                    out.lock().unwrap_or_else(|e| e.into_inner()).push(SweepRun { variation: v, outcome });
+                    progress(done.fetch_add(1, Ordering::SeqCst) as u32 + 1, runs);
+                }
+            });
+        }
+    });
+    let mut v = out.into_inner().unwrap_or_else(|e| e.into_inner());
+    v.sort_by_key(|r| r.variation.index);
+    v
+}
