@@ -155,3 +155,47 @@ fn the_door_task_succeeds_is_deterministic_and_replays_bit_exact() {
         std::fs::remove_file(p).ok();
     }
 }
+
+#[test]
+fn the_door_task_succeeds_at_opposite_corners_of_the_sweep_ranges() {
+    use edan_runtime::sweep::Variation;
+    let sc = LoadedScenario::load(asset("scenarios/door.toml")).unwrap();
+    let deg = 10f64.to_radians();
+    let corners = [
+        Variation { index: 0, seed: 11, shift: [0.3, 0.2], yaw: deg, noise_at_1m: 0.006, hinge_friction: 2.0 },
+        Variation { index: 1, seed: 12, shift: [-0.3, -0.2], yaw: -deg, noise_at_1m: 0.002, hinge_friction: 0.5 },
+    ];
+    // The variation moves walls and door rigidly: the opening keeps its width.
+    let mut moved = sc.scene.clone();
+    corners[0].apply(&mut moved).unwrap();
+    let (d0, d1) = (sc.scene.door.as_ref().unwrap(), moved.door.as_ref().unwrap());
+    let gap = |s: &edan_sim::scene::Scene| {
+        let d = s.door.as_ref().unwrap();
+        let w = &s.walls[0];
+        (w.center[0] - d.hinge[0]).hypot(w.center[1] - d.hinge[1])
+    };
+    assert!((gap(&sc.scene) - gap(&moved)).abs() < 1e-12);
+    assert!((d1.along[1].atan2(d1.along[0]) - d0.along[1].atan2(d0.along[0]) - deg).abs() < 1e-12);
+    let outs: Vec<_> = std::thread::scope(|s| {
+        let hs: Vec<_> = corners
+            .iter()
+            .map(|v| {
+                let sc = &sc;
+                s.spawn(move || {
+                    let mut one = sc.clone();
+                    v.apply(&mut one.scene).unwrap();
+                    scenario::run(&one, Some(v.seed), None, &mut |_| {}).unwrap()
+                })
+            })
+            .collect();
+        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (v, out) in corners.iter().zip(&outs) {
+        let failed: Vec<_> = out.checks.iter().filter(|c| !c.passed).map(|c| format!("{} = {}", c.metric, c.value)).collect();
+        println!(
+            "corner {:?}: task {:.1} s, past door {:.2} m, failed {failed:?}",
+            v.shift, out.metrics["task_time_s"], out.metrics["chair_past_door_m"]
+        );
+        assert!(out.passed, "corner {v:?} failed: {failed:?}; phases {:?}", out.phases);
+    }
+}
