@@ -271,12 +271,63 @@ pub struct TaskSpec {
     pub state: Vec<StateSpec>,
 }
 
+/// A task file may derive from another: `extends = "door.toml"` (relative to it), its own
+/// `name` and `description`, and `[[patch]]` tables that replace keys of the base's states
+/// (`state = "open"` names the state; every other key replaces that state's key), and
+/// `[[state]]` tables appended to the base's states. Returns
+/// the resolved TOML text (what a recording carries), or the text itself without `extends`.
+pub fn resolve_extends(text: &str, path: &std::path::Path) -> Result<String, String> {
+    let p = path.display().to_string();
+    let mut v: toml::Table = toml::from_str(text).map_err(|e| format!("{p}: {e}"))?;
+    let Some(base) = v.remove("extends") else {
+        return Ok(text.to_string());
+    };
+    let base = base.as_str().ok_or_else(|| format!("{p}: extends: expected a file name"))?;
+    let bp = path.parent().unwrap_or(std::path::Path::new(".")).join(base);
+    let btext = std::fs::read_to_string(&bp).map_err(|e| format!("{p}: extends = {base:?}: {}: {e}", bp.display()))?;
+    let mut b: toml::Table = toml::from_str(&btext).map_err(|e| format!("{}: {e}", bp.display()))?;
+    if b.contains_key("extends") {
+        return Err(format!("{p}: extends = {base:?}: the base extends another file (one level only)"));
+    }
+    let patches = v.remove("patch");
+    let added = v.remove("state");
+    for (k, val) in v {
+        if k != "name" && k != "description" {
+            return Err(format!("{p}: {k}: a derived task sets only name, description and [[patch]]"));
+        }
+        b.insert(k, val);
+    }
+    if let Some(patches) = patches {
+        let patches = patches.as_array().ok_or_else(|| format!("{p}: patch: expected [[patch]] tables"))?.clone();
+        let states = b.get_mut("state").and_then(|s| s.as_array_mut()).ok_or_else(|| format!("{}: no [[state]] tables", bp.display()))?;
+        for (i, pt) in patches.iter().enumerate() {
+            let pt = pt.as_table().ok_or_else(|| format!("{p}: patch[{i}]: expected a table"))?;
+            let name = pt.get("state").and_then(|s| s.as_str()).ok_or_else(|| format!("{p}: patch[{i}].state: expected a state name"))?;
+            let st = states
+                .iter_mut()
+                .filter_map(|s| s.as_table_mut())
+                .find(|s| s.get("name").and_then(|n| n.as_str()) == Some(name))
+                .ok_or_else(|| format!("{p}: patch[{i}].state = {name:?}: the base has no such state"))?;
+            for (k, val) in pt {
+                if k != "state" {
+                    st.insert(k.clone(), val.clone());
+                }
+            }
+        }
+    }
+    if let Some(added) = added {
+        let added = added.as_array().ok_or_else(|| format!("{p}: state: expected [[state]] tables"))?.clone();
+        b.get_mut("state").and_then(|s| s.as_array_mut()).ok_or_else(|| format!("{}: no [[state]] tables", bp.display()))?.extend(added);
+    }
+    toml::to_string(&b).map_err(|e| format!("{p}: {e}"))
+}
+
 impl TaskSpec {
-    /// Read and check a task file; errors name the file and the key.
+    /// Read and check a task file (resolving `extends`); errors name the file and the key.
     pub fn load(path: impl AsRef<std::path::Path>) -> Result<TaskSpec, String> {
         let path = path.as_ref();
         let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        Self::parse(&text, &path.display().to_string())
+        Self::parse(&resolve_extends(&text, path)?, &path.display().to_string())
     }
 
     /// Parse and check task text (`origin` names it in errors).

@@ -224,3 +224,37 @@ fn the_approach_drives_a_unicycle_to_its_pose_and_reports_aligned() {
         assert!((chair.trans.x - 2.2).abs() < 0.03 && (chair.trans.y - 0.275).abs() < 0.03 && th.abs() < 0.015);
     }
 }
+
+#[test]
+fn a_derived_task_patches_its_base_and_bad_patches_are_named() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/tasks");
+    let seq = dir.join("door_sequential.toml");
+    let t = TaskSpec::load(&seq).unwrap();
+    assert_eq!(t.name, "door_sequential");
+    let open = &t.state[t.state_index("open").unwrap()];
+    assert_eq!(open.platform, PlatformSpec::Stop, "the patch replaced the platform");
+    assert_eq!(open.transition.len(), 2);
+    assert!(t.state_index("out_of_reach").is_some(), "the added state is there");
+    let base = TaskSpec::load(dir.join("door.toml")).unwrap();
+    assert_eq!(base.state[base.state_index("open").unwrap()].platform, PlatformSpec::Forward, "the base is untouched");
+    assert_eq!(t.state.len(), base.state.len() + 1);
+    // Errors name the file and what is wrong.
+    let tmp = std::env::temp_dir().join(format!("edan_task_{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    std::fs::copy(dir.join("door.toml"), tmp.join("door.toml")).unwrap();
+    let bad = |body: &str| {
+        let p = tmp.join("derived.toml");
+        std::fs::write(&p, format!("extends = \"door.toml\"\nname = \"d\"\n{body}")).unwrap();
+        TaskSpec::load(&p).unwrap_err()
+    };
+    let e = bad("[[patch]]\nstate = \"nosuch\"\nhand = \"open\"\n");
+    assert!(e.contains("derived.toml") && e.contains("nosuch"), "{e}");
+    let e = bad("speed = 3.0\n");
+    assert!(e.contains("speed") && e.contains("only name"), "{e}");
+    let e = bad("[[patch]]\nstate = \"open\"\nplatform = { kind = \"hover\" }\n");
+    assert!(e.contains("hover"), "{e}");
+    std::fs::write(tmp.join("x.toml"), "extends = \"missing.toml\"\nname = \"x\"\n").unwrap();
+    let e = TaskSpec::load(tmp.join("x.toml")).unwrap_err();
+    assert!(e.contains("missing.toml"), "{e}");
+    std::fs::remove_dir_all(&tmp).ok();
+}

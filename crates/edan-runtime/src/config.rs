@@ -118,6 +118,9 @@ impl EdanConfig {
             let tp = c.dir.join(t);
             let text = std::fs::read_to_string(&tp)
                 .map_err(|e| ConfigError::Invalid { path: p.clone(), what: format!("daemon.tasks[{i}] = {t:?}: {}: {e}", tp.display()) })?;
+            // A derived task is recorded resolved, so replay needs no other file.
+            let text = edan_control::task::resolve_extends(&text, &tp)
+                .map_err(|what| ConfigError::Invalid { path: p.clone(), what: format!("daemon.tasks[{i}]: {what}") })?;
             texts.push(text);
         }
         c.set_tasks(texts, &p)?;

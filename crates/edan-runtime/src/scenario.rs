@@ -117,8 +117,8 @@ pub struct LoadedScenario {
     pub config: EdanConfig,
     /// Events of the script, resolved to ticks: (tick, event).
     events: Vec<(u64, Event)>,
-    /// Reactions resolved to (task code, task state code, axes).
-    reactions: Vec<(u8, u8, [f64; 3])>,
+    /// Reactions: (task state name, axes).
+    reactions: Vec<(String, [f64; 3])>,
 }
 
 fn event_named(name: &str) -> Option<Event> {
@@ -206,12 +206,10 @@ impl LoadedScenario {
             if !r.axes.iter().all(|x| x.is_finite() && x.abs() <= 1.0) {
                 return Err(format!("{p}: react[{i}].axes = {:?}: expected three normalized values in [-1, 1]", r.axes));
             }
-            let hit =
-                config.task_specs.iter().enumerate().find_map(|(t, spec)| spec.state_index(&r.state).map(|k| (t as u8 + 1, k as u8 + 1)));
-            let Some((t, k)) = hit else {
+            if !config.task_specs.iter().any(|spec| spec.state_index(&r.state).is_some()) {
                 return Err(format!("{p}: react[{i}].state = {:?}: no configured task has such a state", r.state));
-            };
-            reactions.push((t, k, r.axes));
+            }
+            reactions.push((r.state.clone(), r.axes));
         }
         for (i, pu) in sc.push.iter().enumerate() {
             if !(pu.from.is_finite() && pu.to.is_finite() && pu.from < pu.to && pu.force.iter().all(|f| f.is_finite() && f.abs() <= 500.0))
@@ -361,7 +359,7 @@ pub fn run_with(
     for k in 0..n {
         // The scripted user acts on the devices at this tick.
         user.act(&sc.scenario, k, dt, &mut step_i, &mut ex.backend);
-        user.react(&sc.reactions, &ex.ctl.state, &mut ex.backend);
+        user.react(&sc.reactions, ex.ctl.task(), &mut ex.backend);
         let mut events = EventFrame::default();
         while next_event < sc.events.len() && sc.events[next_event].0 <= k {
             let e = sc.events[next_event].1;
@@ -413,11 +411,11 @@ pub fn run_with(
 impl ScriptedUser {
     /// While the running task is in a state the scenario reacts to, the 3D input follows the
     /// reaction (applied after [`Self::act`]).
-    pub fn react(&mut self, reactions: &[(u8, u8, [f64; 3])], state: &RobotState, backend: &mut Box<dyn Backend>) {
-        if state.task == 0 || state.task_outcome != 0 {
+    pub fn react(&mut self, reactions: &[(String, [f64; 3])], task: Option<&edan_control::TaskRun>, backend: &mut Box<dyn Backend>) {
+        let Some(task) = task.filter(|t| t.outcome.is_none()) else {
             return;
-        }
-        if let Some((_, _, axes)) = reactions.iter().find(|(t, k, _)| *t == state.task && *k == state.task_state) {
+        };
+        if let Some((_, axes)) = reactions.iter().find(|(name, _)| name == task.state_name()) {
             if let Some(be) = backend.as_sim() {
                 be.robot.set_input(*axes);
             }

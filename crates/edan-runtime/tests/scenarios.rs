@@ -29,7 +29,7 @@ fn payloads(path: &Path) -> BTreeMap<String, Vec<Vec<u8>>> {
 
 #[test]
 fn packaged_scenarios_meet_their_expectations() {
-    for name in ["manual_drive", "whole_body_reach", "following", "odometry"] {
+    for name in ["manual_drive", "whole_body_reach", "following", "odometry", "door_sequential"] {
         let sc = LoadedScenario::load(asset(&format!("scenarios/{name}.toml"))).unwrap();
         let out = scenario::run(&sc, None, None, &mut |_| {}).unwrap();
         for c in &out.checks {
