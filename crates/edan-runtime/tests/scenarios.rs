@@ -143,7 +143,8 @@ fn the_door_task_succeeds_is_deterministic_and_replays_bit_exact() {
     }
     assert_eq!(pa["/door"].len(), 1, "one door detection taken");
     let rec = replay::read(&a).unwrap();
-    assert_eq!(rec.info.tasks_toml.len(), 1, "the task file travels with the recording");
+    assert_eq!(rec.info.tasks_toml.len(), sc.config.task_specs.len(), "the task files travel with the recording");
+    assert!(rec.info.tasks_toml[1].contains("out_of_reach") && !rec.info.tasks_toml[1].contains("extends"), "recorded resolved");
     let r = replay::verify(&rec).unwrap();
     assert!(r.divergence.is_none(), "{:?}", r.divergence);
     // Without the recorded detection the replayed controller never leaves `detect`: the
