@@ -36,6 +36,35 @@ def _start_frame(chair):
     return np.stack([c * dx + s * dy, -s * dx + c * dy, chair[:, 2] - th0], axis=1)
 
 
+def _draw_room(ax, scene_toml, gt):
+    """Walls and the door leaf (closed, and at its widest opening) from the recorded scene."""
+    import math
+
+    try:
+        import tomllib  # Python 3.11+; on 3.10 the room is not drawn
+    except ImportError:
+        return
+    try:
+        scene = tomllib.loads(scene_toml) if scene_toml else {}
+    except tomllib.TOMLDecodeError:
+        return
+    for w in scene.get("walls", []):
+        (cx, cy, _), (sx, sy, _) = w["center"], w["size"]
+        yaw = w.get("yaw", 0.0)
+        c, s_ = math.cos(yaw), math.sin(yaw)
+        pts = [(-sx / 2, -sy / 2), (sx / 2, -sy / 2), (sx / 2, sy / 2), (-sx / 2, sy / 2), (-sx / 2, -sy / 2)]
+        ax.fill([cx + c * a - s_ * b for a, b in pts], [cy + s_ * a + c * b for a, b in pts], color="tan", alpha=0.7, lw=0)
+    d = scene.get("door")
+    if d:
+        hx, hy = d["hinge"]
+        a0 = math.atan2(d["along"][1], d["along"][0])
+        sign = d.get("opening_sign", 1.0)
+        for angle, style in [(0.0, ":"), (float(np.max(gt["door_angle"])), "-")]:
+            a = a0 + sign * angle
+            ax.plot([hx, hx + d["width"] * math.cos(a)], [hy, hy + d["width"] * math.sin(a)], style, color="saddlebrown", lw=3,
+                    label="door (closed, widest)" if angle == 0.0 else None)
+
+
 def make_figures(log, out) -> list[pathlib.Path]:
     """Write the figures of `log` (an ``edan.Log``) into directory `out`; returns the files."""
     plt = _plt()
@@ -71,14 +100,26 @@ def make_figures(log, out) -> list[pathlib.Path]:
         axs[0].set_title("Fig. 5: platform velocity tracking")
         save(fig, "fig5_velocity.png")
 
-        fig, ax = plt.subplots(figsize=(6, 6))
+        fig, ax = plt.subplots(figsize=(7, 6))
+        _draw_room(ax, log.metadata.get("scene_toml", ""), gt)
         ax.plot(gt["chair"][:, 0], gt["chair"][:, 1], label="chair (C)")
         ax.plot(gt["ee"][:, 0], gt["ee"][:, 1], label="hand (E)")
-        step = max(1, len(t) // 12)
-        for i in range(0, len(t), step):
+        # Numbered chair footprints along the way, as the paper's arrows (1.15 m × 0.64 m,
+        # from 0.625 m behind C to 0.525 m ahead of it).
+        n_marks = 8
+        idx = np.linspace(0, len(t) - 1, n_marks).astype(int)
+        for k, i in enumerate(idx):
             x, y, th = gt["chair"][i]
-            ax.arrow(x, y, 0.15 * np.cos(th), 0.15 * np.sin(th), head_width=0.03, color="grey")
-        ax.set_xlabel("x [m]"), ax.set_ylabel("y [m]"), ax.axis("equal"), ax.legend(), ax.set_title("Fig. 7: top-down view")
+            c, s_ = np.cos(th), np.sin(th)
+            corners = np.array([[0.525, 0.32], [0.525, -0.32], [-0.625, -0.32], [-0.625, 0.32], [0.525, 0.32]])
+            pts = np.c_[x + c * corners[:, 0] - s_ * corners[:, 1], y + s_ * corners[:, 0] + c * corners[:, 1]]
+            ax.plot(pts[:, 0], pts[:, 1], color="grey", lw=0.6, alpha=0.6)
+            ax.arrow(x, y, 0.2 * c, 0.2 * s_, head_width=0.04, color="grey")
+            ax.annotate(str(k + 1), (x - 0.1 * c, y - 0.1 * s_), fontsize=8, color="dimgrey")
+        xy = np.r_[gt["chair"][:, :2], gt["ee"][:, :2]]
+        lo, hi = xy.min(axis=0) - 0.8, xy.max(axis=0) + 0.8
+        ax.set_xlim(lo[0], hi[0]), ax.set_ylim(lo[1], hi[1]), ax.set_aspect("equal")
+        ax.set_xlabel("x [m]"), ax.set_ylabel("y [m]"), ax.legend(loc="upper left", fontsize=8), ax.set_title("Fig. 7: top-down view")
         save(fig, "fig7_topdown.png")
     else:
         print("no /ground_truth channel: Fig. 4, 5 and 7 skipped", file=sys.stderr)
