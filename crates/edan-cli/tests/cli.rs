@@ -414,6 +414,23 @@ fn depth_images_arrive_over_iceoryx2_from_the_door_scene() {
     // Frames about 33 ticks apart (30 Hz).
     let gap = got[2].0 - got[1].0;
     assert!((30..=37).contains(&gap) || (63..=70).contains(&gap), "30 Hz frames: {got:?}");
+    // The door task started through the CLI finds the door in the daemon's own images (the
+    // daemon hands the next published image to perception) and moves on from `detect`.
+    let o = d.cmd(&["task", "door", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let t0 = Instant::now();
+    let mut state = String::new();
+    while t0.elapsed() < Duration::from_secs(10) {
+        let s = d.status();
+        state = s["task"]["state"].as_str().unwrap_or("").to_string();
+        if !state.is_empty() && state != "detect" {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(state == "stow" || state == "align", "the daemon's task left detect: {state:?}");
+    let o = d.cmd(&["task", "cancel"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     drop(sub);
     drop(node);
     // The recording keeps them at daemon.depth_record_hz (2 Hz), decodable like the rest.
