@@ -477,3 +477,37 @@ fn demo_runs_the_door_task_and_writes_its_recording() {
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     std::fs::remove_file(rec).ok();
 }
+
+#[test]
+fn on_the_wall_clock_the_door_is_detected_beside_the_loop_and_replays() {
+    let ns = format!("t{}rtdoor", std::process::id());
+    let scene = asset("scenes/door.toml");
+    let rec = tmp("rtdoor.mcap");
+    let child = Command::new(EDAN)
+        .args(["daemon", "--namespace", &ns, "--scene", scene.to_str().unwrap(), "--realtime", "--record", rec.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut d = Daemon { child, ns: ns.clone() };
+    d.wait_ready();
+    let o = d.cmd(&["task", "door"]);
+    assert_eq!(o.status.code(), Some(0), "{}: {}", text(&o), d.status());
+    let t0 = Instant::now();
+    let mut state = String::new();
+    while t0.elapsed() < Duration::from_secs(10) {
+        state = d.status()["task"]["state"].as_str().unwrap_or("").to_string();
+        if !state.is_empty() && state != "detect" {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(state == "stow" || state == "align", "left detect on the wall clock: {state:?}: {}", d.status());
+    let o = d.cmd(&["shutdown"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    d.wait_exit();
+    // The detection arrived at some tick boundary; the recording carries it, so replay is exact.
+    let o = edan(&["replay", rec.to_str().unwrap(), "--verify"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    std::fs::remove_file(rec).ok();
+}

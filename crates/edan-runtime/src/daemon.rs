@@ -266,6 +266,12 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
         warnings = w;
     }
 
+    // Wall clock: door perception (milliseconds, allocating) runs on its own thread; the
+    // loop copies the image into one of two preallocated buffers and takes the result at a
+    // later tick boundary (recorded on /door, so replay is still exact). Lockstep runs it
+    // between ticks, deterministically.
+    let perception = if opts.realtime && depth_pub.is_some() { Some(PerceptionWorker::start(ex.perception)) } else { None };
+    let mut perception_in_flight = false;
     let period = cfg.daemon.period_ns;
     let deadman_ticks = cfg.daemon.deadman_ms * 1_000_000 / period;
     let mut teleop = InputFrame::default();
@@ -299,6 +305,14 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
             wake_hist.add(ex.stats.wake_late_ns);
         }
         let tick = ex.backend_tick();
+        if let Some(w) = &perception {
+            if let Some(r) = w.poll() {
+                perception_in_flight = false;
+                if ex.ctl.wants_door() {
+                    ex.hand_over_door(r);
+                }
+            }
+        }
         // Inputs and requests taken at this tick boundary.
         let mut events = EventFrame::default();
         let mut estop_queued = false;
@@ -385,7 +399,11 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
             let _ = loop_pub.send_copy(ex.stats);
         }
         // The camera's image, rendered straight into shared memory (zero-copy) when due.
-        if let Some(p) = &depth_pub {
+        // On the wall clock the simulated camera renders only when perception needs an image:
+        // a 320×240 ray-cast image takes ≈ 36 ms here, which 30 Hz on the loop thread cannot
+        // afford (the real camera is its own device).
+        let want_image = !opts.realtime || (ex.ctl.wants_door() && !perception_in_flight);
+        if let Some(p) = depth_pub.as_ref().filter(|_| want_image) {
             if ex.backend.depth_due() {
                 if let Ok(mut sample) = p.loan_uninit() {
                     // SAFETY: DepthImage is plain numbers, for which all-zero bytes are valid.
@@ -394,7 +412,13 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
                         sample.assume_init()
                     };
                     if ex.backend.read_depth(sample.payload_mut()).unwrap_or(false) {
-                        ex.offer_depth(sample.payload());
+                        match &perception {
+                            None => ex.offer_depth(sample.payload()),
+                            Some(w) if ex.ctl.wants_door() && !perception_in_flight => {
+                                perception_in_flight = w.submit(sample.payload());
+                            }
+                            Some(_) => {}
+                        }
                         if depth_images % depth_record_every == 0 {
                             if let Some(r) = ex.recorder.as_mut() {
                                 r.push_depth(sample.payload());
@@ -424,5 +448,66 @@ impl Executor {
     /// The tick the backend is at (the next sensor frame's stamp).
     pub fn backend_tick(&mut self) -> u64 {
         self.stats.ticks
+    }
+}
+
+/// Door perception beside the wall-clock loop: two preallocated image buffers circulate
+/// between the loop (which copies an image in) and the worker (which detects and returns
+/// the buffer with the result).
+struct PerceptionWorker {
+    free: std::sync::mpsc::Receiver<Box<edan_hw::DepthImage>>,
+    work: std::sync::mpsc::SyncSender<Box<edan_hw::DepthImage>>,
+    results: std::sync::mpsc::Receiver<Result<edan_control::DoorDetection, String>>,
+}
+
+impl PerceptionWorker {
+    fn start(cfg: edan_control::PerceptionConfig) -> PerceptionWorker {
+        let (free_tx, free) = std::sync::mpsc::sync_channel(2);
+        let (work, work_rx) = std::sync::mpsc::sync_channel::<Box<edan_hw::DepthImage>>(2);
+        let (res_tx, results) = std::sync::mpsc::sync_channel(2);
+        for _ in 0..2 {
+            let _ = free_tx.send(edan_hw::DepthImage::boxed());
+        }
+        std::thread::Builder::new()
+            .name("edan-perception".into())
+            .spawn(move || {
+                for img in work_rx {
+                    let k = edan_control::Pinhole {
+                        fx: img.intrinsics.fx,
+                        fy: img.intrinsics.fy,
+                        cx: img.intrinsics.cx,
+                        cy: img.intrinsics.cy,
+                    };
+                    let r = edan_control::detect_door(&img.depth_m, img.width, img.height, &k, &crate::executor::camera_pose(&img), &cfg)
+                        .map_err(|e| e.to_string());
+                    if res_tx.send(r).is_err() || free_tx.send(img).is_err() {
+                        break;
+                    }
+                }
+            })
+            .ok();
+        PerceptionWorker { free, work, results }
+    }
+
+    /// Copy `img` to the worker; false when no buffer is free (then nothing is sent).
+    fn submit(&self, img: &edan_hw::DepthImage) -> bool {
+        match self.free.try_recv() {
+            Ok(mut buf) => {
+                buf.stamp = img.stamp;
+                buf.width = img.width;
+                buf.height = img.height;
+                buf.intrinsics = img.intrinsics;
+                buf.x_camera_in_chair = img.x_camera_in_chair;
+                let n = ((img.width * img.height) as usize).min(buf.depth_m.len());
+                buf.depth_m[..n].copy_from_slice(&img.depth_m[..n]);
+                self.work.try_send(buf).is_ok()
+            }
+            Err(_) => false,
+        }
+    }
+
+    /// A finished detection, if one is ready.
+    fn poll(&self) -> Option<Result<edan_control::DoorDetection, String>> {
+        self.results.try_recv().ok()
     }
 }

@@ -66,6 +66,18 @@ impl Executor {
         }
     }
 
+    /// A detection made elsewhere (the daemon's perception thread in wall-clock mode): the
+    /// next tick takes it.
+    pub fn hand_over_door(&mut self, result: Result<DoorDetection, String>) {
+        match result {
+            Ok(d) => self.door_next = Some(d),
+            Err(e) => {
+                self.perception_failures.0 += 1;
+                self.perception_failures.1 = e;
+            }
+        }
+    }
+
     /// The detection waiting for the next tick, taken out (for callers that drive the
     /// controller themselves).
     pub fn take_door_detection(&mut self) -> Option<DoorDetection> {

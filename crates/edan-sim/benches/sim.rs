@@ -29,6 +29,7 @@ fn bench(c: &mut Criterion) {
     w4.analog_volts = w4.scene.analog_port.command_to_volts([0.3, 0.1]).0;
     c.bench_function("door_scene_step_4_substeps", |b| b.iter(|| w4.step()));
     let mut w = SimWorld::new(scene(true)).unwrap();
+    w.step(); // the broad phase holds the colliders only after a first step (before it, every ray misses)
     let mut img = edan_hw::DepthImage::boxed();
     c.bench_function("depth_image_320x240", |b| {
         b.iter(|| {
