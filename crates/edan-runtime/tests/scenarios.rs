@@ -200,3 +200,34 @@ fn the_door_task_succeeds_at_opposite_corners_of_the_sweep_ranges() {
         assert!(out.passed, "corner {v:?} failed: {failed:?}; phases {:?}", out.phases);
     }
 }
+
+#[test]
+fn the_door_task_without_a_door_gives_up_safely() {
+    // The door task on the open floor: perception finds no door in the images, the task
+    // ends in its failure state after its timeout, the chair never moves, nothing faults.
+    let text = r#"
+name = "no_door"
+scene = "../scenes/open_floor.toml"
+duration = 5.0
+[[script]]
+at = 0.2
+event = "task-door"
+[[expect]]
+metric = "task_success"
+max = 0
+"#;
+    let mut sc = LoadedScenario::parse(text, &asset("scenarios/no_door.toml")).unwrap();
+    sc.scene.camera.enabled = true; // the open floor has a camera too: it just sees no door
+    let out = scenario::run(&sc, None, None, &mut |_| {}).unwrap();
+    let states: Vec<&str> = out.phases.iter().map(|p| p.2.as_str()).collect();
+    println!("phases {states:?}, perception failures {:?}", out.perception_failures);
+    assert_eq!(states, ["detect", "no_door"]);
+    assert!(out.perception_failures.0 > 10, "every image was tried: {:?}", out.perception_failures);
+    assert!(
+        out.perception_failures.1.contains("no door plane") || out.perception_failures.1.contains("no vertical door plane"),
+        "{:?}",
+        out.perception_failures
+    );
+    assert!(out.metrics["chair_path_m"] < 0.01 && out.metrics["fault"] == 0.0);
+    assert!(out.passed);
+}
