@@ -498,7 +498,7 @@ impl PerceptionWorker {
                 buf.height = img.height;
                 buf.intrinsics = img.intrinsics;
                 buf.x_camera_in_chair = img.x_camera_in_chair;
-                let n = ((img.width * img.height) as usize).min(buf.depth_m.len());
+                let n = (img.width as usize * img.height as usize).min(buf.depth_m.len());
                 buf.depth_m[..n].copy_from_slice(&img.depth_m[..n]);
                 self.work.try_send(buf).is_ok()
             }

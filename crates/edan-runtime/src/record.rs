@@ -168,7 +168,7 @@ impl Recorder {
             self.depth_drops += 1;
             return;
         };
-        let n = ((img.width * img.height) as usize).min(img.depth_m.len());
+        let n = (img.width as usize * img.height as usize).min(img.depth_m.len());
         b.stamp = img.stamp;
         b.width = img.width;
         b.height = img.height;
@@ -258,7 +258,7 @@ pub fn encode_depth(img: &DepthImage, out: &mut Vec<u8>) {
     for v in [k.fx, k.fy, k.cx, k.cy].iter().chain(img.x_camera_in_chair.iter()) {
         out.extend_from_slice(&v.to_le_bytes());
     }
-    let n = ((img.width * img.height) as usize).min(img.depth_m.len());
+    let n = (img.width as usize * img.height as usize).min(img.depth_m.len());
     out.extend_from_slice(&(n as u32).to_le_bytes());
     for z in &img.depth_m[..n] {
         out.extend_from_slice(&z.to_le_bytes());
