@@ -39,12 +39,6 @@ impl DepthCameraSim {
     pub fn render(&mut self, world: &PhysicsWorld, x_c_in_world: &Se3, rng: &mut SimRng, stamp: Stamp, out: &mut DepthImage) {
         let x = x_c_in_world.mul(&self.x_k_in_c);
         let p = pose(&x);
-        let qp = world.broad_phase.as_query_pipeline(
-            world.narrow_phase.query_dispatcher(),
-            &world.bodies,
-            &world.colliders,
-            QueryFilter::default(),
-        );
         let (w, h) = (self.cfg.width, self.cfg.height);
         out.stamp = stamp;
         out.width = w;
@@ -65,23 +59,44 @@ impl DepthCameraSim {
             }
         }
         let max = self.cfg.max_range;
-        for v in 0..h {
-            for u in 0..w {
-                let d_k = Vector::new((u as f64 - self.k.cx) / self.k.fx, (v as f64 - self.k.cy) / self.k.fy, 1.0);
-                let n = d_k.length();
-                let dir = p.rotation * (d_k / n);
-                let ray = Ray::new(p.translation, dir);
-                let mut z = 0.0f32;
-                if let Some((_, toi)) = qp.cast_ray(&ray, max * n, true) {
-                    let depth = toi / n; // along the optical axis
-                    if depth >= self.cfg.min_range && depth <= max {
-                        let noisy = depth + self.cfg.noise_at_1m * depth * depth * rng.gaussian();
-                        z = noisy.max(0.0) as f32;
+        let (min, noise) = (self.cfg.min_range, self.cfg.noise_at_1m);
+        let k = self.k;
+        // Rows are rendered on two threads; each row's noise comes from its own generator
+        // seeded from this frame's draw, so the image does not depend on the split.
+        let frame_seed = rng.next_u64();
+        let render_rows = |v0: u32, rows: &mut [f32]| {
+            // A query pipeline per thread (it is a view of the broad phase, cheap to make).
+            let qp = world.broad_phase.as_query_pipeline(
+                world.narrow_phase.query_dispatcher(),
+                &world.bodies,
+                &world.colliders,
+                QueryFilter::default(),
+            );
+            for (i, row) in rows.chunks_mut(w as usize).enumerate() {
+                let v = v0 + i as u32;
+                let mut row_rng = SimRng::new(frame_seed ^ (v as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+                for (u, px) in row.iter_mut().enumerate() {
+                    let d_k = Vector::new((u as f64 - k.cx) / k.fx, (v as f64 - k.cy) / k.fy, 1.0);
+                    let n = d_k.length();
+                    let dir = p.rotation * (d_k / n);
+                    let ray = Ray::new(p.translation, dir);
+                    let mut z = 0.0f32;
+                    if let Some((_, toi)) = qp.cast_ray(&ray, max * n, true) {
+                        let depth = toi / n; // along the optical axis
+                        if depth >= min && depth <= max {
+                            let noisy = depth + noise * depth * depth * row_rng.gaussian();
+                            z = noisy.max(0.0) as f32;
+                        }
                     }
+                    *px = z;
                 }
-                out.depth_m[(v * w + u) as usize] = z;
             }
-        }
+        };
+        let (top, bottom) = out.depth_m[..(w * h) as usize].split_at_mut(((h / 2) * w) as usize);
+        std::thread::scope(|sc| {
+            sc.spawn(|| render_rows(0, top));
+            render_rows(h / 2, bottom);
+        });
         self.frames += 1;
     }
 }
