@@ -140,7 +140,8 @@ pub fn task_names(s: &RobotState) -> Option<(String, String)> {
     Some((task, state))
 }
 
-fn outcome_name(o: u8) -> &'static str {
+/// The task outcome code's name.
+pub fn outcome_name(o: u8) -> &'static str {
     ["running", "succeeded", "failed"].get(o as usize).copied().unwrap_or("?")
 }
 

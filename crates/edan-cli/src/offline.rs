@@ -151,7 +151,7 @@ pub fn demo(scenario_path: Option<PathBuf>, seed: Option<u64>, record: Option<Pa
     println!("\nresult: {}", if g("task_success") == 1.0 { "through the door" } else { "the task did not succeed" });
     println!("  task time            {:6.1} s", g("task_time_s"));
     println!("  door opened to       {:6.1}°", g("door_angle_max_rad").to_degrees());
-    println!("  chair past the door  {:6.2} m (C beyond the door's plane; its rear is 0.63 m behind C)", g("chair_past_door_m"));
+    println!("  chair past the door  {:6.2} m (C, the drive-axle midpoint, beyond the door's plane)", g("chair_past_door_m"));
     println!("  chair travelled      {:6.2} m", g("chair_path_m"));
     println!("  hand–user distance ≥ {:6.2} m", g("min_user_distance_m"));
     println!("  hand–handle force    {:6.1} N peak", g("max_hand_force_n"));

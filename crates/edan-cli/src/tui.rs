@@ -72,7 +72,7 @@ fn draw_state(out: &mut impl Write, row0: u16, s: &RobotState, l: &LoopStats, ns
     let modes: Vec<String> = Mode::ALL.iter().map(|(m, n)| if *m as u8 == s.mode { format!("[{n}]") } else { format!(" {n} ") }).collect();
     put(out, format!("mode   {}   input drives: {}", modes.join(" "), client::manual_target_name(s.manual_target)), None)?;
     if let Some((task, state)) = client::task_names(s) {
-        let outcome = ["running", "succeeded", "failed"].get(s.task_outcome as usize).copied().unwrap_or("?");
+        let outcome = client::outcome_name(s.task_outcome);
         let color = match s.task_outcome {
             1 => Some(Color::Green),
             2 => Some(Color::Red),

@@ -40,8 +40,12 @@ struct Daemon {
 
 impl Daemon {
     fn start(ns_suffix: &str, extra: &[&str]) -> Daemon {
+        Self::start_in("scenes/open_floor.toml", ns_suffix, extra)
+    }
+    /// A daemon in the scene `scene` (relative to assets/).
+    fn start_in(scene: &str, ns_suffix: &str, extra: &[&str]) -> Daemon {
         let ns = format!("t{}{ns_suffix}", std::process::id());
-        let scene = asset("scenes/open_floor.toml");
+        let scene = asset(scene);
         let mut args = vec!["daemon", "--namespace", &ns, "--scene", scene.to_str().unwrap()];
         args.extend_from_slice(extra);
         let child = Command::new(EDAN).args(&args).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
@@ -63,6 +67,22 @@ impl Daemon {
         let o = edan(&["status", "--json", "--namespace", &self.ns]);
         assert_eq!(o.status.code(), Some(0), "{}", text(&o));
         serde_json::from_slice(&o.stdout).unwrap()
+    }
+    /// Start the door task and wait until it has left `detect` (a door was found); returns
+    /// the state it reached.
+    fn start_door_task_and_wait_for_detection(&self) -> String {
+        let o = self.cmd(&["task", "door"]);
+        assert_eq!(o.status.code(), Some(0), "{}: {}", text(&o), self.status());
+        let t0 = Instant::now();
+        let mut state = String::new();
+        while t0.elapsed() < Duration::from_secs(10) {
+            state = self.status()["task"]["state"].as_str().unwrap_or("").to_string();
+            if !state.is_empty() && state != "detect" {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        state
     }
     fn cmd(&self, args: &[&str]) -> Output {
         let mut a = args.to_vec();
@@ -383,17 +403,9 @@ fn a_daemon_with_the_sim_process_backend_and_recovery_after_the_simulator_is_kil
 
 #[test]
 fn depth_images_arrive_over_iceoryx2_from_the_door_scene() {
-    let ns = format!("t{}depth", std::process::id());
-    let scene = asset("scenes/door.toml");
     let rec = tmp("depth.mcap");
-    let child = Command::new(EDAN)
-        .args(["daemon", "--namespace", &ns, "--scene", scene.to_str().unwrap(), "--record", rec.to_str().unwrap()])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut d = Daemon { child, ns: ns.clone() };
-    d.wait_ready();
+    let mut d = Daemon::start_in("scenes/door.toml", "depth", &["--record", rec.to_str().unwrap()]);
+    let ns = d.ns.clone();
     let node = edan_runtime::services::node(&ns, "depth-test").unwrap();
     let sub = edan_runtime::services::depth_service(&node, &ns).unwrap().subscriber_builder().create().unwrap();
     let t0 = Instant::now();
@@ -416,18 +428,7 @@ fn depth_images_arrive_over_iceoryx2_from_the_door_scene() {
     assert!((30..=37).contains(&gap) || (63..=70).contains(&gap), "30 Hz frames: {got:?}");
     // The door task started through the CLI finds the door in the daemon's own images (the
     // daemon hands the next published image to perception) and moves on from `detect`.
-    let o = d.cmd(&["task", "door", "--json"]);
-    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
-    let t0 = Instant::now();
-    let mut state = String::new();
-    while t0.elapsed() < Duration::from_secs(10) {
-        let s = d.status();
-        state = s["task"]["state"].as_str().unwrap_or("").to_string();
-        if !state.is_empty() && state != "detect" {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    let state = d.start_door_task_and_wait_for_detection();
     assert!(state == "stow" || state == "align", "the daemon's task left detect: {state:?}");
     let o = d.cmd(&["task", "cancel"]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
@@ -480,28 +481,9 @@ fn demo_runs_the_door_task_and_writes_its_recording() {
 
 #[test]
 fn on_the_wall_clock_the_door_is_detected_beside_the_loop_and_replays() {
-    let ns = format!("t{}rtdoor", std::process::id());
-    let scene = asset("scenes/door.toml");
     let rec = tmp("rtdoor.mcap");
-    let child = Command::new(EDAN)
-        .args(["daemon", "--namespace", &ns, "--scene", scene.to_str().unwrap(), "--realtime", "--record", rec.to_str().unwrap()])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut d = Daemon { child, ns: ns.clone() };
-    d.wait_ready();
-    let o = d.cmd(&["task", "door"]);
-    assert_eq!(o.status.code(), Some(0), "{}: {}", text(&o), d.status());
-    let t0 = Instant::now();
-    let mut state = String::new();
-    while t0.elapsed() < Duration::from_secs(10) {
-        state = d.status()["task"]["state"].as_str().unwrap_or("").to_string();
-        if !state.is_empty() && state != "detect" {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    let mut d = Daemon::start_in("scenes/door.toml", "rtdoor", &["--realtime", "--record", rec.to_str().unwrap()]);
+    let state = d.start_door_task_and_wait_for_detection();
     assert!(state == "stow" || state == "align", "left detect on the wall clock: {state:?}: {}", d.status());
     let o = d.cmd(&["shutdown"]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));

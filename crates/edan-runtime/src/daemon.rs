@@ -400,7 +400,7 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
         }
         // The camera's image, rendered straight into shared memory (zero-copy) when due.
         // On the wall clock the simulated camera renders only when perception needs an image:
-        // a 320×240 ray-cast image takes ≈ 36 ms here, which 30 Hz on the loop thread cannot
+        // a 320×240 ray-cast image takes 18-38 ms here, which 30 Hz on the loop thread cannot
         // afford (the real camera is its own device).
         let want_image = !opts.realtime || (ex.ctl.wants_door() && !perception_in_flight);
         if let Some(p) = depth_pub.as_ref().filter(|_| want_image) {
@@ -472,14 +472,7 @@ impl PerceptionWorker {
             .name("edan-perception".into())
             .spawn(move || {
                 for img in work_rx {
-                    let k = edan_control::Pinhole {
-                        fx: img.intrinsics.fx,
-                        fy: img.intrinsics.fy,
-                        cx: img.intrinsics.cx,
-                        cy: img.intrinsics.cy,
-                    };
-                    let r = edan_control::detect_door(&img.depth_m, img.width, img.height, &k, &crate::executor::camera_pose(&img), &cfg)
-                        .map_err(|e| e.to_string());
+                    let r = crate::executor::detect_in(&img, &cfg);
                     if res_tx.send(r).is_err() || free_tx.send(img).is_err() {
                         break;
                     }

@@ -46,6 +46,12 @@ pub fn camera_pose(img: &DepthImage) -> Se3 {
     Se3::new(Matrix3::from_fn(|r, c| m[c * 4 + r]), Vector3::new(m[12], m[13], m[14]))
 }
 
+/// Door perception on one image, with the intrinsics and camera pose it carries.
+pub fn detect_in(img: &DepthImage, cfg: &PerceptionConfig) -> Result<DoorDetection, String> {
+    let k = Pinhole { fx: img.intrinsics.fx, fy: img.intrinsics.fy, cx: img.intrinsics.cx, cy: img.intrinsics.cy };
+    detect_door(&img.depth_m, img.width, img.height, &k, &camera_pose(img), cfg).map_err(|e| e.to_string())
+}
+
 impl Executor {
     /// An executor over `ctl` and `backend`.
     pub fn new(ctl: Controller, backend: Box<dyn Backend>, recorder: Option<Recorder>) -> Executor {
@@ -90,14 +96,8 @@ impl Executor {
         if !self.ctl.wants_door() || self.door_next.is_some() {
             return;
         }
-        let k = Pinhole { fx: img.intrinsics.fx, fy: img.intrinsics.fy, cx: img.intrinsics.cx, cy: img.intrinsics.cy };
-        match detect_door(&img.depth_m, img.width, img.height, &k, &camera_pose(img), &self.perception) {
-            Ok(d) => self.door_next = Some(d),
-            Err(e) => {
-                self.perception_failures.0 += 1;
-                self.perception_failures.1 = e.to_string();
-            }
-        }
+        let r = detect_in(img, &self.perception);
+        self.hand_over_door(r);
     }
 
     /// Run one tick with the events taken at its boundary. `input` replaces the backend's

@@ -408,21 +408,6 @@ pub fn run_with(
     })
 }
 
-impl ScriptedUser {
-    /// While the running task is in a state the scenario reacts to, the 3D input follows the
-    /// reaction (applied after [`Self::act`]).
-    pub fn react(&mut self, reactions: &[(String, [f64; 3])], task: Option<&edan_control::TaskRun>, backend: &mut Box<dyn Backend>) {
-        let Some(task) = task.filter(|t| t.outcome.is_none()) else {
-            return;
-        };
-        if let Some((_, axes)) = reactions.iter().find(|(name, _)| name == task.state_name()) {
-            if let Some(be) = backend.as_sim() {
-                be.robot.set_input(*axes);
-            }
-        }
-    }
-}
-
 /// The scripted user's hands on the simulated devices: the 3D input's axes, the head
 /// switch contact, pushes on the hand.
 #[derive(Default)]
@@ -454,6 +439,19 @@ impl ScriptedUser {
             if t >= pu.from && t < pu.to {
                 let (s, c) = theta.sin_cos();
                 be.hand_force = [c * pu.force[0] - s * pu.force[1], s * pu.force[0] + c * pu.force[1], pu.force[2]];
+            }
+        }
+    }
+
+    /// While the running task is in a state the scenario reacts to, the 3D input follows the
+    /// reaction (applied after [`Self::act`]).
+    pub fn react(&mut self, reactions: &[(String, [f64; 3])], task: Option<&edan_control::TaskRun>, backend: &mut Box<dyn Backend>) {
+        let Some(task) = task.filter(|t| t.outcome.is_none()) else {
+            return;
+        };
+        if let Some((_, axes)) = reactions.iter().find(|(name, _)| name == task.state_name()) {
+            if let Some(be) = backend.as_sim() {
+                be.robot.set_input(*axes);
             }
         }
     }

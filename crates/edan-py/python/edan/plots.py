@@ -36,6 +36,20 @@ def _start_frame(chair):
     return np.stack([c * dx + s * dy, -s * dx + c * dy, chair[:, 2] - th0], axis=1)
 
 
+def _chassis_footprint():
+    """Centre (x, y) and size (x, y) of the chassis collision box of the packaged URDF's
+    base_link, in the chair frame C."""
+    import xml.etree.ElementTree as ET
+
+    from . import default_urdf
+
+    link = ET.parse(default_urdf).getroot().find("link[@name='base_link']")
+    col = link.find("collision")
+    xyz = [float(v) for v in col.find("origin").get("xyz").split()]
+    size = [float(v) for v in col.find("geometry/box").get("size").split()]
+    return (xyz[0], xyz[1]), (size[0], size[1])
+
+
 def _draw_room(ax, scene_toml, gt):
     """Walls and the door leaf (closed, and at its widest opening) from the recorded scene."""
     import math
@@ -104,14 +118,15 @@ def make_figures(log, out) -> list[pathlib.Path]:
         _draw_room(ax, log.metadata.get("scene_toml", ""), gt)
         ax.plot(gt["chair"][:, 0], gt["chair"][:, 1], label="chair (C)")
         ax.plot(gt["ee"][:, 0], gt["ee"][:, 1], label="hand (E)")
-        # Numbered chair footprints along the way, as the paper's arrows (1.15 m × 0.64 m,
-        # from 0.625 m behind C to 0.525 m ahead of it).
+        # Numbered chair footprints along the way, as the paper's arrows (the chassis box of
+        # the URDF's base_link, in C).
+        (bx, by), (sx, sy) = _chassis_footprint()
         n_marks = 8
         idx = np.linspace(0, len(t) - 1, n_marks).astype(int)
         for k, i in enumerate(idx):
             x, y, th = gt["chair"][i]
             c, s_ = np.cos(th), np.sin(th)
-            corners = np.array([[0.525, 0.32], [0.525, -0.32], [-0.625, -0.32], [-0.625, 0.32], [0.525, 0.32]])
+            corners = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1], [1, 1]]) * [sx / 2, sy / 2] + [bx, by]
             pts = np.c_[x + c * corners[:, 0] - s_ * corners[:, 1], y + s_ * corners[:, 0] + c * corners[:, 1]]
             ax.plot(pts[:, 0], pts[:, 1], color="grey", lw=0.6, alpha=0.6)
             ax.arrow(x, y, 0.2 * c, 0.2 * s_, head_width=0.04, color="grey")
