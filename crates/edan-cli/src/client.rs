@@ -104,7 +104,10 @@ pub fn send_request(ns: &str, req: ControlRequest, what: &str, as_json: bool) ->
 }
 
 pub fn fault_text(s: &RobotState) -> String {
-    let src = ["arm state", "torque sensors", "encoders", "input", "command"].get(s.fault_source as usize).copied().unwrap_or("?");
+    let src = ["arm state", "torque sensors", "encoders", "input", "command", "sensor stream"]
+        .get(s.fault_source as usize)
+        .copied()
+        .unwrap_or("?");
     match s.fault {
         fault_code::NONE => "none".into(),
         fault_code::NON_FINITE => format!("non-finite value from {src} (tick {})", s.fault_tick),
@@ -113,6 +116,9 @@ pub fn fault_text(s: &RobotState) -> String {
         fault_code::TORQUE_LIMIT => format!("torque command beyond a joint limit (tick {})", s.fault_tick),
         fault_code::QP_FAILED => format!("safety QP failed (tick {})", s.fault_tick),
         fault_code::OVERRUN => format!("sustained deadline overruns of the control loop (tick {})", s.fault_tick),
+        fault_code::TRACKING => {
+            format!("the chair does not follow its command (tick {}): analog output stuck or chair blocked", s.fault_tick)
+        }
         c => format!("fault code {c} (tick {})", s.fault_tick),
     }
 }

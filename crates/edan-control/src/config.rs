@@ -126,6 +126,10 @@ impl ControlConfig {
         for (k, t) in sv.tau_max.iter().enumerate() {
             pos(&format!("supervisor.tau_max[{k}]"), *t)?;
         }
+        pos("supervisor.wheel_rate_max", sv.wheel_rate_max)?;
+        pos("supervisor.moving_command", sv.moving_command)?;
+        pos("supervisor.tracking_band[0]", sv.tracking_band[0])?;
+        pos("supervisor.tracking_band[1]", sv.tracking_band[1])?;
         let f = &self.following;
         pos("following.observer_gain", f.observer_gain)?;
         pos("following.pinv_damping", f.pinv_damping)?;

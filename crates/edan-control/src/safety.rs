@@ -189,6 +189,9 @@ pub enum FaultReason {
     QpFailed,
     /// The control loop overran its deadline too many times in a row (wall-clock mode).
     Overrun,
+    /// The chair does not follow its command (an analog output stuck, a runaway or blocked
+    /// chair): measured η left the band around the commanded η for too long.
+    Tracking,
 }
 
 /// Where a fault came from.
@@ -204,6 +207,8 @@ pub enum Source {
     Input,
     /// The controller's own output.
     Command,
+    /// The sensor stream as a whole (no new frame: a crashed or hung driver).
+    Sensors,
 }
 
 /// The supervisor's limits.
@@ -218,6 +223,33 @@ pub struct SupervisorConfig {
     pub input_timeout_ticks: u64,
     /// Per-joint torque limits, N·m.
     pub tau_max: [f64; 8],
+    /// Largest plausible drive-wheel speed, rad/s (an encoder that jumps reads faster).
+    pub wheel_rate_max: f64,
+    /// Normalized analog command beyond which the chair must move.
+    pub moving_command: f64,
+    /// Ticks a wheel's count may stay unchanged while the command says move.
+    pub encoder_stuck_ticks: u64,
+    /// Band on |η − η_cmd| (m/s, rad/s) the chair must stay within...
+    pub tracking_band: [f64; 2],
+    /// ...except for this many ticks in a row.
+    pub tracking_ticks: u64,
+    /// Ticks without a new sensor frame before the sensors count as stale.
+    pub sensor_timeout_ticks: u64,
+}
+
+/// One tick's platform signals for [`Supervisor::check_platform`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PlatformCheck {
+    /// Drive-wheel speeds from the encoders, rad/s.
+    pub wheel_rates: [f64; 2],
+    /// Whether each wheel's count changed since the last tick.
+    pub counts_changed: [bool; 2],
+    /// The normalized analog command sent last tick.
+    pub u_prev: [f64; 2],
+    /// Measured η (forward m/s, angular rad/s).
+    pub eta: [f64; 2],
+    /// The η the chair was commanded last tick (zero while stopped).
+    pub eta_cmd_prev: [f64; 2],
 }
 
 /// The latched supervisor: `Ok` until a fault, then the safe state until `reset`.
@@ -229,12 +261,16 @@ pub struct Supervisor {
     pub fault: Option<FaultReason>,
     /// Tick of the fault.
     pub fault_tick: u64,
+    stuck: [u64; 2],
+    off_track: u64,
+    stale: u64,
+    last_sensor_tick: Option<u64>,
 }
 
 impl Supervisor {
     /// A supervisor with no fault.
     pub fn new(cfg: SupervisorConfig) -> Self {
-        Supervisor { cfg, fault: None, fault_tick: 0 }
+        Supervisor { cfg, fault: None, fault_tick: 0, stuck: [0; 2], off_track: 0, stale: 0, last_sensor_tick: None }
     }
 
     fn latch(&mut self, r: FaultReason, tick: u64) {
@@ -279,6 +315,44 @@ impl Supervisor {
         self.fault.is_none()
     }
 
+    /// Check that the sensor stream advances: `sensor_tick` is the stamp of the frame this
+    /// tick read, `tick` the controller's own count. True while fresh.
+    pub fn check_fresh(&mut self, tick: u64, sensor_tick: u64) -> bool {
+        let fresh = self.last_sensor_tick.is_none_or(|l| sensor_tick > l);
+        self.last_sensor_tick = Some(self.last_sensor_tick.map_or(sensor_tick, |l| l.max(sensor_tick)));
+        self.stale = if fresh { 0 } else { self.stale + 1 };
+        if self.stale > self.cfg.sensor_timeout_ticks {
+            self.latch(FaultReason::Stale(Source::Sensors), tick);
+        }
+        self.stale == 0
+    }
+
+    /// Check the chair's encoders against physics and the chair against its command:
+    /// implausible wheel speeds (a jump), a count that does not change while the command
+    /// says move (a stuck encoder), η outside the band around the command (stuck output,
+    /// runaway). Returns true while no fault is latched.
+    pub fn check_platform(&mut self, tick: u64, p: &PlatformCheck) -> bool {
+        let c = self.cfg;
+        if !p.wheel_rates.iter().all(|w| w.is_finite()) {
+            self.latch(FaultReason::NonFinite(Source::Encoders), tick);
+        } else if p.wheel_rates.iter().any(|w| w.abs() > c.wheel_rate_max) {
+            self.latch(FaultReason::OutOfRange(Source::Encoders), tick);
+        }
+        let moving = p.u_prev.iter().any(|u| u.abs() > c.moving_command);
+        for w in 0..2 {
+            self.stuck[w] = if moving && !p.counts_changed[w] { self.stuck[w] + 1 } else { 0 };
+            if self.stuck[w] > c.encoder_stuck_ticks {
+                self.latch(FaultReason::Stale(Source::Encoders), tick);
+            }
+        }
+        let off = (0..2).any(|k| (p.eta[k] - p.eta_cmd_prev[k]).abs() > c.tracking_band[k]);
+        self.off_track = if off { self.off_track + 1 } else { 0 };
+        if self.off_track > c.tracking_ticks {
+            self.latch(FaultReason::Tracking, tick);
+        }
+        self.fault.is_none()
+    }
+
     /// Report a failed safety QP.
     pub fn qp_failed(&mut self, tick: u64) {
         self.latch(FaultReason::QpFailed, tick);
@@ -292,5 +366,8 @@ impl Supervisor {
     /// Recovery only on an explicit command.
     pub fn reset(&mut self) {
         self.fault = None;
+        self.stuck = [0; 2];
+        self.off_track = 0;
+        self.stale = 0;
     }
 }

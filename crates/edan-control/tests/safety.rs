@@ -107,6 +107,12 @@ fn sup() -> Supervisor {
         tau_sensed_max: 250.0,
         input_timeout_ticks: 200,
         tau_max: [176.0, 176.0, 176.0, 100.0, 100.0, 100.0, 38.0, 38.0],
+        wheel_rate_max: 20.0,
+        moving_command: 0.3,
+        encoder_stuck_ticks: 300,
+        tracking_band: [0.25, 0.6],
+        tracking_ticks: 700,
+        sensor_timeout_ticks: 5,
     })
 }
 

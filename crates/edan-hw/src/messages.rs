@@ -54,6 +54,10 @@ pub struct AnalogCommand {
     pub stamp: Stamp,
     /// Volts per axis.
     pub volts: [f64; 2],
+    /// The power module's inhibit line (1: stop the chair whatever the volts say).
+    pub inhibit: u8,
+    /// Padding.
+    pub reserved: [u8; 7],
 }
 
 /// Status bits of the arm.
@@ -94,6 +98,10 @@ pub struct ArmCommand {
     pub stamp: Stamp,
     /// Joint torques, N·m.
     pub tau: [f64; ARM_DOF],
+    /// 1: engage the brakes (the controller is blind: no fresh arm state); 0: run.
+    pub brake: u8,
+    /// Padding.
+    pub reserved: [u8; 7],
 }
 
 /// Hand command codes.

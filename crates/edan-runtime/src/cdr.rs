@@ -262,8 +262,12 @@ impl Fields for CommandFrame {
         stamp!(v, "", &mut self.stamp);
         stamp!(v, "arm_", &mut self.arm.stamp);
         v.f64s("arm_tau", &mut self.arm.tau);
+        v.u8("arm_brake", &mut self.arm.brake);
+        v.u8s("arm_cmd_reserved", &mut self.arm.reserved);
         stamp!(v, "analog_", &mut self.analog.stamp);
         v.f64s("analog_volts", &mut self.analog.volts);
+        v.u8("analog_inhibit", &mut self.analog.inhibit);
+        v.u8s("analog_reserved", &mut self.analog.reserved);
         stamp!(v, "hand_", &mut self.hand.stamp);
         v.u8("hand_grasp", &mut self.hand.grasp);
     }

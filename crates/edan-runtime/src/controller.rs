@@ -89,6 +89,8 @@ pub struct Controller {
     last_input_tick: u64,
     grasp_cmd: u8,
     last_finite_tau: [f64; ARM_DOF],
+    /// Last tick's wheel angles and counts (the supervisor's encoder checks).
+    wheels_prev: Option<([f64; 2], [u32; 2])>,
     presses: u32,
     /// One run per configured task, built once (starting a task allocates nothing).
     runs: Vec<TaskRun>,
@@ -161,6 +163,7 @@ impl Controller {
             last_input_tick: 0,
             grasp_cmd: GraspCommand::Open as u8,
             last_finite_tau: [0.0; ARM_DOF],
+            wheels_prev: None,
             presses: 0,
             runs: Vec::new(),
             active: None,
@@ -370,6 +373,23 @@ impl Controller {
         let phi = self.dec.update(s.encoders.counts);
         self.odo.update(phi[0], phi[1], dt); // the first call latches the angles
         let eta = self.est.update(phi, dt);
+        // The devices' own stamps (a hung driver repeats its last frame under a new frame stamp).
+        let fresh = self.sup.check_fresh(tick, s.encoders.stamp.tick.min(s.arm.stamp.tick));
+        if fresh {
+            // Encoders against physics, the chair against its command (a frame repeated by a
+            // hung driver is not a stuck encoder: the freshness check owns that case).
+            if let Some((phi0, c0)) = self.wheels_prev {
+                let pc = PlatformCheck {
+                    wheel_rates: [(phi[0] - phi0[0]) / dt, (phi[1] - phi0[1]) / dt],
+                    counts_changed: [s.encoders.counts[0] != c0[0], s.encoders.counts[1] != c0[1]],
+                    u_prev: self.state.analog_u,
+                    eta,
+                    eta_cmd_prev: self.state.eta_cmd,
+                };
+                self.sup.check_platform(tick, &pc);
+            }
+            self.wheels_prev = Some((phi, s.encoders.counts));
+        }
         let (q, dq) = (&s.arm.q, &s.arm.dq);
         let arm_ok = q.iter().chain(dq).all(|x| x.is_finite());
         if arm_ok {
@@ -547,8 +567,17 @@ impl Controller {
         let stamp = s.stamp;
         self.command = CommandFrame {
             stamp,
-            arm: ArmCommand { stamp, tau },
-            analog: AnalogCommand { stamp, volts },
+            // Blind (no finite or no fresh arm state): brake rather than hold by impedance.
+            arm: ArmCommand {
+                stamp,
+                tau,
+                brake: (!arm_ok || self.sup.fault == Some(FaultReason::Stale(Source::Sensors))) as u8,
+                reserved: [0; 7],
+            },
+            // Two channels stop the chair: the analog neutral and, on a fault or an
+            // emergency stop, the power module's inhibit line (which still holds when the
+            // analog output is stuck).
+            analog: AnalogCommand { stamp, volts, inhibit: (self.sup.fault.is_some() || self.estop) as u8, reserved: [0; 7] },
             hand: HandCommand { stamp, grasp: self.grasp_cmd, reserved: [0; 7] },
         };
         // 9. State.
@@ -560,6 +589,7 @@ impl Controller {
             Some(FaultReason::TorqueLimit) => (fault_code::TORQUE_LIMIT, 0),
             Some(FaultReason::QpFailed) => (fault_code::QP_FAILED, 0),
             Some(FaultReason::Overrun) => (fault_code::OVERRUN, 0),
+            Some(FaultReason::Tracking) => (fault_code::TRACKING, 0),
         };
         let mut tau_ext = [0.0; ARM_DOF];
         tau_ext.copy_from_slice(self.obs.r.as_slice());

@@ -157,6 +157,8 @@ pub mod fault_code {
     pub const ANALOG_FAULT: u8 = 6;
     /// Sustained deadline overruns (wall-clock mode).
     pub const OVERRUN: u8 = 7;
+    /// The chair did not follow its command (see `FaultReason::Tracking`).
+    pub const TRACKING: u8 = 8;
 }
 
 /// The controller's state after a tick, published every tick (`edan status` reads it).

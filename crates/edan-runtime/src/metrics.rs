@@ -31,6 +31,11 @@ pub struct Metrics {
     task_start: Option<u64>,
     task_end: Option<u64>,
     door_max: f64,
+    /// First tick a fault was injected (scenario runs with `[[fault]]`).
+    pub injected_at: Option<u64>,
+    fault_at: Option<(u64, [f64; 3])>,
+    moving_after_fault: Option<u64>,
+    hand_drift_after_fault: f64,
 }
 
 fn wrap(a: f64) -> f64 {
@@ -39,7 +44,7 @@ fn wrap(a: f64) -> f64 {
 
 impl Metrics {
     /// Every metric's name (what scenarios' `expect` may name).
-    pub const NAMES: [&'static str; 29] = [
+    pub const NAMES: [&'static str; 33] = [
         "duration_s",
         "chair_travel_m",
         "chair_path_m",
@@ -69,6 +74,10 @@ impl Metrics {
         "max_frame_contact_force_n",
         "max_door_contact_force_n",
         "max_hand_force_n",
+        "fault_first_s",
+        "fault_latency_ticks",
+        "stop_after_fault_s",
+        "hand_drift_after_fault_m",
     ];
 
     /// Empty.
@@ -102,6 +111,19 @@ impl Metrics {
         }
         if s.task != 0 && s.task_outcome != 0 && self.task_end.is_none() {
             self.task_end = Some(self.ticks);
+        }
+        let k = self.ticks - 1;
+        if s.fault != 0 && self.fault_at.is_none() {
+            self.fault_at = Some((k, [s.ee_pose[0], s.ee_pose[1], s.ee_pose[2]]));
+        }
+        if let Some((_, e0)) = self.fault_at {
+            let d = ((s.ee_pose[0] - e0[0]).powi(2) + (s.ee_pose[1] - e0[1]).powi(2) + (s.ee_pose[2] - e0[2]).powi(2)).sqrt();
+            self.hand_drift_after_fault = self.hand_drift_after_fault.max(d);
+            if let Some(g) = g {
+                if g.chair_eta[0].abs() > 0.02 || g.chair_eta[1].abs() > 0.05 {
+                    self.moving_after_fault = Some(k);
+                }
+            }
         }
         if let Some(g) = g {
             self.door_max = self.door_max.max(g.door_angle);
@@ -181,6 +203,21 @@ impl Metrics {
         m.insert("max_frame_contact_force_n".into(), gt(self.max_frame_contact));
         m.insert("max_door_contact_force_n".into(), gt(self.max_door_contact));
         m.insert("max_hand_force_n".into(), gt(self.max_hand_force));
+        // Faults: when the first latched, how many ticks after the first injected one, how
+        // long the chair (ground truth) still moved after it, how far the hand drifted in C.
+        let (fault_s, latency, stop, drift) = match self.fault_at {
+            Some((k, _)) => (
+                k as f64 * self.dt,
+                self.injected_at.map_or(nan, |i| k as f64 - i as f64),
+                gt(self.moving_after_fault.map_or(0.0, |m| (m - k) as f64 * self.dt)),
+                self.hand_drift_after_fault,
+            ),
+            None => (nan, nan, nan, nan),
+        };
+        m.insert("fault_first_s".into(), fault_s);
+        m.insert("fault_latency_ticks".into(), latency);
+        m.insert("stop_after_fault_s".into(), stop);
+        m.insert("hand_drift_after_fault_m".into(), drift);
         m
     }
 }

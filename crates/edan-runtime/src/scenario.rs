@@ -96,6 +96,9 @@ pub struct Scenario {
     /// Expectations.
     #[serde(default)]
     pub expect: Vec<Expect>,
+    /// Injected hardware faults (simulation).
+    #[serde(default)]
+    pub fault: Vec<edan_sim::faults::FaultSpec>,
 }
 
 /// A loaded scenario: the file, its scene and configuration, all validated.
@@ -217,6 +220,12 @@ impl LoadedScenario {
                 return Err(format!("{p}: push[{i}]: expected from < to and forces within ±500 N"));
             }
         }
+        for (i, f) in sc.fault.iter().enumerate() {
+            f.validate().map_err(|e| format!("{p}: fault[{i}].{e}"))?;
+            if f.at > sc.duration {
+                return Err(format!("{p}: fault[{i}].at = {}: after the scenario's end ({} s)", f.at, sc.duration));
+            }
+        }
         for (i, e) in sc.expect.iter().enumerate() {
             if !Metrics::NAMES.contains(&e.metric.as_str()) {
                 return Err(format!("{p}: expect[{i}].metric = {:?}: unknown; known metrics: {}", e.metric, Metrics::NAMES.join(", ")));
@@ -241,6 +250,13 @@ impl LoadedScenario {
     /// The seed used: `seed` if given, else the scenario's, else the scene's.
     pub fn seed(&self, seed: Option<u64>) -> u64 {
         seed.or(self.scenario.seed).unwrap_or(self.scene.sim.seed)
+    }
+
+    /// The simulated EDAN of this scenario with `seed`: its scene, its injected faults.
+    pub fn sim_backend(&self, seed: u64) -> Result<SimBackend, String> {
+        let mut be = SimBackend::new(self.scene.clone(), seed)?;
+        be.robot.faults = edan_sim::faults::Faults::new(&self.scenario.fault, self.config.dt())?;
+        Ok(be)
     }
 }
 
@@ -338,7 +354,7 @@ pub fn run_with(
         tasks_toml: cfg.task_texts.clone(),
     };
     let backend: Box<dyn Backend> = match at {
-        SimLocation::InProcess => Box::new(SimBackend::new(sc.scene.clone(), seed)?),
+        SimLocation::InProcess => Box::new(sc.sim_backend(seed)?),
         SimLocation::Process { exe, ns } => {
             Box::new(crate::sim_process::SimProcessBackend::spawn(exe, ns, &sc.scene_path, seed, Some(&sc.path))?)
         }
@@ -351,6 +367,7 @@ pub fn run_with(
     let dt = cfg.dt();
     let n = (sc.scenario.duration / dt).round() as u64;
     let mut metrics = Metrics::new();
+    metrics.injected_at = edan_sim::faults::Faults::new(&sc.scenario.fault, dt)?.first_tick();
     let mut next_event = 0;
     let mut step_i = 0;
     let mut user = ScriptedUser::default();

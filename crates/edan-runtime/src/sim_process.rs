@@ -214,7 +214,10 @@ pub fn serve(ns: &str, scene: Scene, seed: u64, scenario: Option<&LoadedScenario
     let command = services::subscriber::<CommandFrame>(&node, ns, topic::COMMAND)?;
     let (notifier, listener) = event_ports(&node, ns, TICK_SENSOR, TICK_COMMAND)?;
     let dt = scene.sim.dt;
-    let mut be: Box<dyn Backend> = Box::new(SimBackend::new(scene, seed)?);
+    let mut be: Box<dyn Backend> = match scenario {
+        Some(sc) => Box::new(SimBackend { robot: sc.sim_backend(seed)?.robot, hand_force: [0.0; 3] }),
+        None => Box::new(SimBackend::new(scene, seed)?),
+    };
     let mut user = ScriptedUser::default();
     let mut step_i = 0;
     let (mut s, mut i) = (SensorFrame::default(), InputFrame::default());

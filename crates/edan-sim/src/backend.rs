@@ -3,6 +3,7 @@
 //! angles quantized to the encoder resolution, joint torque sensor noise, torque limits
 //! (clamped) and non-finite commands (rejected: brakes engage until released).
 
+use crate::faults::{FaultKind, Faults, FrozenFrames};
 use crate::world::SimWorld;
 use edan_hw::units::angle_to_counts;
 use edan_hw::*;
@@ -19,6 +20,12 @@ pub struct SimRobot {
     /// Torques the arm applies (after limits), N·m.
     pub applied_tau: [f64; ARM_DOF],
     limits: [f64; ARM_DOF],
+    /// Injected faults (none by default).
+    pub faults: Faults,
+    /// The last frames delivered before a `sensor_stop`.
+    last: FrozenFrames,
+    /// Brakes engaged by a command's brake flag (not by a rejected command).
+    brake_cmd: bool,
 }
 
 const NAME: &str = "sim EDAN";
@@ -39,12 +46,26 @@ impl SimRobot {
             input: [0.0; 3],
             applied_tau: [0.0; ARM_DOF],
             limits,
+            faults: Faults::default(),
+            last: FrozenFrames::default(),
+            brake_cmd: false,
         }
+    }
+
+    fn tick(&self) -> u64 {
+        self.sim.steps
+    }
+
+    fn stopped(&self) -> bool {
+        self.faults.any(FaultKind::SensorStop, self.tick())
     }
 
     /// Advance one control period.
     pub fn step(&mut self) {
         self.sim.arm_tau = if self.braked { [0.0; ARM_DOF] } else { self.applied_tau };
+        if !self.faults.specs.is_empty() {
+            self.apply_world_faults();
+        }
         self.sim.step();
     }
 
@@ -62,6 +83,31 @@ impl SimRobot {
     pub fn set_input(&mut self, axes: [f64; 3]) {
         for k in 0..3 {
             self.input[k] = if axes[k].is_finite() { axes[k].clamp(-1.0, 1.0) } else { 0.0 };
+        }
+    }
+
+    /// Faults that act on the world rather than on a signal: tyre friction, the hinge.
+    fn apply_world_faults(&mut self) {
+        let k = self.tick();
+        for w in 0..2 {
+            self.sim.tyres.mu_scale[w] = self.faults.active(FaultKind::WheelSlip, w, k).map_or(1.0, |f| f.value.unwrap_or(0.05));
+        }
+        let jam = self.faults.active(FaultKind::DoorJam, 0, k).map(|f| f.value.unwrap_or(500.0));
+        if let Some(d) = &mut self.sim.door {
+            match (jam, self.faults.hinge_friction) {
+                (Some(f), None) => {
+                    self.faults.hinge_friction = Some(d.cfg.hinge_friction);
+                    d.set_hinge_friction(&mut self.sim.world, f);
+                }
+                (None, Some(f0)) => {
+                    self.faults.hinge_friction = None;
+                    d.set_hinge_friction(&mut self.sim.world, f0);
+                }
+                _ => {}
+            }
+        }
+        if self.faults.any(FaultKind::GraspLost, k) {
+            self.sim.set_hand(false);
         }
     }
 
@@ -105,8 +151,24 @@ impl WheelEncoders for SimRobot {
     fn read_encoders(&mut self) -> Result<EncoderFrame> {
         self.life.check_read(NAME)?;
         let cfg = self.sim.scene.encoders;
+        if self.stopped() {
+            return Ok(self.last.encoders);
+        }
         let a = [self.sim.joint(self.sim.map.wheels[0]).0, self.sim.joint(self.sim.map.wheels[1]).0];
-        Ok(EncoderFrame { stamp: self.stamp(), counts: [angle_to_counts(a[0], &cfg, 0), angle_to_counts(a[1], &cfg, 1)] })
+        let mut counts = [angle_to_counts(a[0], &cfg, 0), angle_to_counts(a[1], &cfg, 1)];
+        let k = self.tick();
+        for w in 0..2 {
+            if self.faults.active(FaultKind::EncoderStuck, w, k).is_some() {
+                counts[w] = *self.faults.stuck_counts[w].get_or_insert(counts[w]);
+            } else {
+                self.faults.stuck_counts[w] = None;
+            }
+            if let Some(f) = self.faults.active(FaultKind::EncoderJump, w, k) {
+                counts[w] = counts[w].wrapping_add(f.value.unwrap_or(20_000.0) as i64 as u32);
+            }
+        }
+        self.last.encoders = EncoderFrame { stamp: self.stamp(), counts };
+        Ok(self.last.encoders)
     }
 }
 
@@ -115,7 +177,14 @@ impl AnalogPort for SimRobot {
         self.life.check_write(NAME)?;
         // Volts go on the wire as given: the chair's power module decides (clamps, or
         // faults beyond the band). A NaN on the wire reads as a fault.
-        self.sim.analog_volts = cmd.volts;
+        self.sim.power.inhibit = cmd.inhibit != 0;
+        if self.faults.any(FaultKind::AnalogStuck, self.tick()) {
+            let v = self.sim.analog_volts;
+            self.sim.analog_volts = *self.faults.stuck_volts.get_or_insert(v);
+        } else {
+            self.faults.stuck_volts = None;
+            self.sim.analog_volts = cmd.volts;
+        }
         Ok(self.sim.scene.analog_port.volts_to_command(cmd.volts).1)
     }
     fn faulted(&self) -> bool {
@@ -130,6 +199,9 @@ impl AnalogPort for SimRobot {
 impl TorqueArm for SimRobot {
     fn read_arm(&mut self) -> Result<ArmState> {
         self.life.check_read(NAME)?;
+        if self.stopped() {
+            return Ok(self.last.arm);
+        }
         let res = self.sim.scene.robot.encoder_resolution_deg.to_radians();
         let sigma = self.sim.scene.robot.torque_noise_std;
         let mut s = ArmState { stamp: self.stamp(), status: self.arm_status, ..Default::default() };
@@ -139,7 +211,14 @@ impl TorqueArm for SimRobot {
             s.dq[k] = dq;
             let applied = if self.braked { 0.0 } else { self.applied_tau[k] };
             s.tau_sensed[k] = applied + sigma * self.sim.rng.gaussian();
+            if let Some(f) = self.faults.active(FaultKind::TorqueSpike, k, self.sim.steps) {
+                s.tau_sensed[k] += f.value.unwrap_or(400.0);
+            }
+            if self.faults.active(FaultKind::TorqueNan, k, self.sim.steps).is_some() {
+                s.tau_sensed[k] = f64::NAN;
+            }
         }
+        self.last.arm = s;
         Ok(s)
     }
     fn write_arm(&mut self, cmd: &ArmCommand) -> Result<WriteReport> {
@@ -151,6 +230,17 @@ impl TorqueArm for SimRobot {
             self.applied_tau = [0.0; ARM_DOF];
             self.brake(true);
             return Ok(WriteReport { clamped: false, rejected: true });
+        }
+        if cmd.brake != 0 {
+            // Braked on command; the next command without the flag releases them.
+            self.applied_tau = [0.0; ARM_DOF];
+            self.brake(true);
+            self.brake_cmd = true;
+            return Ok(WriteReport::default());
+        }
+        if self.brake_cmd {
+            self.brake_cmd = false;
+            self.brake(false);
         }
         let mut clamped = false;
         for k in 0..ARM_DOF {
@@ -177,11 +267,16 @@ impl TorqueArm for SimRobot {
 impl Hand for SimRobot {
     fn read_hand(&mut self) -> Result<HandState> {
         self.life.check_read(NAME)?;
-        Ok(HandState { stamp: self.stamp(), state: self.sim.grasp as u8, reserved: [0; 7] })
+        if self.stopped() {
+            return Ok(self.last.hand);
+        }
+        self.last.hand = HandState { stamp: self.stamp(), state: self.sim.grasp as u8, reserved: [0; 7] };
+        Ok(self.last.hand)
     }
     fn write_hand(&mut self, cmd: &HandCommand) -> Result<WriteReport> {
         self.life.check_write(NAME)?;
         match GraspCommand::from_u8(cmd.grasp) {
+            Some(GraspCommand::Close) if self.faults.any(FaultKind::GraspLost, self.tick()) => self.sim.set_hand(false),
             Some(GraspCommand::Close) => self.sim.set_hand(true),
             Some(GraspCommand::Open) => self.sim.set_hand(false),
             None => return Ok(WriteReport { clamped: false, rejected: true }),
@@ -193,20 +288,48 @@ impl Hand for SimRobot {
 impl HeadSwitch for SimRobot {
     fn read_switch(&mut self) -> Result<DigitalInput> {
         self.life.check_read(NAME)?;
-        Ok(DigitalInput { stamp: self.stamp(), level: self.head_switch as u8, reserved: [0; 7] })
+        if self.stopped() {
+            return Ok(self.last.switch);
+        }
+        let k = self.tick();
+        let level = if self.faults.any(FaultKind::HeadSwitchBounce, k) {
+            // Contact chatter: a level that changes at random from tick to tick.
+            (crate::rng::SimRng::new(k ^ 0x9e37_79b9_7f4a_7c15).next_u64() & 1) as u8
+        } else {
+            self.head_switch as u8
+        };
+        self.last.switch = DigitalInput { stamp: self.stamp(), level, reserved: [0; 7] };
+        Ok(self.last.switch)
     }
 }
 
 impl InputDevice3d for SimRobot {
     fn read_input(&mut self) -> Result<InputFrame> {
         self.life.check_read(NAME)?;
-        Ok(InputFrame { stamp: self.stamp(), axes: self.input, source: InputSource::Joystick as u8, valid: 1, reserved: [0; 6] })
+        if self.stopped() {
+            return Ok(self.last.input);
+        }
+        self.last.input =
+            InputFrame { stamp: self.stamp(), axes: self.input, source: InputSource::Joystick as u8, valid: 1, reserved: [0; 6] };
+        Ok(self.last.input)
     }
 }
 
 impl DepthCamera for SimRobot {
     fn read_depth(&mut self, out: &mut DepthImage) -> Result<bool> {
         self.life.check_read(NAME)?;
-        Ok(self.sim.render_depth_if_due(out))
+        let k = self.tick();
+        if self.faults.any(FaultKind::CameraDrop, k) || self.stopped() {
+            return Ok(false);
+        }
+        let got = self.sim.render_depth_if_due(out);
+        if got && self.faults.any(FaultKind::CameraGarbage, k) {
+            let mut g = crate::rng::SimRng::new(k);
+            let n = (out.width * out.height) as usize;
+            for d in out.depth_m[..n].iter_mut() {
+                *d = if g.uniform() < 0.1 { f32::NAN } else { (g.uniform() * 10.0) as f32 };
+            }
+        }
+        Ok(got)
     }
 }

@@ -136,6 +136,13 @@ impl Door {
         Ok(door)
     }
 
+    /// Set the hinge's dry friction, N·m (a jammed hinge: a large one).
+    pub fn set_hinge_friction(&mut self, world: &mut PhysicsWorld, friction: f64) {
+        if let Some(j) = world.impulse_joints.get_mut(self.hinge, true) {
+            j.data.set_motor_max_force(JointAxis::AngX, friction);
+        }
+    }
+
     /// Opening angle, rad (positive in the opening direction).
     pub fn angle(&self, world: &PhysicsWorld) -> f64 {
         let y = yaw(world.bodies[self.leaf].rotation()) - self.yaw0;

@@ -15,6 +15,7 @@ pub mod camera;
 pub mod convert;
 pub mod door;
 pub mod error;
+pub mod faults;
 pub mod power_module;
 pub mod rng;
 pub mod robot;

@@ -24,6 +24,8 @@ pub struct PowerModule {
     pub w_ref: f64,
     /// Latched fault stop.
     pub fault: bool,
+    /// The inhibit line: stop on the normal deceleration ramp, whatever the port says.
+    pub inhibit: bool,
     /// Last per-axis port status.
     pub last_status: [AnalogStatus; 2],
     /// Last wheel torques, N·m (right, left).
@@ -43,6 +45,7 @@ impl PowerModule {
             v_ref: 0.0,
             w_ref: 0.0,
             fault: false,
+            inhibit: false,
             last_status: [AnalogStatus::Ok; 2],
             torques: [0.0; 2],
             saturated: false,
@@ -68,7 +71,8 @@ impl PowerModule {
             self.fault = true;
         }
         let c = &self.cfg;
-        let (v_target, w_target) = if self.fault {
+        let stop = self.fault || self.inhibit;
+        let (v_target, w_target) = if stop {
             (0.0, 0.0)
         } else {
             let sv = self.shape(u[0]);

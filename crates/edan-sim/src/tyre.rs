@@ -59,6 +59,8 @@ pub struct Tyres {
     pub m_eff: [f64; 4],
     /// Last state.
     pub state: TyreState,
+    /// Friction of each contact relative to `p.mu` (1 nominal; an injected `wheel_slip` lowers it).
+    pub mu_scale: [f64; 4],
 }
 
 fn slip_force(mu_n: f64, s: [f64; 2], v: [f64; 2]) -> [f64; 2] {
@@ -113,12 +115,13 @@ impl Tyres {
         let weight = m * edan_model::urdf::STANDARD_GRAVITY;
         let normal = self.normal_loads(weight, xc, yc);
         let g = self.geom;
-        let mu = self.p.mu;
-        let bound = |n: f64, meff: f64| mu * n * dt / (0.5 * meff);
+        let mu0 = self.p.mu;
         let mut st = TyreState { normal, ..Default::default() };
         let world_dir = |bx: f64, by: f64| Vector::new(c * bx - s * by, s * bx + c * by, 0.0);
         for k in 0..4 {
             let n = normal[k];
+            let mu = mu0 * self.mu_scale[k];
+            let bound = |n: f64, meff: f64| mu * n * dt / (0.5 * meff);
             let (e, nn, q, spin, radius, body, v_s);
             if k < 2 {
                 let y = if k == 0 { -0.5 * g.track } else { 0.5 * g.track };

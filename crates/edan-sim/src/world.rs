@@ -237,6 +237,7 @@ impl SimWorld {
                 total_mass,
             ],
             state: Default::default(),
+            mu_scale: [1.0; 4],
         };
         // The arm starts braked, as the real LWR does until it is activated.
         robot.set_brakes(&mut world, &map.arm, true);

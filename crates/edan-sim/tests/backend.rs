@@ -64,7 +64,7 @@ fn encoders_are_quantized_counts_and_arm_angles_are_quantized_to_the_resolution(
     let mut r = robot("open_floor.toml");
     r.activate().unwrap();
     let e0 = r.read_encoders().unwrap();
-    r.write_analog(&AnalogCommand { stamp: Stamp::default(), volts: [6.0 + 0.6, 6.0] }).unwrap();
+    r.write_analog(&AnalogCommand { stamp: Stamp::default(), volts: [6.0 + 0.6, 6.0], ..Default::default() }).unwrap();
     for _ in 0..2000 {
         r.step();
     }
@@ -81,15 +81,15 @@ fn encoders_are_quantized_counts_and_arm_angles_are_quantized_to_the_resolution(
 fn leaving_the_analog_band_faults_the_chair_until_reset() {
     let mut r = robot("open_floor.toml");
     r.activate().unwrap();
-    r.write_analog(&AnalogCommand { stamp: Stamp::default(), volts: [7.2, 6.0] }).unwrap();
+    r.write_analog(&AnalogCommand { stamp: Stamp::default(), volts: [7.2, 6.0], ..Default::default() }).unwrap();
     for _ in 0..1500 {
         r.step();
     }
     assert!(r.sim.ground_truth().chair_eta[0] > 0.3);
-    let st = r.write_analog(&AnalogCommand { stamp: Stamp::default(), volts: [9.5, 6.0] }).unwrap();
+    let st = r.write_analog(&AnalogCommand { stamp: Stamp::default(), volts: [9.5, 6.0], ..Default::default() }).unwrap();
     assert_eq!(st[0], AnalogStatus::Fault);
     r.step(); // the power module samples the port once per tick
-    r.write_analog(&AnalogCommand { stamp: Stamp::default(), volts: [7.2, 6.0] }).unwrap();
+    r.write_analog(&AnalogCommand { stamp: Stamp::default(), volts: [7.2, 6.0], ..Default::default() }).unwrap();
     for _ in 0..1500 {
         r.step();
     }
@@ -99,7 +99,7 @@ fn leaving_the_analog_band_faults_the_chair_until_reset() {
         r.step();
     }
     assert!(r.sim.ground_truth().chair_eta[0] > 0.2, "drives again after reset");
-    let st = r.write_analog(&AnalogCommand { stamp: Stamp::default(), volts: [f64::NAN, 6.0] }).unwrap();
+    let st = r.write_analog(&AnalogCommand { stamp: Stamp::default(), volts: [f64::NAN, 6.0], ..Default::default() }).unwrap();
     assert_eq!(st[0], AnalogStatus::Fault);
 }
 
@@ -227,7 +227,12 @@ fn trajectory(seed: u64) -> (Vec<[u64; 6]>, Vec<u32>) {
     let mut depth_bits = Vec::new();
     for k in 0..1500u64 {
         let t = k as f64 * 1e-3;
-        r.write_analog(&AnalogCommand { stamp: r.stamp(), volts: [6.0 + 0.8 * (1.0 + t).sin(), 6.0 + 0.5 * (2.0 * t).cos()] }).unwrap();
+        r.write_analog(&AnalogCommand {
+            stamp: r.stamp(),
+            volts: [6.0 + 0.8 * (1.0 + t).sin(), 6.0 + 0.5 * (2.0 * t).cos()],
+            ..Default::default()
+        })
+        .unwrap();
         let s = r.read_arm().unwrap();
         let mut cmd = ArmCommand::default();
         for j in 0..8 {

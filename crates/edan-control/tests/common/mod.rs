@@ -74,6 +74,6 @@ impl Platform {
     pub fn drive(&mut self, r: &mut SimRobot, eta_d: [f64; 2], eta: [f64; 2], dt: f64) {
         let u = self.vel.update(eta_d, eta, dt);
         let (volts, _) = self.port.command_to_volts(self.map.to_normalized(u, eta[0]));
-        r.write_analog(&AnalogCommand { stamp: r.stamp(), volts }).unwrap();
+        r.write_analog(&AnalogCommand { stamp: r.stamp(), volts, ..Default::default() }).unwrap();
     }
 }

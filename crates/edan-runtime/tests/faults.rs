@@ -1,0 +1,185 @@
+//! Injected hardware faults (`[[fault]]` in a scenario) end in the safe state with their
+//! reason, within a stated number of ticks: the chair stopped (analog neutral and the power
+//! module's inhibit line), the arm held where it was in gravity-compensated impedance, the
+//! reason in the recorded state, and recovery only on an explicit reset. Task-level faults
+//! (camera, door, grasp) end the task in a safe failure state instead.
+
+use edan_runtime::messages::fault_code;
+use edan_runtime::scenario::{self, LoadedScenario, RunOutcome};
+use std::path::{Path, PathBuf};
+
+fn asset(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets").join(rel)
+}
+
+/// The user drives forward in manual-base from 0.5 s; `extra` adds faults, steps, expectations.
+fn drive(extra: &str, duration: f64) -> RunOutcome {
+    let text = format!(
+        r#"name = "fault"
+scene = "../scenes/open_floor.toml"
+duration = {duration}
+[[script]]
+at = 0.2
+mode = "manual-base"
+[[script]]
+at = 0.5
+axes = [0.5, 0.0, 0.0]
+{extra}
+"#
+    );
+    let sc = LoadedScenario::parse(&text, &asset("scenarios/fault.toml")).unwrap();
+    scenario::run(&sc, None, None, &mut |_| {}).unwrap()
+}
+
+fn m(o: &RunOutcome, k: &str) -> f64 {
+    o.metrics[k]
+}
+
+fn show(name: &str, o: &RunOutcome) {
+    println!(
+        "{name}: fault {} at {:.3} s, latency {} ticks, chair moving {:.2} s after, hand drift {:.4} m, final speed {:.3}",
+        m(o, "fault"),
+        m(o, "fault_first_s"),
+        m(o, "fault_latency_ticks"),
+        m(o, "stop_after_fault_s"),
+        m(o, "hand_drift_after_fault_m"),
+        m(o, "final_speed")
+    );
+}
+
+/// The chair stopped within `stop_s` of the fault, the hand held within 2 cm, the fault latched to the end.
+fn assert_safe(name: &str, o: &RunOutcome, code: u8, latency_max: f64, stop_s: f64) {
+    show(name, o);
+    assert_eq!(m(o, "fault") as u8, code, "{name}: fault code");
+    let lat = m(o, "fault_latency_ticks");
+    assert!(lat >= 0.0 && lat <= latency_max, "{name}: latched {lat} ticks after the injection (≤ {latency_max})");
+    assert!(m(o, "stop_after_fault_s") <= stop_s, "{name}: the chair moved {} s after the fault", m(o, "stop_after_fault_s"));
+    assert!(m(o, "final_speed") < 0.02, "{name}: still moving at the end");
+    assert!(m(o, "hand_drift_after_fault_m") < 0.02, "{name}: the hand drifted {} m", m(o, "hand_drift_after_fault_m"));
+}
+
+#[test]
+fn sensor_faults_stop_the_chair_and_hold_the_arm() {
+    let f = |kind: &str, more: &str| format!("[[fault]]\nkind = \"{kind}\"\nat = 2.0\n{more}");
+    let o = drive(&f("encoder_stuck", "index = 0"), 4.0);
+    assert_safe("encoder_stuck", &o, fault_code::STALE, 301.0, 1.5);
+    let o = drive(&f("encoder_jump", "index = 1"), 4.0);
+    assert_safe("encoder_jump", &o, fault_code::OUT_OF_RANGE, 1.0, 1.5);
+    let o = drive(&f("torque_spike", "index = 3\nuntil = 2.005"), 4.0);
+    assert_safe("torque_spike", &o, fault_code::OUT_OF_RANGE, 1.0, 1.5);
+    let o = drive(&f("torque_nan", "index = 0"), 4.0);
+    assert_safe("torque_nan", &o, fault_code::NON_FINITE, 1.0, 1.5);
+    let o = drive(&f("sensor_stop", ""), 4.0);
+    assert_safe("sensor_stop", &o, fault_code::STALE, 6.0, 1.5);
+}
+
+#[test]
+fn a_stuck_analog_output_is_caught_by_tracking_and_stopped_by_the_inhibit_line() {
+    // Stuck while driving at 0.5; the user lets go at 3 s: the chair keeps going until the
+    // tracking check latches (≤ 0.7 s beyond the band), then the inhibit line stops it.
+    let o = drive("[[script]]\nat = 3.0\naxes = [0.0, 0.0, 0.0]\n[[fault]]\nkind = \"analog_stuck\"\nat = 2.0\n", 6.0);
+    assert_safe("analog_stuck", &o, fault_code::TRACKING, 2000.0, 2.0);
+}
+
+#[test]
+fn a_latched_fault_holds_until_reset_and_the_chair_drives_again_after_it() {
+    // A one-tick torque spike: latched; the spike is long gone but the chair stays stopped
+    // until the reset at 4 s, then drives again.
+    let o = drive(
+        "[[fault]]\nkind = \"torque_spike\"\nat = 2.0\nuntil = 2.001\nindex = 5\n[[script]]\nat = 3.9\naxes = [0.0, 0.0, 0.0]\n[[script]]\nat = 4.0\nevent = \"reset\"\n[[script]]\nat = 4.2\nmode = \"manual-base\"\n[[script]]\nat = 4.3\naxes = [0.5, 0.0, 0.0]\n",
+        7.0,
+    );
+    show("reset", &o);
+    assert_eq!(m(&o, "fault"), 0.0, "reset cleared the fault");
+    assert!(m(&o, "final_speed") > 0.2, "the chair drives again after the reset");
+    assert!((m(&o, "fault_first_s") - 2.0).abs() < 0.002);
+}
+
+#[test]
+fn head_switch_chatter_is_filtered_and_a_slipping_wheel_is_stopped() {
+    let o = drive("[[fault]]\nkind = \"head_switch_bounce\"\nat = 1.0\nuntil = 2.0\n", 3.0);
+    show("head_switch_bounce", &o);
+    assert_eq!(m(&o, "head_switch_presses"), 0.0, "chatter is no press");
+    assert_eq!(m(&o, "fault"), 0.0);
+    // A drive wheel on ice: the encoders cannot tell (the wheel turns as commanded), so no
+    // fault latches; the slip shows as odometry error, and the chair still stops when the
+    // user lets go.
+    let o = drive(
+        "[[fault]]\nkind = \"wheel_slip\"\nat = 2.0\nindex = 0\n[[script]]\nat = 2.0\naxes = [0.5, 0.5, 0.0]\n[[script]]\nat = 4.5\naxes = [0.0, 0.0, 0.0]\n",
+        9.0,
+    );
+    show("wheel_slip", &o);
+    assert_eq!(m(&o, "fault"), 0.0);
+    assert!(m(&o, "final_speed") < 0.02, "the chair stops when the user lets go");
+    println!("wheel_slip: odometry error {:.3} m, heading error {:.3} rad", m(&o, "odometry_error_m"), m(&o, "heading_error_rad"));
+}
+
+/// The packaged door scenario with `extra` appended, run for `duration` s.
+fn door(extra: &str, duration: f64) -> RunOutcome {
+    let path = asset("scenarios/door.toml");
+    let text = std::fs::read_to_string(&path).unwrap().replace("duration = 60.0", &format!("duration = {duration}"));
+    let sc = LoadedScenario::parse(&format!("{text}\n{extra}"), &path).unwrap();
+    scenario::run(&sc, None, None, &mut |_| {}).unwrap()
+}
+
+fn states(o: &RunOutcome) -> Vec<&str> {
+    o.phases.iter().map(|p| p.2.as_str()).collect()
+}
+
+#[test]
+fn a_blind_or_lying_camera_ends_the_door_task_before_the_chair_moves() {
+    for kind in ["camera_drop", "camera_garbage"] {
+        let o = door(&format!("[[fault]]\nkind = \"{kind}\"\nat = 0.0\n"), 6.0);
+        println!(
+            "{kind}: states {:?}, perception failures {:?}, travel {:.3} m",
+            states(&o),
+            o.perception_failures,
+            m(&o, "chair_travel_m")
+        );
+        assert_eq!(states(&o), ["detect", "no_door"], "{kind}");
+        assert_eq!(m(&o, "task_success"), 0.0);
+        assert!(m(&o, "chair_travel_m") < 0.01, "{kind}: the chair moved");
+        assert_eq!(m(&o, "fault"), 0.0, "{kind}: a task failure, not a hardware fault");
+        if kind == "camera_garbage" {
+            assert!(o.perception_failures.0 > 0, "garbage images are rejected by perception");
+        }
+    }
+}
+
+#[test]
+fn losing_the_handle_while_opening_stops_the_chair_and_ends_the_task() {
+    let o = door("[[fault]]\nkind = \"grasp_lost\"\nat = 26.0\n", 32.0);
+    println!(
+        "grasp_lost: states {:?}, final speed {:.3}, frame contact {:.1} N",
+        states(&o),
+        m(&o, "final_speed"),
+        m(&o, "max_frame_contact_force_n")
+    );
+    assert_eq!(states(&o).last(), Some(&"lost"));
+    assert_eq!(m(&o, "task_success"), 0.0);
+    assert!(m(&o, "final_speed") < 0.02);
+    assert_eq!(m(&o, "max_frame_contact_force_n"), 0.0);
+}
+
+#[test]
+fn a_jammed_door_bounds_the_hand_force() {
+    let o = door("[[fault]]\nkind = \"door_jam\"\nat = 23.0\n", 45.0);
+    println!(
+        "door_jam: states {:?}, door max {:.2} rad, hand force {:.1} N, leaf contact {:.1} N, frame contact {:.1} N, user distance {:.2} m, fault {}",
+        states(&o),
+        m(&o, "door_angle_max_rad"),
+        m(&o, "max_hand_force_n"),
+        m(&o, "max_door_contact_force_n"),
+        m(&o, "max_frame_contact_force_n"),
+        m(&o, "min_user_distance_m"),
+        m(&o, "fault")
+    );
+    // The task waits in `open` (the user may cancel); the hand's force stays bounded by the
+    // impedance's 8 cm target lead; the chair does not push into the leaf or the frame.
+    assert_eq!(states(&o).last(), Some(&"open"));
+    assert!(m(&o, "door_angle_max_rad") < 0.7);
+    assert!(m(&o, "max_hand_force_n") <= 80.0);
+    assert_eq!(m(&o, "max_door_contact_force_n"), 0.0);
+    assert_eq!(m(&o, "max_frame_contact_force_n"), 0.0);
+    assert_eq!(m(&o, "fault"), 0.0);
+}
