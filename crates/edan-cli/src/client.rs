@@ -4,6 +4,7 @@
 
 use anyhow::{Result, anyhow};
 use edan_hw::InputFrame;
+use edan_runtime::access;
 use edan_runtime::services::{self, topic};
 use edan_runtime::*;
 use iceoryx2::prelude::*;
@@ -20,6 +21,8 @@ pub const REJECTED: u8 = 4;
 pub struct Client {
     pub ns: String,
     pub node: Node<ipc::Service>,
+    /// The daemon's key (None: this user cannot read it; requests go unsigned and are refused).
+    pub key: Option<[u8; 32]>,
 }
 
 /// Connect, or say that no daemon runs on `ns`.
@@ -27,12 +30,26 @@ pub fn connect(ns: &str) -> Result<std::result::Result<Client, ExitCode>> {
     if !config::valid_namespace(ns) {
         return Err(anyhow!("--namespace {ns:?}: expected 1-32 characters of A-Z a-z 0-9 _ -"));
     }
-    if services::alive(ns, services::DAEMON_NODE).map_err(|e| anyhow!(e))?.is_empty() {
+    let alive = services::alive(ns, services::DAEMON_NODE).map_err(|e| {
+        if e.contains("InsufficientPermissions") {
+            anyhow!("{e}: the daemon's shared memory belongs to another user (iceoryx2 files are owner-only): commanding this robot needs the daemon's user")
+        } else {
+            anyhow!(e)
+        }
+    })?;
+    if alive.is_empty() {
         eprintln!("error: no edan daemon is running on namespace '{ns}' (start one with `edan daemon --namespace {ns}`)");
         return Ok(Err(ExitCode::from(NO_DAEMON)));
     }
     let node = services::node(ns, &format!("edan-cli-{}", std::process::id())).map_err(|e| anyhow!(e))?;
-    Ok(Ok(Client { ns: ns.to_string(), node }))
+    let key = match access::read_key(ns) {
+        Ok(k) => Some(k),
+        Err(e) => {
+            eprintln!("warning: {e}");
+            None
+        }
+    };
+    Ok(Ok(Client { ns: ns.to_string(), node, key }))
 }
 
 impl Client {
@@ -48,7 +65,7 @@ impl Client {
             .client_builder()
             .create()
             .map_err(|e| anyhow!("iceoryx2 client: {e:?}"))?;
-        let pending = client.send_copy(req).map_err(|e| anyhow!("sending the request: {e:?}"))?;
+        let pending = client.send_copy(req.signed(self.key.as_ref())).map_err(|e| anyhow!("sending the request: {e:?}"))?;
         let t0 = Instant::now();
         while t0.elapsed() < Duration::from_secs(3) {
             if let Some(r) = pending.receive().map_err(|e| anyhow!("receiving the reply: {e:?}"))? {
@@ -170,7 +187,7 @@ pub fn status_json(s: &RobotState, l: &LoopStats) -> serde_json::Value {
         "user_distance_m": s.user_distance,
         "grasp": s.grasp,
         "loop": {"ticks": l.ticks, "last_us": l.last_ns as f64 * 1e-3, "max_us": l.max_ns as f64 * 1e-3,
-                 "deadline_misses": l.deadline_misses, "record_drops": l.record_drops,
+                 "deadline_misses": l.deadline_misses, "record_drops": l.record_drops, "refused": l.refused,
                  "realtime": l.realtime == 1, "sched_fifo": l.fifo == 1, "mlocked": l.locked == 1},
     })
 }
@@ -205,12 +222,13 @@ pub fn status_text(s: &RobotState, l: &LoopStats) -> String {
     );
     o += &format!("platform wrench τ_b: [{:+.1} N, {:+.1} N·m]  h1 {:.3} m  h2 {:.3} m\n", s.tau_b[0], s.tau_b[1], s.h[0], s.h[1]);
     o += &format!(
-        "loop: {} ticks, last {:.1} µs, max {:.1} µs, deadline misses {}, record drops {}  [{}{}{}]\n",
+        "loop: {} ticks, last {:.1} µs, max {:.1} µs, deadline misses {}, record drops {}, refused {}  [{}{}{}]\n",
         l.ticks,
         l.last_ns as f64 * 1e-3,
         l.max_ns as f64 * 1e-3,
         l.deadline_misses,
         l.record_drops,
+        l.refused,
         if l.realtime == 1 { "wall clock" } else { "lockstep" },
         if l.fifo == 1 { ", SCHED_FIFO" } else { "" },
         if l.locked == 1 { ", mlocked" } else { "" }
@@ -299,16 +317,17 @@ pub fn parse_teleop_line(line: &str) -> std::result::Result<TeleopLine, String> 
 
 /// The teleop's publisher of 3D input.
 pub struct TeleopOut {
-    pub publisher: iceoryx2::port::publisher::Publisher<ipc::Service, InputFrame, ()>,
+    pub publisher: iceoryx2::port::publisher::Publisher<ipc::Service, TeleopFrame, ()>,
+    key: Option<[u8; 32]>,
 }
 
 impl TeleopOut {
     pub fn new(c: &Client) -> Result<TeleopOut> {
-        Ok(TeleopOut { publisher: services::publisher::<InputFrame>(&c.node, &c.ns, topic::INPUT).map_err(|e| anyhow!(e))? })
+        Ok(TeleopOut { publisher: services::publisher::<TeleopFrame>(&c.node, &c.ns, topic::INPUT).map_err(|e| anyhow!(e))?, key: c.key })
     }
     pub fn send(&self, axes: [f64; 3]) {
         let f = InputFrame { axes, valid: 1, ..Default::default() };
-        let _ = self.publisher.send_copy(f);
+        let _ = self.publisher.send_copy(TeleopFrame::signed(f, self.key.as_ref()));
     }
 }
 

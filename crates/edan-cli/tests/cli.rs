@@ -493,3 +493,50 @@ fn on_the_wall_clock_the_door_is_detected_beside_the_loop_and_replays() {
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     std::fs::remove_file(rec).ok();
 }
+
+#[test]
+fn only_holders_of_the_daemons_key_command_the_robot() {
+    use std::os::unix::fs::PermissionsExt;
+    let d = Daemon::start("acc", &[]);
+    let key = edan_runtime::access::key_path(&d.ns);
+    let mode = std::fs::metadata(&key).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode, 0o600, "the key is readable by the daemon's user only");
+    // No key (this user cannot find it) and a forged key: refused and counted.
+    let empty = tmp("nokey");
+    std::fs::create_dir_all(&empty).unwrap();
+    let run_with_dir = |dir: &Path, args: &[&str]| {
+        Command::new(EDAN).args(args).args(["--namespace", &d.ns]).env("EDAN_RUNTIME_DIR", dir).output().unwrap()
+    };
+    let o = run_with_dir(&empty, &["mode", "manual-base"]);
+    assert_eq!(o.status.code(), Some(4), "{}", text(&o));
+    assert!(text(&o).contains("not authorized") && text(&o).contains("cannot read the daemon's key"), "{}", text(&o));
+    let forged = tmp("forged");
+    std::fs::create_dir_all(&forged).unwrap();
+    std::fs::write(forged.join(format!("{}.key", d.ns)), [0u8; 32]).unwrap();
+    let o = run_with_dir(&forged, &["estop"]);
+    assert_eq!(o.status.code(), Some(4), "{}", text(&o));
+    assert!(text(&o).contains("not authorized"), "{}", text(&o));
+    let o = edan_stdin(&["teleop", "--stdin", "--namespace", &d.ns], "axes 0.5 0 0\nsleep 0.3\n");
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let st = d.status();
+    assert_eq!(st["mode"], "hold", "no refused command took effect");
+    assert_eq!(st["estop"], false);
+    assert_eq!(st["loop"]["refused"], 2, "{st}");
+    // Another unprivileged user (when the tests run as root): iceoryx2's owner-only files
+    // already keep it out; either way nothing it sends is obeyed.
+    if unsafe { libc::geteuid() } == 0 {
+        let o = Command::new("runuser").args(["-u", "nobody", "--", EDAN, "estop", "--namespace", &d.ns]).output().unwrap();
+        println!("as nobody: {}", text(&o));
+        assert_ne!(o.status.code(), Some(0), "{}", text(&o));
+        assert!(text(&o).contains("another user") || text(&o).contains("not authorized"), "{}", text(&o));
+        assert_eq!(d.status()["estop"], false);
+    } else {
+        println!("not root: the other-user check needs runuser as root");
+    }
+    // The daemon's own user, with its key: obeyed.
+    assert_eq!(d.cmd(&["mode", "manual-base"]).status.code(), Some(0));
+    drop(d);
+    assert!(!key.exists(), "the key file goes with the daemon");
+    std::fs::remove_dir_all(&empty).ok();
+    std::fs::remove_dir_all(&forged).ok();
+}

@@ -113,7 +113,7 @@ fn bench(c: &mut Criterion) {
     let state_pub = services::publisher::<RobotState>(&node, &ns, topic::STATE).unwrap();
     let sensor_pub = services::publisher::<SensorFrame>(&node, &ns, topic::SENSOR).unwrap();
     let command_pub = services::publisher::<CommandFrame>(&node, &ns, topic::COMMAND).unwrap();
-    let input_sub = services::subscriber::<InputFrame>(&node, &ns, topic::INPUT).unwrap();
+    let input_sub = services::subscriber::<TeleopFrame>(&node, &ns, topic::INPUT).unwrap();
     c.bench_function("daemon tick: executor + services (controller included, simulator excluded)", |b| {
         b.iter(|| {
             let mut events = EventFrame::default();

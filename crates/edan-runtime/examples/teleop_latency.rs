@@ -34,10 +34,11 @@ fn main() {
     let d = std::thread::spawn(move || daemon::run(opts, &STOP));
     std::thread::sleep(Duration::from_millis(1500));
     let node = services::node(&ns, "latency").unwrap();
-    let input = services::publisher::<InputFrame>(&node, &ns, topic::INPUT).unwrap();
+    let input = services::publisher::<TeleopFrame>(&node, &ns, topic::INPUT).unwrap();
+    let key = edan_runtime::access::read_key(&ns).unwrap();
     let state = services::subscriber::<RobotState>(&node, &ns, topic::STATE).unwrap();
     let client = services::control_service(&node, &ns).unwrap().client_builder().create().unwrap();
-    let p = client.send_copy(ControlRequest::new(Event::new(EventKind::SetMode, Mode::ManualBase as u8))).unwrap();
+    let p = client.send_copy(ControlRequest::new(Event::new(EventKind::SetMode, Mode::ManualBase as u8)).signed(Some(&key))).unwrap();
     std::thread::sleep(Duration::from_millis(50));
     assert!(p.receive().unwrap().is_some_and(|r| r.payload().accepted == 1));
     let (mut ticks, mut wall) = (Vec::new(), Vec::new());
@@ -45,7 +46,7 @@ fn main() {
         // Zero input until the controller's reference is zero again.
         let mut before = 0;
         loop {
-            input.send_copy(InputFrame { valid: 1, ..Default::default() }).unwrap();
+            input.send_copy(TeleopFrame::signed(InputFrame { valid: 1, ..Default::default() }, Some(&key))).unwrap();
             std::thread::sleep(Duration::from_millis(20));
             let mut last = None;
             while let Ok(Some(s)) = state.receive() {
@@ -61,7 +62,7 @@ fn main() {
             before = s.payload().stamp.tick;
         }
         let sent = Instant::now();
-        input.send_copy(InputFrame { axes: [0.8, 0.0, 0.0], valid: 1, ..Default::default() }).unwrap();
+        input.send_copy(TeleopFrame::signed(InputFrame { axes: [0.8, 0.0, 0.0], valid: 1, ..Default::default() }, Some(&key))).unwrap();
         // The first tick whose command reflects it (its state's reference is non-zero; the
         // analog command of the same tick is computed from that reference).
         let seen = loop {
@@ -73,7 +74,7 @@ fn main() {
         };
         wall.push(sent.elapsed().as_secs_f64() * 1e6);
         ticks.push(seen.saturating_sub(before));
-        input.send_copy(InputFrame { valid: 1, ..Default::default() }).unwrap();
+        input.send_copy(TeleopFrame::signed(InputFrame { valid: 1, ..Default::default() }, Some(&key))).unwrap();
     }
     ticks.sort();
     wall.sort_by(|a, b| a.partial_cmp(b).unwrap());

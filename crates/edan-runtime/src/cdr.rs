@@ -361,6 +361,7 @@ impl Fields for LoopStats {
         v.u64("deadline_misses", &mut self.deadline_misses);
         v.u64("record_drops", &mut self.record_drops);
         v.u64("wake_late_ns", &mut self.wake_late_ns);
+        v.u64("refused", &mut self.refused);
         v.u8("realtime", &mut self.realtime);
         v.u8("fifo", &mut self.fifo);
         v.u8("locked", &mut self.locked);

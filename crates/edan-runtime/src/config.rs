@@ -40,6 +40,10 @@ pub struct DaemonConfig {
     /// Shared-control task files, relative to the config file; `edan task <name>` starts one.
     #[serde(default)]
     pub tasks: Vec<String>,
+    /// A group whose members may command the robot besides the daemon's user (the key file
+    /// is made readable to it); absent: the daemon's user only.
+    #[serde(default)]
+    pub access_group: Option<String>,
     /// Wall-clock mode.
     pub realtime: RealtimeConfig,
 }

@@ -166,6 +166,15 @@ pub fn realtime_setup(priority: i32, lock: bool) -> (bool, bool, Vec<String>) {
     (fifo, locked, w)
 }
 
+/// The daemon's key file, removed when the daemon ends.
+struct KeyFile(std::path::PathBuf);
+
+impl Drop for KeyFile {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
 /// Run the daemon until a shutdown request, `stop`, or `max_ticks`.
 pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String> {
     let cfg = &opts.config;
@@ -183,7 +192,11 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
         .map_err(|e| format!("namespace '{ns}' is taken by another daemon (its control service has a server): {e:?}"))?;
     let state_pub = services::publisher::<RobotState>(&node, &ns, topic::STATE)?;
     let loop_pub = services::publisher::<LoopStats>(&node, &ns, topic::LOOP)?;
-    let input_sub = services::subscriber::<InputFrame>(&node, &ns, topic::INPUT)?;
+    let input_sub = services::subscriber::<TeleopFrame>(&node, &ns, topic::INPUT)?;
+    // Only holders of this daemon's key may command it (see `access`).
+    let (key_path, key) = crate::access::create_key(&ns, cfg.daemon.access_group.as_deref())?;
+    let mut verifier = crate::access::Verifier::new(key);
+    let _key_file = KeyFile(key_path);
     // In-process, the daemon publishes the backend's sensor frames; a separate simulator
     // process publishes them itself.
     let sensor_pub = match opts.backend {
@@ -317,6 +330,12 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
         let mut events = EventFrame::default();
         let mut estop_queued = false;
         while let Ok(Some(req)) = server.receive() {
+            let p = req.payload();
+            if let Err(why) = verifier.check(p.nonce, &p.mac, &p.signed_bytes()) {
+                ex.stats.refused = verifier.refused;
+                let _ = req.send_copy(ControlReply::rejected(tick, why.text()));
+                continue;
+            }
             let mut e = req.payload().event;
             let kind = EventKind::from_u8(e.kind);
             // A task start by name: the code of the configured task of that name.
@@ -358,8 +377,12 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
             let _ = req.send_copy(reply);
         }
         while let Ok(Some(s)) = input_sub.receive() {
-            teleop = *s.payload();
-            last_teleop_tick = Some(tick);
+            let t = s.payload();
+            if verifier.check(t.nonce, &t.mac, &t.signed_bytes()).is_ok() {
+                teleop = t.frame;
+                last_teleop_tick = Some(tick);
+            }
+            ex.stats.refused = verifier.refused;
         }
         // Deadman: no teleop input for deadman_ms means zero velocity.
         let fresh = last_teleop_tick.is_some_and(|t| tick - t <= deadman_ticks);

@@ -4,6 +4,7 @@
 
 #![warn(missing_docs)]
 
+pub mod access;
 pub mod backend;
 pub mod cdr;
 pub mod config;

@@ -309,6 +309,8 @@ pub struct LoopStats {
     pub record_drops: u64,
     /// Lateness of the last wake-up against its deadline, ns (wall-clock mode).
     pub wake_late_ns: u64,
+    /// Requests and teleop frames refused for a missing or wrong signature (see `access`).
+    pub refused: u64,
     /// 1 in wall-clock mode, 0 in lockstep.
     pub realtime: u8,
     /// 1 when SCHED_FIFO was granted.
@@ -329,12 +331,32 @@ pub struct ControlRequest {
     /// For a task start: the task's name (UTF-8, zero-padded), which the daemon resolves to
     /// the code of its configured task (the client need not know the daemon's task list).
     pub name: [u8; 32],
+    /// The sender's clock, ns (see `access`).
+    pub nonce: u64,
+    /// BLAKE3 keyed MAC over the nonce and [`Self::signed_bytes`].
+    pub mac: [u8; 32],
 }
 
 impl ControlRequest {
-    /// A request for `event`.
+    /// A request for `event` (unsigned: see [`Self::signed`]).
     pub fn new(event: Event) -> ControlRequest {
-        ControlRequest { event, name: [0; 32] }
+        ControlRequest { event, name: [0; 32], nonce: 0, mac: [0; 32] }
+    }
+
+    /// The bytes the MAC covers: the event and the name.
+    pub fn signed_bytes(&self) -> [u8; 40] {
+        let mut b = [0u8; 40];
+        b[0] = self.event.kind;
+        b[1] = self.event.arg;
+        b[2..8].copy_from_slice(&self.event.reserved);
+        b[8..].copy_from_slice(&self.name);
+        b
+    }
+
+    /// This request signed with `key` (unsigned without one).
+    pub fn signed(mut self, key: Option<&[u8; 32]>) -> ControlRequest {
+        (self.nonce, self.mac) = crate::access::sign(key, &self.signed_bytes());
+        self
     }
 
     /// A request to start the task called `name` (at most 32 bytes).
@@ -352,6 +374,39 @@ impl ControlRequest {
     pub fn task_name(&self) -> Option<&str> {
         let n = self.name.iter().position(|c| *c == 0).unwrap_or(32);
         if n == 0 { None } else { std::str::from_utf8(&self.name[..n]).ok() }
+    }
+}
+
+/// A teleop client's 3D input, signed (see `access`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("edan::TeleopFrame")]
+#[repr(C)]
+pub struct TeleopFrame {
+    /// The input.
+    pub frame: edan_hw::InputFrame,
+    /// The sender's clock, ns.
+    pub nonce: u64,
+    /// BLAKE3 keyed MAC over the nonce and [`Self::signed_bytes`].
+    pub mac: [u8; 32],
+}
+
+impl TeleopFrame {
+    /// The bytes the MAC covers: the axes, source and valid flag.
+    pub fn signed_bytes(&self) -> [u8; 26] {
+        let mut b = [0u8; 26];
+        for k in 0..3 {
+            b[8 * k..8 * k + 8].copy_from_slice(&self.frame.axes[k].to_le_bytes());
+        }
+        b[24] = self.frame.source;
+        b[25] = self.frame.valid;
+        b
+    }
+
+    /// `frame`, signed with `key` (unsigned without one).
+    pub fn signed(frame: edan_hw::InputFrame, key: Option<&[u8; 32]>) -> TeleopFrame {
+        let mut t = TeleopFrame { frame, nonce: 0, mac: [0; 32] };
+        (t.nonce, t.mac) = crate::access::sign(key, &t.signed_bytes());
+        t
     }
 }
 

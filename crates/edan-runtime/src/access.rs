@@ -1,0 +1,196 @@
+//! Who may command the robot. iceoryx2 0.10 creates its shared-memory and socket files so
+//! that any local user can open them (it has no per-service access rights), so a service
+//! being reachable proves nothing. Each daemon therefore writes a fresh 32-byte secret to a
+//! key file only its own user (and, optionally, one group: `daemon.access_group`) can read,
+//! as X11's and Jupyter's cookies do. Every request and every teleop frame carries a nonce
+//! (the sender's clock, ns) and a BLAKE3 keyed MAC over its bytes and the nonce; the daemon
+//! accepts it only with a valid MAC, a nonce within ±10 s of its own clock, and a nonce it
+//! has not accepted before (a ring of the last 256). Another user can read the payloads in
+//! shared memory, but cannot forge or replay a command. Rejected messages are counted.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Bytes of the secret and of a MAC.
+pub const KEY_LEN: usize = 32;
+
+/// The key file of the daemon on namespace `ns`: `$EDAN_RUNTIME_DIR/<ns>.key`, or
+/// `/tmp/edan-runtime/<ns>.key`.
+pub fn key_path(ns: &str) -> PathBuf {
+    let dir = std::env::var_os("EDAN_RUNTIME_DIR").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("/tmp/edan-runtime"));
+    dir.join(format!("{ns}.key"))
+}
+
+fn now_ns() -> u64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
+}
+
+/// A fresh secret from the kernel's generator.
+fn fresh_secret() -> Result<[u8; KEY_LEN], String> {
+    use std::io::Read;
+    let mut k = [0u8; KEY_LEN];
+    std::fs::File::open("/dev/urandom").and_then(|mut f| f.read_exact(&mut k)).map_err(|e| format!("/dev/urandom: {e}"))?;
+    Ok(k)
+}
+
+fn group_id(name: &str) -> Result<u32, String> {
+    let c = std::ffi::CString::new(name).map_err(|_| format!("daemon.access_group = {name:?}: not a group name"))?;
+    // SAFETY: getgrnam reads a NUL-terminated name; the result is read before any other call.
+    let g = unsafe { libc::getgrnam(c.as_ptr()) };
+    if g.is_null() {
+        return Err(format!("daemon.access_group = {name:?}: no such group"));
+    }
+    // SAFETY: non-null pointer from getgrnam.
+    Ok(unsafe { (*g).gr_gid })
+}
+
+/// Create the daemon's key file for `ns` (mode 0600, or 0640 with `group`), replacing an
+/// older one of this user; refuse a directory or file another user controls.
+pub fn create_key(ns: &str, group: Option<&str>) -> Result<(PathBuf, [u8; KEY_LEN]), String> {
+    use std::os::unix::fs::{MetadataExt, OpenOptionsExt, PermissionsExt};
+    let path = key_path(ns);
+    let dir = path.parent().unwrap_or(Path::new("/tmp"));
+    let uid = unsafe { libc::geteuid() };
+    if !dir.exists() {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o755)).map_err(|e| format!("{}: {e}", dir.display()))?;
+    }
+    let md = std::fs::metadata(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    if (md.uid() != uid && md.uid() != 0) || md.mode() & 0o022 != 0 && md.mode() & 0o1000 == 0 {
+        return Err(format!(
+            "{}: owned by uid {} or writable by others: the key directory must be this user's (set EDAN_RUNTIME_DIR)",
+            dir.display(),
+            md.uid()
+        ));
+    }
+    if let Ok(old) = std::fs::symlink_metadata(&path) {
+        if old.uid() != uid {
+            return Err(format!("{}: owned by uid {}, not this user: remove it", path.display(), old.uid()));
+        }
+        std::fs::remove_file(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    let key = fresh_secret()?;
+    let mut f =
+        std::fs::OpenOptions::new().write(true).create_new(true).mode(0o600).open(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    if let Some(g) = group {
+        let gid = group_id(g)?;
+        let c = std::ffi::CString::new(path.as_os_str().as_encoded_bytes()).map_err(|_| "key path".to_string())?;
+        // SAFETY: a NUL-terminated path; -1 keeps the owner.
+        if unsafe { libc::chown(c.as_ptr(), u32::MAX, gid) } != 0 {
+            return Err(format!("{}: chgrp {g}: {}", path.display(), std::io::Error::last_os_error()));
+        }
+        f.set_permissions(std::fs::Permissions::from_mode(0o640)).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    f.write_all(&key).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok((path, key))
+}
+
+/// Read the key of the daemon on `ns` (a client).
+pub fn read_key(ns: &str) -> Result<[u8; KEY_LEN], String> {
+    let path = key_path(ns);
+    let b = std::fs::read(&path).map_err(|e| {
+        format!("cannot read the daemon's key {}: {e} (commanding this robot needs the daemon's user or its access group)", path.display())
+    })?;
+    b.try_into().map_err(|_| format!("{}: not a key file ({KEY_LEN} bytes expected)", path.display()))
+}
+
+/// The MAC of `bytes` with `nonce` under `key`.
+pub fn mac(key: &[u8; KEY_LEN], nonce: u64, bytes: &[u8]) -> [u8; KEY_LEN] {
+    let mut h = blake3::Hasher::new_keyed(key);
+    h.update(&nonce.to_le_bytes());
+    h.update(bytes);
+    *h.finalize().as_bytes()
+}
+
+/// A signature: the nonce to send and the MAC of `bytes` with it (zero without a key).
+pub fn sign(key: Option<&[u8; KEY_LEN]>, bytes: &[u8]) -> (u64, [u8; KEY_LEN]) {
+    let nonce = now_ns();
+    (nonce, key.map_or([0; KEY_LEN], |k| mac(k, nonce, bytes)))
+}
+
+/// Why a message was refused.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Refusal {
+    /// The MAC does not match (no key, or the wrong one).
+    BadMac,
+    /// The nonce is outside the ±10 s window.
+    Stale,
+    /// The nonce was accepted before.
+    Replayed,
+}
+
+impl Refusal {
+    /// For a reply.
+    pub fn text(self) -> &'static str {
+        match self {
+            Refusal::BadMac => "not authorized: the request is not signed with this daemon's key (see `edan help access`)",
+            Refusal::Stale => "not authorized: the request's time is more than 10 s off the daemon's clock",
+            Refusal::Replayed => "not authorized: the request was already received once (replayed)",
+        }
+    }
+}
+
+/// The daemon's checker: the key and the nonces it accepted (fixed size: no allocation).
+pub struct Verifier {
+    key: [u8; KEY_LEN],
+    seen: [u64; 256],
+    next: usize,
+    /// Messages refused so far.
+    pub refused: u64,
+}
+
+impl Verifier {
+    /// A checker for `key`.
+    pub fn new(key: [u8; KEY_LEN]) -> Verifier {
+        Verifier { key, seen: [0; 256], next: 0, refused: 0 }
+    }
+
+    /// Check a message's nonce and MAC over `bytes`; accepted nonces are remembered.
+    pub fn check(&mut self, nonce: u64, tag: &[u8; KEY_LEN], bytes: &[u8]) -> Result<(), Refusal> {
+        let r = self.check_at(nonce, tag, bytes, now_ns());
+        if r.is_err() {
+            self.refused += 1;
+        }
+        r
+    }
+
+    fn check_at(&mut self, nonce: u64, tag: &[u8; KEY_LEN], bytes: &[u8], now: u64) -> Result<(), Refusal> {
+        let want = mac(&self.key, nonce, bytes);
+        // Constant time: every byte compared.
+        if want.iter().zip(tag).fold(0u8, |a, (x, y)| a | (x ^ y)) != 0 {
+            return Err(Refusal::BadMac);
+        }
+        if nonce.abs_diff(now) > 10_000_000_000 {
+            return Err(Refusal::Stale);
+        }
+        if self.seen.contains(&nonce) {
+            return Err(Refusal::Replayed);
+        }
+        self.seen[self.next] = nonce;
+        self.next = (self.next + 1) % self.seen.len();
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_signed_message_passes_once_and_anything_else_is_refused() {
+        let key = [7u8; KEY_LEN];
+        let mut v = Verifier::new(key);
+        let (n, t) = sign(Some(&key), b"estop");
+        assert_eq!(v.check(n, &t, b"estop"), Ok(()));
+        assert_eq!(v.check(n, &t, b"estop"), Err(Refusal::Replayed));
+        let (n2, t2) = sign(Some(&key), b"estop");
+        assert_eq!(v.check(n2, &t2, b"reset"), Err(Refusal::BadMac), "MAC over other bytes");
+        let (n3, t3) = sign(Some(&[8u8; KEY_LEN]), b"estop");
+        assert_eq!(v.check(n3, &t3, b"estop"), Err(Refusal::BadMac), "another key");
+        let (n4, t4) = sign(None, b"estop");
+        assert_eq!(v.check(n4, &t4, b"estop"), Err(Refusal::BadMac), "no key");
+        let old = n - 11_000_000_000;
+        assert_eq!(v.check(old, &mac(&key, old, b"x"), b"x"), Err(Refusal::Stale));
+        assert_eq!(v.refused, 5);
+    }
+}
