@@ -387,3 +387,32 @@ pub fn teleop_stdin(ns: &str) -> Result<ExitCode> {
     // End of script: stop publishing; the daemon's deadman zeroes the input after its timeout.
     Ok(if bad == 0 { ExitCode::SUCCESS } else { ExitCode::from(2) })
 }
+
+#[cfg(test)]
+mod fuzz {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 20_000, failure_persistence: None, ..ProptestConfig::default() })]
+
+        /// The fuzz target of the teleop line parser: any line gives a command or an error;
+        /// accepted axes are always finite and within [-1, 1].
+        #[test]
+        fn any_teleop_line_parses_or_is_refused(line in "(axes|sleep|mode|zero|estop|#| |nan|inf|-|1e9|[0-9.eE+-]{1,12}|\\PC){0,8}") {
+            match parse_teleop_line(&line) {
+                Ok(TeleopLine::Axes(a)) => prop_assert!(a.iter().all(|x| x.is_finite() && x.abs() <= 1.0)),
+                Ok(TeleopLine::Sleep(s)) => prop_assert!(s.is_finite() && s >= 0.0),
+                _ => {}
+            }
+        }
+    }
+
+    #[test]
+    fn hostile_axes_are_refused_with_the_reason() {
+        for l in ["axes nan 0 0", "axes inf 0 0", "axes 1e308 0 0", "axes 0 0", "axes 0 0 0 0", "axes x 0 0", "sleep -1", "sleep nan"] {
+            let e = parse_teleop_line(l).unwrap_err();
+            assert!(!e.is_empty(), "{l}");
+        }
+    }
+}

@@ -226,11 +226,17 @@ fn teleop_deadman_zeroes_the_input_200_ms_after_the_last_message() {
     // Axes held for 1 s at 50 Hz, as `edan teleop` sends them, then silence (no zero sent).
     let last_sent_tick = {
         let node = edan_runtime::services::node(&d.ns, "deadman-test").unwrap();
-        let input = edan_runtime::services::publisher::<edan_hw::InputFrame>(&node, &d.ns, "input").unwrap();
+        // Another process publishing the wrong payload type on the input service is refused
+        // by iceoryx2 (type-checked services); the daemon is not disturbed.
+        let wrong = edan_runtime::services::publisher::<edan_hw::InputFrame>(&node, &d.ns, "input");
+        assert!(wrong.is_err_and(|e| e.contains("Incompatible")), "a wrongly typed publisher is refused");
+        let input = edan_runtime::services::publisher::<edan_runtime::TeleopFrame>(&node, &d.ns, "input").unwrap();
+        let key = edan_runtime::access::read_key(&d.ns).unwrap();
         let state = edan_runtime::services::subscriber::<edan_runtime::RobotState>(&node, &d.ns, "state").unwrap();
         let mut tick = 0;
         for _ in 0..50 {
-            input.send_copy(edan_hw::InputFrame { axes: [0.5, 0.0, 0.0], valid: 1, ..Default::default() }).unwrap();
+            let f = edan_hw::InputFrame { axes: [0.5, 0.0, 0.0], valid: 1, ..Default::default() };
+            input.send_copy(edan_runtime::TeleopFrame::signed(f, Some(&key))).unwrap();
             // The daemon's tick when this message went out (the latest published state).
             while let Ok(Some(x)) = state.receive() {
                 tick = x.payload().stamp.tick;

@@ -48,45 +48,79 @@ fn decode_into<T: Fields>(v: &mut Vec<T>, data: &[u8], topic: &str, seq: u32) ->
     Ok(())
 }
 
+/// Largest record or chunk this reader buffers or decompresses (the recorder's chunks are
+/// far smaller): a damaged size field cannot make it allocate more.
+const RECORD_MAX: usize = 64 << 20;
+
 /// Read a recording. A file cut short (the daemon killed) reads up to its last complete
 /// chunk, with `truncated` saying so; a file that is not MCAP at all is an error.
 pub fn read(path: &Path) -> Result<Recording, String> {
     let p = path.display().to_string();
     let buf = std::fs::read(path).map_err(|e| format!("{p}: {e}"))?;
+    read_bytes(&buf, &p)
+}
+
+/// [`read`] on the bytes of a file called `p` (for messages).
+pub fn read_bytes(buf: &[u8], p: &str) -> Result<Recording, String> {
     if buf.len() < 8 || &buf[..8] != mcap::MAGIC {
         return Err(format!("{p}: not an MCAP file (bad magic)"));
     }
-    let mut rec = Recording { finished: mcap::read::footer(&buf).is_ok(), ..Default::default() };
-    // Metadata (written first, outside chunks).
-    if let Ok(reader) = mcap::read::LinearReader::new(&buf) {
-        for r in reader {
-            match r {
-                Ok(mcap::records::Record::Metadata(m)) if m.name == "edan" => {
-                    rec.info = RunInfo::from_map(&m.metadata);
-                    break;
-                }
-                Ok(_) => {}
-                Err(_) => break,
+    let mut rec = Recording { finished: mcap::read::footer(buf).is_ok(), ..Default::default() };
+    // One linear pass with mcap's sans-io reader, told not to trust the file: records and
+    // chunks bounded by RECORD_MAX, every chunk decompressed and checked against its CRC
+    // before any of its records is used. (The crate's MessageStream trusts declared sizes:
+    // a damaged one makes it try to allocate petabytes and abort — found by the fuzz test.)
+    use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    let opts =
+        LinearReaderOptions::default().with_prevalidate_chunk_crcs(true).with_record_length_limit(RECORD_MAX).with_skip_end_magic(true);
+    let mut reader = LinearReader::new_with_options(opts);
+    let mut topics: BTreeMap<u16, String> = BTreeMap::new();
+    let mut fed = 0;
+    while let Some(ev) = reader.next_event() {
+        let (opcode, data) = match ev {
+            Ok(LinearReadEvent::ReadRequest(need)) => {
+                let n = need.min(buf.len() - fed);
+                reader.insert(n).copy_from_slice(&buf[fed..fed + n]);
+                reader.notify_read(n);
+                fed += n;
+                continue;
             }
-        }
-    }
-    let stream = mcap::MessageStream::new(&buf).map_err(|e| format!("{p}: {e}"))?;
-    for m in stream {
-        let m = match m {
-            Ok(m) => m,
+            Ok(LinearReadEvent::Record { opcode, data }) => (opcode, data),
             Err(e) => {
-                rec.truncated = Some(format!("{p}: reading stopped at a damaged or incomplete record: {e}"));
+                rec.truncated = Some(format!("{p}: reading stopped at a damaged or incomplete record near byte {fed}: {e}"));
                 break;
             }
         };
-        let topic = m.channel.topic.as_str();
+        let record = match mcap::read::parse_record(opcode, data) {
+            Ok(r) => r,
+            Err(e) => {
+                rec.truncated = Some(format!("{p}: reading stopped at a damaged record near byte {fed}: {e}"));
+                break;
+            }
+        };
+        let (channel, seq, d) = match record {
+            mcap::records::Record::Metadata(m) if m.name == "edan" => {
+                rec.info = RunInfo::from_map(&m.metadata);
+                continue;
+            }
+            mcap::records::Record::Channel(c) => {
+                topics.insert(c.id, c.topic.clone());
+                continue;
+            }
+            mcap::records::Record::Message { header, data } => (header.channel_id, header.sequence, data),
+            _ => continue,
+        };
+        let Some(topic) = topics.get(&channel).map(|t| t.as_str()) else {
+            rec.truncated = Some(format!("{p}: a message on channel {channel}, which was never announced"));
+            break;
+        };
         match rec.counts.get_mut(topic) {
             Some(c) => *c += 1,
             None => {
                 rec.counts.insert(topic.to_string(), 1);
             }
         }
-        let (d, s) = (&m.data[..], m.sequence);
+        let (d, s) = (&d[..], seq);
         match topic {
             "/sensor" => decode_into(&mut rec.sensor, d, topic, s)?,
             "/input" => decode_into(&mut rec.input, d, topic, s)?,
