@@ -115,6 +115,16 @@ def test_log_decoded_in_rust_equals_the_python_mcap_reader(tmp_path):
     with pytest.warns(RuntimeWarning):
         part = edan.read_log(cut)
     assert 1000 < len(part["/state"]["tick"]) < 9000
+    # A damaged file (bytes flipped in the middle of a chunk): the chunks before the damage,
+    # with a warning; never a crash (RELIABILITY.md: the reader checks every chunk's CRC).
+    bad = bytearray(data)
+    for i in range(len(bad) // 2, len(bad) // 2 + 64):
+        bad[i] ^= 0x5A
+    dmg = tmp_path / "damaged.mcap"
+    dmg.write_bytes(bytes(bad))
+    with pytest.warns(RuntimeWarning):
+        part = edan.read_log(dmg)
+    assert len(part["/state"]["tick"]) < 9000
 
 
 def test_a_scenario_run_from_python_equals_the_cli_run(tmp_path):

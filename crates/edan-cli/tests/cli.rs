@@ -546,3 +546,37 @@ fn only_holders_of_the_daemons_key_command_the_robot() {
     std::fs::remove_dir_all(&empty).ok();
     std::fs::remove_dir_all(&forged).ok();
 }
+
+#[test]
+fn a_scenario_run_killed_at_random_moments_leaves_a_file_that_reads_and_replays() {
+    // Three moments from a fixed seed (a test must be repeatable), spread over the run.
+    let mut x: u64 = 0x2545_f491_4f6c_dd1d;
+    for i in 0..3 {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        let ms = 400 + x % 1600;
+        let rec = tmp(&format!("sigkill{i}.mcap"));
+        let scenario = asset("scenarios/manual_drive.toml");
+        let mut c = Command::new(EDAN)
+            .args(["sim", "run", scenario.to_str().unwrap(), "--record", rec.to_str().unwrap()])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(ms));
+        unsafe { libc::kill(c.id() as i32, libc::SIGKILL) };
+        c.wait().unwrap();
+        if !rec.exists() {
+            continue; // killed before the file was created
+        }
+        let o = edan(&["report", rec.to_str().unwrap(), "--json"]);
+        assert_eq!(o.status.code(), Some(0), "killed at {ms} ms: report: {}", text(&o));
+        let o = edan(&["replay", rec.to_str().unwrap(), "--verify"]);
+        let t = text(&o);
+        println!("killed at {ms} ms: {}", t.lines().last().unwrap_or(""));
+        assert_eq!(o.status.code(), Some(0), "killed at {ms} ms: replay: {t}");
+        assert!(t.contains("identical bit for bit"), "{t}");
+        std::fs::remove_file(&rec).ok();
+    }
+}
