@@ -32,9 +32,15 @@ pub fn daemon(
     pace: f64,
     max_ticks: Option<u64>,
     seed: Option<u64>,
+    faults: Option<PathBuf>,
 ) -> Result<ExitCode> {
     let path = config.unwrap_or_else(default_config_path);
     let mut cfg = EdanConfig::load(&path).map_err(|e| anyhow!("{e}"))?;
+    let faults = match &faults {
+        Some(f) if sim_process => return Err(anyhow!("--faults {}: only with the in-process simulator (--backend sim)", f.display())),
+        Some(f) => Some(edan_sim::faults::FaultFile::load(f, cfg.dt()).map_err(|e| anyhow!(e))?),
+        None => None,
+    };
     if let Some(ns) = namespace {
         if !valid_namespace(&ns) {
             return Err(anyhow!("--namespace {ns:?}: expected 1-32 characters of A-Z a-z 0-9 _ -"));
@@ -63,6 +69,7 @@ pub fn daemon(
         max_ticks,
         seed,
         sim_exe: std::env::current_exe().ok(),
+        faults,
     };
     let exit = daemon::run(opts, &STOP);
     let _ = edan_runtime::services::cleanup_namespace(&ns);
@@ -75,6 +82,12 @@ pub fn daemon(
         exit.stats.deadline_misses,
         exit.stats.record_drops
     );
+    if exit.backend_errors.0 > 0 {
+        eprintln!(
+            "  warning: the backend failed {} times (the robot was held safe); the last: {}",
+            exit.backend_errors.0, exit.backend_errors.1
+        );
+    }
     if exit.depth_images > 0 {
         eprintln!("  depth images published: {}", exit.depth_images);
     }

@@ -83,6 +83,10 @@ enum Cmd {
         /// Seed of the simulated world (default: the scene's).
         #[arg(long)]
         seed: Option<u64>,
+        /// Inject the simulated hardware faults of this file (`[[fault]]` tables as in
+        /// scenarios, times from the daemon's start; RELIABILITY.md).
+        #[arg(long)]
+        faults: Option<PathBuf>,
     },
     /// Show the daemon's mode, task, chair and hand, loop statistics and faults.
     #[command(after_help = "Examples:\n  edan status\n  edan status --json\n  edan status --watch")]
@@ -300,8 +304,19 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let res = match cli.cmd {
         Cmd::Model { urdf, q, json } => model::model_cmd(urdf, q, json).map(|_| ExitCode::SUCCESS),
-        Cmd::Daemon { config, namespace, backend, scene, record, lockstep: _, realtime, pace, max_ticks, seed } => {
-            daemon_cmd::daemon(config, namespace, matches!(backend, BackendArg::SimProcess), scene, record, realtime, pace, max_ticks, seed)
+        Cmd::Daemon { config, namespace, backend, scene, record, lockstep: _, realtime, pace, max_ticks, seed, faults } => {
+            daemon_cmd::daemon(
+                config,
+                namespace,
+                matches!(backend, BackendArg::SimProcess),
+                scene,
+                record,
+                realtime,
+                pace,
+                max_ticks,
+                seed,
+                faults,
+            )
         }
         Cmd::Status { ns, json, watch } => client::status(&ns.namespace, json, watch),
         Cmd::Mode { mode, ns, json } => {

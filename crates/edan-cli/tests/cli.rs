@@ -382,24 +382,29 @@ fn a_daemon_with_the_sim_process_backend_and_recovery_after_the_simulator_is_kil
     // (3 s of wall time: the handshakes make this run slower than real time on a loaded machine.)
     let x = d.status()["chair"]["pose"][0].as_f64().unwrap();
     assert!(x > 0.05, "the chair moved in the separate simulator: x = {x}");
-    // kill -9 the simulator process: the daemon reports it and stops, finishing its file.
+    // kill -9 the simulator process: the daemon's watchdog holds the robot safe (stale
+    // sensor stream) and stays up to say so; shutdown finishes its file.
     let sims = edan_runtime::services::alive(&d.ns, edan_runtime::services::SIM_NODE).unwrap();
     assert_eq!(sims.len(), 1, "the daemon started one simulator process");
     unsafe { libc::kill(sims[0] as i32, libc::SIGKILL) };
     let t0 = Instant::now();
-    let status = loop {
-        if let Some(s) = d.child.try_wait().unwrap() {
-            break s;
+    let fault = loop {
+        // (While the daemon waits out the simulator's timeout, 5 s, it publishes no state.)
+        let o = edan(&["status", "--json", "--namespace", &d.ns]);
+        let st: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap_or_default();
+        if let Some(f) = st["fault"].as_str() {
+            break f.to_string();
         }
-        assert!(t0.elapsed() < Duration::from_secs(20), "the daemon noticed the dead simulator");
-        std::thread::sleep(Duration::from_millis(50));
+        assert!(t0.elapsed() < Duration::from_secs(30), "the daemon noticed the dead simulator: {}", text(&o));
+        std::thread::sleep(Duration::from_millis(100));
     };
-    let mut err = String::new();
-    use std::io::Read;
-    d.child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
-    assert!(!status.success() && err.contains("simulator process on namespace"), "{err}");
+    assert!(fault.contains("sensor stream stale"), "{fault}");
+    assert_eq!(d.cmd(&["mode", "manual-base"]).status.code(), Some(4), "no motion while the fault is latched");
+    assert_eq!(d.cmd(&["shutdown"]).status.code(), Some(0));
+    let err = d.wait_exit();
+    assert!(err.contains("the backend failed") && err.contains("simulator process"), "{err}");
     let o = edan(&["replay", rec.to_str().unwrap(), "--verify"]);
-    assert_eq!(o.status.code(), Some(0), "the recording up to the simulator's death replays: {}", text(&o));
+    assert_eq!(o.status.code(), Some(0), "the recording, simulator death included, replays: {}", text(&o));
     // The next daemon on the namespace starts its own simulator again.
     let d2 = Daemon::start("sp", &["--backend", "sim-process"]);
     assert_eq!(d2.status()["mode"], "hold");
@@ -579,4 +584,62 @@ fn a_scenario_run_killed_at_random_moments_leaves_a_file_that_reads_and_replays(
         assert!(t.contains("identical bit for bit"), "{t}");
         std::fs::remove_file(&rec).ok();
     }
+}
+
+#[test]
+fn the_simulator_process_watchdog_holds_the_robot_safe_when_the_daemon_dies() {
+    let mut d = Daemon::start("wd", &["--backend", "sim-process"]);
+    assert_eq!(d.cmd(&["mode", "manual-base"]).status.code(), Some(0));
+    unsafe { libc::kill(d.child.id() as i32, libc::SIGKILL) };
+    d.child.wait().unwrap();
+    // The simulator process shares the daemon's stderr; it ends once it sees the daemon's
+    // node dead, closing the pipe.
+    let mut err = String::new();
+    use std::io::Read;
+    let mut pipe = d.child.stderr.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        let _ = pipe.read_to_string(&mut err);
+        err
+    });
+    let t0 = Instant::now();
+    while !reader.is_finished() {
+        assert!(t0.elapsed() < Duration::from_secs(30), "the simulator process outlived its daemon");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let err = reader.join().unwrap();
+    assert!(err.contains("watchdog:") && err.contains("chair inhibited, arm braked"), "{err}");
+}
+
+#[test]
+fn injected_slow_ticks_are_counted_and_sustained_overruns_latch_the_safe_state() {
+    // Wall clock; the simulated driver stalls 2 ms per read for 5 ticks at 1 s (a short burst:
+    // counted, no fault), then 3 ms per read for 300 ticks from 2.5 s (sustained: the daemon's
+    // overrun limit of 50 consecutive misses latches the safe state).
+    let faults = tmp("slow.toml");
+    std::fs::write(
+        &faults,
+        "[[fault]]\nkind = \"slow_tick\"\nat = 1.0\nuntil = 1.005\nvalue = 2.0\n[[fault]]\nkind = \"slow_tick\"\nat = 2.5\nuntil = 2.8\nvalue = 3.0\n",
+    )
+    .unwrap();
+    let d = Daemon::start("slow", &["--realtime", "--faults", faults.to_str().unwrap()]);
+    let wait_until = |t: f64| {
+        let t0 = Instant::now();
+        loop {
+            let st = d.status();
+            if st["time_s"].as_f64().unwrap_or(0.0) >= t || t0.elapsed() > Duration::from_secs(20) {
+                return st;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    };
+    let st = wait_until(1.8);
+    let misses = st["loop"]["deadline_misses"].as_u64().unwrap();
+    println!("after the burst: {misses} misses, fault {}", st["fault"]);
+    assert!(misses >= 5, "the stalled ticks were counted: {st}");
+    assert!(st["fault"].is_null(), "a short burst is no fault: {st}");
+    let st = wait_until(3.5);
+    println!("after the sustained stall: {} misses, fault {}", st["loop"]["deadline_misses"], st["fault"]);
+    assert!(st["fault"].as_str().is_some_and(|f| f.contains("overruns")), "{st}");
+    assert_eq!(st["mode"], "hold");
+    std::fs::remove_file(&faults).ok();
 }

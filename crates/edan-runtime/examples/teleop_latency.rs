@@ -30,6 +30,7 @@ fn main() {
         max_ticks: None,
         seed: None,
         sim_exe: None,
+        faults: None,
     };
     let d = std::thread::spawn(move || daemon::run(opts, &STOP));
     std::thread::sleep(Duration::from_millis(1500));

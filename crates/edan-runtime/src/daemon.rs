@@ -52,6 +52,8 @@ pub struct DaemonOptions {
     pub seed: Option<u64>,
     /// The `edan` executable, to start `edan sim serve` for the sim-process backend.
     pub sim_exe: Option<PathBuf>,
+    /// Faults injected into the in-process simulator (`--faults FILE`).
+    pub faults: Option<edan_sim::faults::Faults>,
 }
 
 /// A histogram of durations at 1 µs resolution up to 20 ms (allocated once, before the
@@ -125,6 +127,8 @@ pub struct DaemonExit {
     pub stats: LoopStats,
     /// Warnings (permissions for SCHED_FIFO or mlockall).
     pub warnings: Vec<String>,
+    /// Backend reads and writes that failed (the robot held safe meanwhile), and the last error.
+    pub backend_errors: (u64, String),
     /// Depth images published.
     pub depth_images: u64,
     /// Tick work durations (read to write).
@@ -228,7 +232,13 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
     )?
     .with_tasks(&cfg.task_specs);
     let backend: Box<dyn Backend> = match opts.backend {
-        BackendKind::Sim => Box::new(SimBackend::new(scene.clone(), seed)?),
+        BackendKind::Sim => {
+            let mut be = SimBackend::new(scene.clone(), seed)?;
+            if let Some(f) = &opts.faults {
+                be.robot.faults = f.clone();
+            }
+            Box::new(be)
+        }
         BackendKind::SimProcess => {
             if services::alive(&ns, services::SIM_NODE)?.is_empty() {
                 let exe = opts.sim_exe.clone().ok_or("no `edan` executable given to start the simulator process")?;
@@ -464,7 +474,8 @@ pub fn run(opts: DaemonOptions, stop: &AtomicBool) -> Result<DaemonExit, String>
         Some(r) => Some(r.finish()?),
         None => None,
     };
-    Ok(DaemonExit { ticks: k, reason, record, stats: ex.stats, warnings, depth_images, work: work_hist, wake: wake_hist })
+    let backend_errors = ex.backend_errors.clone();
+    Ok(DaemonExit { ticks: k, reason, record, stats: ex.stats, warnings, depth_images, work: work_hist, wake: wake_hist, backend_errors })
 }
 
 impl Executor {

@@ -36,6 +36,8 @@ pub struct Executor {
     pub reads_camera: bool,
     /// Images perception found no door in, and the last reason.
     pub perception_failures: (u64, String),
+    /// Backend reads and writes that failed, and the last error.
+    pub backend_errors: (u64, String),
     depth: Option<Box<DepthImage>>,
     door_next: Option<DoorDetection>,
 }
@@ -67,6 +69,7 @@ impl Executor {
             perception: PerceptionConfig::default(),
             reads_camera: true,
             perception_failures: (0, String::new()),
+            backend_errors: (0, String::new()),
             depth: Some(DepthImage::boxed()),
             door_next: None,
         }
@@ -106,7 +109,17 @@ impl Executor {
     pub fn tick(&mut self, events: &mut EventFrame, input: Option<&InputFrame>) -> Result<u64, String> {
         let t0 = std::time::Instant::now();
         let mut dev_input = InputFrame::default();
-        self.backend.read(&mut self.sensor, &mut dev_input)?;
+        if let Err(e) = self.backend.read(&mut self.sensor, &mut dev_input) {
+            // The backend went silent or broke: the controller runs on the last frame, whose
+            // stamps do not advance, so the supervisor latches `Stale(Sensors)` within
+            // `sensor_timeout_ticks` and commands the safe state; the daemon stays up.
+            self.backend_errors.0 += 1;
+            self.backend_errors.1 = e;
+            dev_input = InputFrame::default();
+            // The tick itself advances (the devices' own stamps do not).
+            let period_ns = (self.ctl.hw.dt * 1e9).round() as u64;
+            self.sensor.stamp = edan_hw::Stamp::at_tick(self.ctl.state.stamp.tick + 1, period_ns);
+        }
         self.input = match input {
             Some(i) => InputFrame { stamp: self.sensor.stamp, ..*i },
             None => dev_input,
@@ -117,7 +130,10 @@ impl Executor {
             DoorMsg::from_detection(self.sensor.stamp, &d)
         });
         self.command = *self.ctl.tick(&self.sensor, &self.input, events);
-        self.backend.write(&self.command)?;
+        if let Err(e) = self.backend.write(&self.command) {
+            self.backend_errors.0 += 1;
+            self.backend_errors.1 = e;
+        }
         let ns = t0.elapsed().as_nanos() as u64;
         let s = &mut self.stats;
         s.stamp = self.sensor.stamp;

@@ -404,6 +404,9 @@ pub fn run_with(
         Some(r) => Some(r.finish()?),
         None => None,
     };
+    if ex.backend_errors.0 > 0 {
+        return Err(format!("the simulator failed {} times during the run; the last: {}", ex.backend_errors.0, ex.backend_errors.1));
+    }
     let metrics = metrics.finish();
     let mut checks = Vec::new();
     for e in &sc.scenario.expect {

@@ -23,6 +23,8 @@ use std::time::{Duration, Instant};
 pub const DEVICE_INPUT: &str = "device_input";
 const TICK_SENSOR: &str = "tick_sensor";
 const TICK_COMMAND: &str = "tick_command";
+/// How long the simulator process waits for a command before its watchdog applies the safe one.
+const WATCHDOG: Duration = Duration::from_millis(200);
 /// Node name prefix of the side that drives the simulator (daemon or scenario runner).
 pub const CLIENT_PREFIX: &str = "edan-sim-client-";
 
@@ -108,6 +110,8 @@ pub struct SimProcessBackend {
     /// How long to wait for its first frame (the simulator process starting).
     pub startup_timeout: Duration,
     child: Option<std::process::Child>,
+    /// Why the simulator process is taken for dead (its reads fail at once from then on).
+    dead: Option<String>,
 }
 
 impl SimProcessBackend {
@@ -130,6 +134,7 @@ impl SimProcessBackend {
             timeout: Duration::from_secs(5),
             startup_timeout: Duration::from_secs(60),
             child,
+            dead: None,
         })
     }
 
@@ -171,17 +176,18 @@ impl Drop for SimProcessBackend {
 
 impl Backend for SimProcessBackend {
     fn read(&mut self, s: &mut SensorFrame, input: &mut InputFrame) -> Result<(), String> {
-        let ns = self.ns.clone();
-        let what = |e: String| format!("simulator process on namespace '{ns}': {e}");
-        let never = || false;
-        let nothing = || {};
-        // The first frame waits for the simulator to start (building its world takes a
-        // while on a loaded machine); later frames are due within `timeout`.
-        let t = if self.tick == 0 { self.startup_timeout } else { self.timeout };
-        *s = wait_tick(&self.sensor, &self.listener, self.tick, |f| f.stamp.tick, t, &never, &nothing).map_err(what)?;
-        *input = wait_tick(&self.input, &self.listener, self.tick, |f| f.stamp.tick, t, &never, &nothing).map_err(what)?;
-        self.truth = Some(wait_tick(&self.truth_sub, &self.listener, self.tick, |f| f.stamp.tick, t, &never, &nothing).map_err(what)?);
-        Ok(())
+        if let Some(why) = &self.dead {
+            return Err(why.clone());
+        }
+        let r = self.read_tick(s, input);
+        if let Err(e) = &r {
+            // Gone for good (its node is dead), or only late?
+            let alive = services::alive(&self.ns, services::SIM_NODE).map(|v| !v.is_empty()).unwrap_or(false);
+            if !alive {
+                self.dead = Some(format!("{e} (the simulator process is gone)"));
+            }
+        }
+        r
     }
 
     fn write(&mut self, cmd: &CommandFrame) -> Result<(), String> {
@@ -196,6 +202,22 @@ impl Backend for SimProcessBackend {
 
     fn ground_truth(&self) -> Option<GroundTruthMsg> {
         self.truth
+    }
+}
+
+impl SimProcessBackend {
+    fn read_tick(&mut self, s: &mut SensorFrame, input: &mut InputFrame) -> Result<(), String> {
+        let ns = self.ns.clone();
+        let what = |e: String| format!("simulator process on namespace '{ns}': {e}");
+        let never = || false;
+        let nothing = || {};
+        // The first frame waits for the simulator to start (building its world takes a
+        // while on a loaded machine); later frames are due within `timeout`.
+        let t = if self.tick == 0 { self.startup_timeout } else { self.timeout };
+        *s = wait_tick(&self.sensor, &self.listener, self.tick, |f| f.stamp.tick, t, &never, &nothing).map_err(what)?;
+        *input = wait_tick(&self.input, &self.listener, self.tick, |f| f.stamp.tick, t, &never, &nothing).map_err(what)?;
+        self.truth = Some(wait_tick(&self.truth_sub, &self.listener, self.tick, |f| f.stamp.tick, t, &never, &nothing).map_err(what)?);
+        Ok(())
     }
 }
 
@@ -214,6 +236,7 @@ pub fn serve(ns: &str, scene: Scene, seed: u64, scenario: Option<&LoadedScenario
     let command = services::subscriber::<CommandFrame>(&node, ns, topic::COMMAND)?;
     let (notifier, listener) = event_ports(&node, ns, TICK_SENSOR, TICK_COMMAND)?;
     let dt = scene.sim.dt;
+    let scene_neutral = scene.analog_port.reference_volts;
     let mut be: Box<dyn Backend> = match scenario {
         Some(sc) => Box::new(SimBackend { robot: sc.sim_backend(seed)?.robot, hand_force: [0.0; 3] }),
         None => Box::new(SimBackend::new(scene, seed)?),
@@ -222,7 +245,11 @@ pub fn serve(ns: &str, scene: Scene, seed: u64, scenario: Option<&LoadedScenario
     let mut step_i = 0;
     let (mut s, mut i) = (SensorFrame::default(), InputFrame::default());
     let mut k = 0u64;
+    let mut last_cmd = CommandFrame::default();
+    let neutral = scene_neutral;
     let mut last_daemon_check = Instant::now();
+    // SAFETY: getppid has no preconditions.
+    let parent = unsafe { libc::getppid() };
     let mut daemon_seen = false;
     loop {
         if let Some(sc) = scenario {
@@ -238,6 +265,12 @@ pub fn serve(ns: &str, scene: Scene, seed: u64, scenario: Option<&LoadedScenario
         // Wait for the command of tick k; give up when the daemon is gone.
         let give_up = || {
             if stop.load(Ordering::Relaxed) {
+                return true;
+            }
+            // Started by a daemon that has died (even by SIGKILL, which leaves its iceoryx2
+            // node to be found dead later): the parent changed.
+            // SAFETY: getppid has no preconditions.
+            if unsafe { libc::getppid() } != parent {
                 return true;
             }
             if last_daemon_check.elapsed() > Duration::from_millis(300) {
@@ -261,9 +294,41 @@ pub fn serve(ns: &str, scene: Scene, seed: u64, scenario: Option<&LoadedScenario
                 let _ = notifier.notify();
             }
         };
-        match wait_tick(&command, &listener, k, |c| c.stamp.tick, Duration::from_secs(3600), &|| (give_up.borrow_mut())(), &resend) {
-            Ok(c) => be.write(&c)?,
-            Err(_) => return Ok(k),
+        // The backend's watchdog: no command for WATCHDOG, the devices get the safe command
+        // (analog neutral, inhibit, arm braked), as a real driver's would. In lockstep the
+        // world does not advance meanwhile, and the next command overwrites all of it, so a
+        // daemon that is only slow changes nothing.
+        let waiting = Instant::now();
+        let tripped = std::cell::Cell::new(false);
+        let be_cell = std::cell::RefCell::new(&mut be);
+        let safe_state = |why: &str| {
+            if !tripped.get() {
+                tripped.set(true);
+                let mut safe = last_cmd;
+                safe.stamp = s.stamp;
+                safe.analog.volts = [neutral; 2];
+                safe.analog.inhibit = 1;
+                safe.arm.tau = [0.0; 8];
+                safe.arm.brake = 1;
+                let _ = be_cell.borrow_mut().write(&safe);
+                eprintln!("edan sim serve: watchdog: {why} (tick {k}): chair inhibited, arm braked");
+            }
+        };
+        let idle = || {
+            resend();
+            if waiting.elapsed() > WATCHDOG {
+                safe_state(&format!("no command within {} ms", WATCHDOG.as_millis()));
+            }
+        };
+        match wait_tick(&command, &listener, k, |c| c.stamp.tick, Duration::from_secs(3600), &|| (give_up.borrow_mut())(), &idle) {
+            Ok(c) => {
+                be_cell.borrow_mut().write(&c)?;
+                last_cmd = c;
+            }
+            Err(_) => {
+                safe_state("the daemon is gone");
+                return Ok(k);
+            }
         }
         be.step();
         k += 1;

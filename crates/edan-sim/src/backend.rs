@@ -154,6 +154,9 @@ impl WheelEncoders for SimRobot {
         if self.stopped() {
             return Ok(self.last.encoders);
         }
+        if let Some(f) = self.faults.active(FaultKind::SlowTick, 0, self.tick()) {
+            std::thread::sleep(std::time::Duration::from_secs_f64(f.value.unwrap_or(3.0) * 1e-3));
+        }
         let a = [self.sim.joint(self.sim.map.wheels[0]).0, self.sim.joint(self.sim.map.wheels[1]).0];
         let mut counts = [angle_to_counts(a[0], &cfg, 0), angle_to_counts(a[1], &cfg, 1)];
         let k = self.tick();

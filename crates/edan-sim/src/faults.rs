@@ -33,11 +33,14 @@ pub enum FaultKind {
     GraspLost,
     /// The sensor stream stops: every device keeps delivering its last frame (a hung driver).
     SensorStop,
+    /// Each read of the sensors stalls for `value` ms (default 3): a driver or bus that is
+    /// late, for the deadline tests of wall-clock mode.
+    SlowTick,
 }
 
 impl FaultKind {
     /// Every kind with its scenario name.
-    pub const ALL: [(FaultKind, &'static str); 12] = [
+    pub const ALL: [(FaultKind, &'static str); 13] = [
         (FaultKind::EncoderStuck, "encoder_stuck"),
         (FaultKind::EncoderJump, "encoder_jump"),
         (FaultKind::TorqueSpike, "torque_spike"),
@@ -50,6 +53,7 @@ impl FaultKind {
         (FaultKind::DoorJam, "door_jam"),
         (FaultKind::GraspLost, "grasp_lost"),
         (FaultKind::SensorStop, "sensor_stop"),
+        (FaultKind::SlowTick, "slow_tick"),
     ];
 
     /// The scenario name.
@@ -107,6 +111,7 @@ impl FaultSpec {
                 FaultKind::WheelSlip => v.is_finite() && (0.0..=1.0).contains(&v),
                 FaultKind::DoorJam => v.is_finite() && v >= 0.0 && v <= 1e5,
                 FaultKind::EncoderJump | FaultKind::TorqueSpike => v.is_finite() && v.abs() <= 1e9,
+                FaultKind::SlowTick => v.is_finite() && (0.0..=1000.0).contains(&v),
                 _ => false,
             };
             if !ok {
@@ -119,6 +124,25 @@ impl FaultSpec {
     /// The tick range [start, end) at control period `dt`.
     pub fn ticks(&self, dt: f64) -> (u64, u64) {
         ((self.at / dt).round() as u64, self.until.map_or(u64::MAX, |u| (u / dt).round() as u64))
+    }
+}
+
+/// A file of faults alone (`edan daemon --faults FILE`): `[[fault]]` tables.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FaultFile {
+    /// The faults.
+    #[serde(default)]
+    pub fault: Vec<FaultSpec>,
+}
+
+impl FaultFile {
+    /// Read and check a fault file; errors name the file and `fault[i].<field>`.
+    pub fn load(path: &std::path::Path, dt: f64) -> Result<Faults, String> {
+        let p = path.display();
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{p}: {e}"))?;
+        let f: FaultFile = toml::from_str(&text).map_err(|e| format!("{p}: {e}"))?;
+        Faults::new(&f.fault, dt).map_err(|e| format!("{p}: {e}"))
     }
 }
 
