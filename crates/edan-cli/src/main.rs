@@ -209,6 +209,20 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
+    /// A long lockstep run of mixed modes and tasks; memory, tick work and recorder drops
+    /// per simulated minute (RELIABILITY.md).
+    #[command(after_help = "Examples:\n  edan soak --minutes 60 --record soak.mcap\n  edan soak --minutes 2 --json")]
+    Soak {
+        /// Simulated minutes (1-60).
+        #[arg(long, default_value_t = 60)]
+        minutes: u64,
+        /// Record every channel to this MCAP file.
+        #[arg(long)]
+        record: Option<PathBuf>,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+    },
     /// Feed a recording's sensor frames, inputs and events through the same controller;
     /// with --verify, compare every recorded command and state bit for bit.
     #[command(after_help = "Examples:\n  edan replay run.mcap --verify")]
@@ -362,6 +376,7 @@ fn main() -> ExitCode {
         Cmd::Sim(SimCmd::Serve { ns, scene, seed, scenario }) => daemon_cmd::serve(&ns.namespace, scene, seed, scenario),
         Cmd::Demo { scenario, seed, record, json } => offline::demo(scenario, seed, record, json),
         Cmd::Sweep { scenario, runs, seed, jobs, json } => offline::sweep(scenario, runs, seed, jobs, json),
+        Cmd::Soak { minutes, record, json } => offline::soak(minutes, record, json),
         Cmd::Replay { file, verify, json } => offline::replay(&file, verify, json),
         Cmd::Report { file, json } => offline::report(&file, json),
         Cmd::Completions { shell } => {

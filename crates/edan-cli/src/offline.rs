@@ -329,3 +329,54 @@ pub fn report(path: &Path, as_json: bool) -> Result<ExitCode> {
     }
     Ok(ExitCode::SUCCESS)
 }
+
+/// `edan soak`: the table per simulated minute and whether it stayed flat.
+pub fn soak(minutes: u64, record: Option<PathBuf>, as_json: bool) -> Result<ExitCode> {
+    let tty = std::io::stderr().is_terminal();
+    let t0 = std::time::Instant::now();
+    let (rows, out) = edan_runtime::soak::run(minutes, None, record.as_deref(), &mut |f| {
+        if tty {
+            eprint!("\rsoak: {:5.1} %", 100.0 * f);
+            let _ = std::io::stderr().flush();
+        }
+    })
+    .map_err(|e| anyhow!(e))?;
+    if tty {
+        eprintln!();
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let first = rows.first().cloned().unwrap_or_default();
+    let last = rows.last().cloned().unwrap_or_default();
+    let drops = last.record_drops;
+    let faults = rows.iter().filter(|r| r.fault != 0).count();
+    let recorded = out.record.as_ref().map(|r| (r.ticks, r.messages.values().sum::<u64>()));
+    if as_json {
+        let v = json!({
+            "minutes": minutes, "wall_s": wall, "passed": out.passed,
+            "rows": rows.iter().map(|r| json!({"minute": r.minute, "rss_mib": r.rss_mib, "tick_mean_us": r.tick_mean_us,
+                "tick_max_us": r.tick_max_us, "ticks": r.ticks, "record_drops": r.record_drops, "fault": r.fault})).collect::<Vec<_>>(),
+            "recorded_ticks": recorded.map(|r| r.0), "recorded_messages": recorded.map(|r| r.1),
+        });
+        println!("{v}");
+    } else {
+        println!("minute  RSS MiB  tick mean µs  tick max µs  ticks  record drops  fault");
+        for r in &rows {
+            println!(
+                "{:6}  {:7.1}  {:12.2}  {:11.1}  {:5}  {:12}  {:5}",
+                r.minute, r.rss_mib, r.tick_mean_us, r.tick_max_us, r.ticks, r.record_drops, r.fault
+            );
+        }
+        println!(
+            "{minutes} simulated minutes in {wall:.0} s ({:.1}x real time); RSS {:.1} -> {:.1} MiB; mean tick {:.2} -> {:.2} µs; record drops {drops}; minutes with a fault {faults}",
+            minutes as f64 * 60.0 / wall,
+            first.rss_mib,
+            last.rss_mib,
+            first.tick_mean_us,
+            last.tick_mean_us
+        );
+        if let Some((t, m)) = recorded {
+            println!("recorded {t} ticks, {m} messages");
+        }
+    }
+    Ok(if out.passed && drops == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}

@@ -643,3 +643,25 @@ fn injected_slow_ticks_are_counted_and_sustained_overruns_latch_the_safe_state()
     assert_eq!(st["mode"], "hold");
     std::fs::remove_file(&faults).ok();
 }
+
+#[test]
+fn out_of_range_cli_arguments_are_refused_naming_the_argument() {
+    for (args, needle) in [
+        (vec!["daemon", "--pace", "-1"], "--pace"),
+        (vec!["daemon", "--pace", "nan"], "--pace"),
+        (vec!["daemon", "--namespace", "../../etc"], "--namespace"),
+        (vec!["sweep", "--runs", "0"], "--runs"),
+        (vec!["soak", "--minutes", "0"], "--minutes"),
+        (vec!["soak", "--minutes", "99999999999999999999999"], "minutes"),
+        (vec!["mode", "warp-drive"], "warp-drive"),
+        (vec!["sim", "run", "/nonexistent.toml"], "/nonexistent.toml"),
+        (vec!["daemon", "--faults", "/nonexistent-faults.toml"], "/nonexistent-faults.toml"),
+        (vec!["replay", "/nonexistent.mcap"], "/nonexistent.mcap"),
+    ] {
+        let o = edan(&args);
+        let t = text(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {t}");
+        assert!(t.contains(needle), "{args:?} names {needle}: {t}");
+        assert!(!t.contains("panicked"), "{args:?}: {t}");
+    }
+}

@@ -18,6 +18,7 @@ pub mod replay;
 pub mod scenario;
 pub mod services;
 pub mod sim_process;
+pub mod soak;
 pub mod sweep;
 pub mod viz;
 

@@ -334,6 +334,18 @@ pub fn run_with(
     at: &SimLocation,
     progress: &mut dyn FnMut(f64),
 ) -> Result<RunOutcome, String> {
+    run_observed(sc, seed, record, at, progress, &mut |_, _| {})
+}
+
+/// [`run_with`], calling `observe(tick, executor)` after every tick (the soak's probes).
+pub fn run_observed(
+    sc: &LoadedScenario,
+    seed: Option<u64>,
+    record: Option<&Path>,
+    at: &SimLocation,
+    progress: &mut dyn FnMut(f64),
+    observe: &mut dyn FnMut(u64, &Executor),
+) -> Result<RunOutcome, String> {
     let t0 = std::time::Instant::now();
     let seed = sc.seed(seed);
     let cfg = &sc.config;
@@ -387,6 +399,7 @@ pub fn run_with(
             next_event += 1;
         }
         ex.tick(&mut events, None)?;
+        observe(k, &ex);
         metrics.update(&ex.ctl.state, ex.last.truth.as_ref(), dt);
         let st = &ex.ctl.state;
         if (st.task, st.task_state) != last_phase {

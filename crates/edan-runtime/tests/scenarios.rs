@@ -231,3 +231,18 @@ max = 0
     assert!(out.metrics["chair_path_m"] < 0.01 && out.metrics["fault"] == 0.0);
     assert!(out.passed);
 }
+
+#[test]
+fn a_one_minute_soak_cycles_every_mode_without_faults_or_drops() {
+    // The hour-long soak is `edan soak --minutes 60` (RELIABILITY.md); one cycle here.
+    let rec = tmp("soak.mcap");
+    let (rows, out) = edan_runtime::soak::run(1, None, Some(&rec), &mut |_| {}).unwrap();
+    assert_eq!(rows.len(), 1);
+    assert_eq!((rows[0].ticks, rows[0].record_drops, rows[0].fault), (60_000, 0, 0));
+    assert!(out.passed && out.record.as_ref().unwrap().ticks == 60_000);
+    let r = replay::read(&rec).unwrap();
+    let modes: std::collections::BTreeSet<u8> = r.state.iter().map(|s| s.mode).collect();
+    assert_eq!(modes.len(), 6, "hold, manual-arm, manual-base, whole-body, following, task: {modes:?}");
+    assert!(r.state.iter().any(|s| s.estop == 1) && r.state.last().unwrap().estop == 0);
+    std::fs::remove_file(&rec).ok();
+}
