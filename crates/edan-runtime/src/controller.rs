@@ -371,7 +371,17 @@ impl Controller {
         let dt = self.hw.dt;
         // 1. Estimation: wheel angles → odometry (6) and velocity; arm kinematics.
         let phi = self.dec.update(s.encoders.counts);
-        self.odo.update(phi[0], phi[1], dt); // the first call latches the angles
+        // An implausible jump (a failing encoder; the supervisor latches it below) is not
+        // integrated: the casters' sub-stepped integration of a huge path would take
+        // milliseconds (found by the controller's fuzz target).
+        let rate_max = self.cfg.supervisor.wheel_rate_max;
+        let jump = self.wheels_prev.is_some_and(|(p0, _)| (0..2).any(|w| ((phi[w] - p0[w]) / dt).abs() > rate_max));
+        if jump {
+            self.odo.qb[5] = phi[0];
+            self.odo.qb[6] = phi[1];
+        } else {
+            self.odo.update(phi[0], phi[1], dt); // the first call latches the angles
+        }
         let eta = self.est.update(phi, dt);
         // The devices' own stamps (a hung driver repeats its last frame under a new frame stamp).
         let fresh = self.sup.check_fresh(tick, s.encoders.stamp.tick.min(s.arm.stamp.tick));

@@ -170,3 +170,65 @@ fn deep_nesting_and_huge_files_are_errors() {
     assert!(replay::read_bytes(b"PK\x03\x04 zip", "z.mcap").unwrap_err().contains("not an MCAP file"));
     let _ = replay::read_bytes(&recording()[..8], "magic.mcap");
 }
+
+/// A sensor value: usually plausible, sometimes hostile.
+fn value(plausible: f64) -> impl Strategy<Value = f64> {
+    prop_oneof![
+        8 => -plausible..plausible,
+        1 => prop::sample::select(vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e308, -1e308, 0.0, 1e-320]),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 1000, failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// The fuzz target of the controller: sequences of sensor frames and 3D inputs with
+    /// hostile values (NaN, ±inf, huge, jumping encoders, random modes and events) never make
+    /// it panic, and no non-finite value or out-of-limit torque reaches an actuator.
+    #[test]
+    fn hostile_sensor_streams_never_reach_the_actuators(
+        frames in prop::collection::vec((prop::collection::vec(value(3.0), 24), prop::collection::vec(value(1.5), 3), any::<[u32; 2]>(), any::<u8>(), 0u8..12), 20..120)
+    ) {
+        use edan_runtime::controller::{Controller, HardwareInfo};
+        use edan_runtime::messages::*;
+        static SC: OnceLock<LoadedScenario> = OnceLock::new();
+        let sc = SC.get_or_init(|| LoadedScenario::load(asset("scenarios/manual_drive.toml")).unwrap());
+        let cfg = &sc.config;
+        let mut ctl = Controller::new(scenario::arm_model(&sc.scene).unwrap(), cfg.control, HardwareInfo::from_scene(&sc.scene), cfg.daemon.head_switch_debounce_ticks)
+            .unwrap()
+            .with_tasks(&cfg.task_specs);
+        let limits = cfg.control.supervisor.tau_max;
+        for (k, (arm, axes, counts, level, ev)) in frames.into_iter().enumerate() {
+            let stamp = edan_hw::Stamp::at_tick(k as u64, 1_000_000);
+            let mut s = edan_hw::SensorFrame { stamp, ..Default::default() };
+            s.encoders.stamp = stamp;
+            s.encoders.counts = counts;
+            s.arm.stamp = stamp;
+            s.arm.q.copy_from_slice(&arm[..8]);
+            s.arm.dq.copy_from_slice(&arm[8..16]);
+            s.arm.tau_sensed.copy_from_slice(&arm[16..24]);
+            s.head_switch.level = level & 1;
+            s.hand.state = level >> 6;
+            let input = edan_hw::InputFrame { stamp, axes: [axes[0], axes[1], axes[2]], valid: 1, ..Default::default() };
+            let mut events = EventFrame::default();
+            let e = match ev {
+                0 => Some(Event::new(EventKind::SetMode, Mode::ManualBase as u8)),
+                1 => Some(Event::new(EventKind::SetMode, Mode::WholeBody as u8)),
+                2 => Some(Event::new(EventKind::SetMode, Mode::Following as u8)),
+                3 => Some(Event::new(EventKind::TaskStart, 1)),
+                4 => Some(Event::new(EventKind::Reset, 0)),
+                5 => Some(Event::new(EventKind::SetMode, Mode::ManualArm as u8)),
+                _ => None,
+            };
+            if let Some(e) = e {
+                if ctl.validate(&e).is_ok() {
+                    events.push(e);
+                }
+            }
+            let c = *ctl.tick(&s, &input, &events);
+            prop_assert!(c.arm.tau.iter().all(|t| t.is_finite()), "tick {k}: torque {:?}", c.arm.tau);
+            prop_assert!(c.arm.tau.iter().zip(&limits).all(|(t, l)| t.abs() <= *l), "tick {k}: beyond a joint limit");
+            prop_assert!(c.analog.volts.iter().all(|v| v.is_finite()), "tick {k}: volts {:?}", c.analog.volts);
+        }
+    }
+}
