@@ -326,7 +326,8 @@ mod tests {
         assert_eq!(std::mem::size_of::<Stamp>(), 16);
         assert_eq!(std::mem::size_of::<ArmState>(), 16 + 3 * 64 + 8);
         assert_eq!(std::mem::size_of::<SensorFrame>(), 16 + 24 + 216 + 24 + 24);
-        assert_eq!(std::mem::size_of::<CommandFrame>(), 16 + 80 + 32 + 24);
+        // Arm: torques + brake flag; analog: volts + inhibit line; hand.
+        assert_eq!(std::mem::size_of::<CommandFrame>(), 16 + 88 + 40 + 24);
         assert_eq!(std::mem::size_of::<DepthImage>(), 16 + 8 + 32 + 128 + 4 * DEPTH_MAX_PIXELS);
     }
 
