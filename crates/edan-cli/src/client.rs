@@ -393,8 +393,15 @@ mod fuzz {
     use super::*;
     use proptest::prelude::*;
 
+    /// The fuzz budget: `n` cases in the test suite, times `EDAN_FUZZ_SCALE` for a longer campaign
+    /// (RELIABILITY.md).
+    fn budget(n: u32) -> u32 {
+        let scale: u32 = std::env::var("EDAN_FUZZ_SCALE").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
+        n.saturating_mul(scale.max(1))
+    }
+
     proptest! {
-        #![proptest_config(ProptestConfig { cases: 20_000, failure_persistence: None, ..ProptestConfig::default() })]
+        #![proptest_config(ProptestConfig { cases: budget(20_000), failure_persistence: None, ..ProptestConfig::default() })]
 
         /// The fuzz target of the teleop line parser: any line gives a command or an error;
         /// accepted axes are always finite and within [-1, 1].

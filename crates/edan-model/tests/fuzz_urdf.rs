@@ -63,8 +63,15 @@ fn apply(text: &str, ms: &[Mutation]) -> String {
     String::from_utf8_lossy(&b).into_owned()
 }
 
+/// The fuzz budget: `n` cases in the test suite, times `EDAN_FUZZ_SCALE` for a longer campaign
+/// (RELIABILITY.md).
+fn budget(n: u32) -> u32 {
+    let scale: u32 = std::env::var("EDAN_FUZZ_SCALE").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
+    n.saturating_mul(scale.max(1))
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 3000, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: budget(3000), failure_persistence: None, ..ProptestConfig::default() })]
 
     #[test]
     fn mutated_urdf_never_panics(ms in prop::collection::vec(mutation(), 1..6)) {

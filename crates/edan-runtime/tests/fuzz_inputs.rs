@@ -111,8 +111,15 @@ fn recording() -> &'static [u8] {
     })
 }
 
+/// The fuzz budget: `n` cases in the test suite, times `EDAN_FUZZ_SCALE` for a longer campaign
+/// (RELIABILITY.md).
+fn budget(n: u32) -> u32 {
+    let scale: u32 = std::env::var("EDAN_FUZZ_SCALE").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
+    n.saturating_mul(scale.max(1))
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 4000, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: budget(4000), failure_persistence: None, ..ProptestConfig::default() })]
 
     #[test]
     fn hostile_config_files_are_errors_not_panics(es in prop::collection::vec(edit(), 1..5)) {
@@ -136,7 +143,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 2000, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: budget(2000), failure_persistence: None, ..ProptestConfig::default() })]
 
     /// Damaged recordings: cut anywhere, bytes flipped anywhere. Reading gives an error or the
     /// messages before the damage; what it gives replays and reports without a panic.
@@ -180,7 +187,7 @@ fn value(plausible: f64) -> impl Strategy<Value = f64> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 1000, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: budget(1000), failure_persistence: None, ..ProptestConfig::default() })]
 
     /// The fuzz target of the controller: sequences of sensor frames and 3D inputs with
     /// hostile values (NaN, ±inf, huge, jumping encoders, random modes and events) never make
