@@ -34,7 +34,7 @@ fn bench(c: &mut Criterion) {
         wheel_rate_max: 20.0,
         moving_command: 0.3,
         encoder_stuck_ticks: 300,
-        tracking_band: [0.25, 0.6],
+        tracking_band: [0.25, 0.8],
         tracking_ticks: 700,
         sensor_timeout_ticks: 5,
     });

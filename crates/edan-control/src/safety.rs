@@ -263,6 +263,7 @@ pub struct Supervisor {
     pub fault_tick: u64,
     stuck: [u64; 2],
     off_track: u64,
+    off_err: [f64; 2],
     stale: u64,
     last_sensor_tick: Option<u64>,
 }
@@ -270,7 +271,7 @@ pub struct Supervisor {
 impl Supervisor {
     /// A supervisor with no fault.
     pub fn new(cfg: SupervisorConfig) -> Self {
-        Supervisor { cfg, fault: None, fault_tick: 0, stuck: [0; 2], off_track: 0, stale: 0, last_sensor_tick: None }
+        Supervisor { cfg, fault: None, fault_tick: 0, stuck: [0; 2], off_track: 0, off_err: [0.0; 2], stale: 0, last_sensor_tick: None }
     }
 
     fn latch(&mut self, r: FaultReason, tick: u64) {
@@ -345,8 +346,19 @@ impl Supervisor {
                 self.latch(FaultReason::Stale(Source::Encoders), tick);
             }
         }
-        let off = (0..2).any(|k| (p.eta[k] - p.eta_cmd_prev[k]).abs() > c.tracking_band[k]);
-        self.off_track = if off { self.off_track + 1 } else { 0 };
+        // Off the band and not converging: a chair braking or accelerating toward its command
+        // on the power module's ramps closes the error steadily (the count restarts each time
+        // it has shrunk by a fifth of the band); a stuck output or a blocked chair does not.
+        let err = [(p.eta[0] - p.eta_cmd_prev[0]).abs(), (p.eta[1] - p.eta_cmd_prev[1]).abs()];
+        let off = (0..2).any(|k| err[k] > c.tracking_band[k]);
+        if !off {
+            self.off_track = 0;
+        } else if self.off_track == 0 || (0..2).any(|k| err[k] < self.off_err[k] - 0.2 * c.tracking_band[k]) {
+            self.off_track = 1;
+            self.off_err = err;
+        } else {
+            self.off_track += 1;
+        }
         if self.off_track > c.tracking_ticks {
             self.latch(FaultReason::Tracking, tick);
         }

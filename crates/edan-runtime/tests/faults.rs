@@ -183,3 +183,20 @@ fn a_jammed_door_bounds_the_hand_force() {
     assert_eq!(m(&o, "max_frame_contact_force_n"), 0.0);
     assert_eq!(m(&o, "fault"), 0.0);
 }
+
+#[test]
+fn braking_from_full_speed_and_turning_in_place_are_no_tracking_faults() {
+    // Full forward, then an emergency stop: the chair brakes on its ramp (≈ 0.8 s above the
+    // band), converging all the way: no fault besides the stop itself.
+    let o = drive("[[script]]\nat = 0.6\naxes = [1.0, 0.0, 0.0]\n[[script]]\nat = 4.0\nevent = \"estop\"\n", 6.0);
+    show("full-speed estop", &o);
+    assert_eq!(m(&o, "fault"), 0.0);
+    assert!(m(&o, "final_speed") < 0.02);
+    // Full turn in place, then let go.
+    let o = drive(
+        "[[script]]\nat = 0.6\naxes = [0.0, 1.0, 0.0]\n[[script]]\nat = 4.0\naxes = [0.0, -1.0, 0.0]\n[[script]]\nat = 7.0\naxes = [0.0, 0.0, 0.0]\n",
+        9.0,
+    );
+    show("turn in place", &o);
+    assert_eq!(m(&o, "fault"), 0.0);
+}
