@@ -194,7 +194,7 @@ proptest! {
     /// it panic, and no non-finite value or out-of-limit torque reaches an actuator.
     #[test]
     fn hostile_sensor_streams_never_reach_the_actuators(
-        frames in prop::collection::vec((prop::collection::vec(value(3.0), 24), prop::collection::vec(value(1.5), 3), any::<[u32; 2]>(), any::<u8>(), 0u8..12), 20..120)
+        frames in prop::collection::vec((prop::collection::vec(value(3.0), 24), prop::collection::vec(value(1.5), 3), any::<[u32; 2]>(), any::<u8>(), (0u8..14, any::<u8>(), any::<u8>())), 20..120)
     ) {
         use edan_runtime::controller::{Controller, HardwareInfo};
         use edan_runtime::messages::*;
@@ -218,6 +218,7 @@ proptest! {
             s.hand.state = level >> 6;
             let input = edan_hw::InputFrame { stamp, axes: [axes[0], axes[1], axes[2]], valid: 1, ..Default::default() };
             let mut events = EventFrame::default();
+            let (ev, raw_kind, raw_arg) = ev;
             let e = match ev {
                 0 => Some(Event::new(EventKind::SetMode, Mode::ManualBase as u8)),
                 1 => Some(Event::new(EventKind::SetMode, Mode::WholeBody as u8)),
@@ -225,10 +226,13 @@ proptest! {
                 3 => Some(Event::new(EventKind::TaskStart, 1)),
                 4 => Some(Event::new(EventKind::Reset, 0)),
                 5 => Some(Event::new(EventKind::SetMode, Mode::ManualArm as u8)),
+                // Any code and argument, as a buggy client could send them.
+                12 | 13 => Some(Event { kind: raw_kind, arg: raw_arg, reserved: [0; 6] }),
                 _ => None,
             };
             if let Some(e) = e {
-                if ctl.validate(&e).is_ok() {
+                // Raw events go in unchecked, as from a damaged recording: the controller checks again.
+                if ev >= 12 || ctl.validate(&e).is_ok() {
                     events.push(e);
                 }
             }
