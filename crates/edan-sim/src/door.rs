@@ -197,8 +197,10 @@ impl Door {
         // Preload `handle_spring` plus `handle_spring_rate` per radian of travel.
         let t_spring = -(self.cfg.handle_spring + self.cfg.handle_spring_rate * lever.max(0.0));
         // Closer: strongest near closed.
+        // With its hydraulic damping (about the vertical, against the leaf's swing).
         let closer = if self.cfg.closer_torque > 0.0 && angle > 0.0 {
             -self.cfg.closer_torque * (1.0 - 0.5 * (angle / self.cfg.max_angle).min(1.0)) * self.cfg.opening_sign
+                - self.cfg.closer_damping * world.bodies[self.leaf].angvel().z
         } else {
             0.0
         };

@@ -202,6 +202,10 @@ pub struct WallConfig {
     pub yaw: f64,
 }
 
+fn default_closer_damping() -> f64 {
+    30.0
+}
+
 /// The door: a leaf on a hinge with friction, a lever handle with a return spring, a latch,
 /// an optional closer.
 #[derive(Clone, Debug, Deserialize)]
@@ -227,6 +231,10 @@ pub struct DoorConfig {
     pub hinge_friction: f64,
     /// Closer torque near closed, N·m (0 = none; 10–25 typical).
     pub closer_torque: f64,
+    /// The closer's hydraulic damping, N·m·s/rad (a real closer takes seconds to close:
+    /// 30 closes a 90° door in about 4 s at 15 N·m). Acts only with a closer.
+    #[serde(default = "default_closer_damping")]
+    pub closer_damping: f64,
     /// Handle height above the floor, m.
     pub handle_height: f64,
     /// Handle distance from the leaf's free edge, m.
@@ -420,6 +428,7 @@ impl Scene {
             }
             nonneg("door.hinge_friction", d.hinge_friction)?;
             nonneg("door.closer_torque", d.closer_torque)?;
+            nonneg("door.closer_damping", d.closer_damping)?;
             nonneg("door.handle_spring", d.handle_spring)?;
             nonneg("door.handle_spring_rate", d.handle_spring_rate)?;
             pos("door.handle_mass", d.handle_mass)?;

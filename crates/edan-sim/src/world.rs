@@ -307,6 +307,11 @@ impl SimWorld {
         self.robot.reset_forces(&mut self.world);
         self.robot.apply_joint_torques(&mut self.world, &self.tau_all);
         self.tyres.apply(&mut self.world, &self.robot, &self.map, wheel_tau, dt);
+        // The door's own torques first (they persist on its bodies from step to step), so that
+        // an external force on a door body this step is taken back without taking them too.
+        if let Some(d) = &mut self.door {
+            d.pre_step(&mut self.world);
+        }
         // External forces act for this step only: remember what the bodies carried before
         // and restore it after the step (non-robot bodies are not reset every step).
         let mut saved = Vec::with_capacity(self.external_forces.len());
@@ -315,9 +320,6 @@ impl SimWorld {
                 saved.push((*b, body.user_force(), body.user_torque()));
                 body.add_force_at_point(*f, *p, true);
             }
-        }
-        if let Some(d) = &mut self.door {
-            d.pre_step(&mut self.world);
         }
         self.world.step();
         for (b, f, t) in saved.into_iter().rev() {

@@ -56,3 +56,46 @@ fn hinge_friction_holds_a_door_against_a_small_push() {
     let (angle, _, _) = run(0.5, 40.0, 1.0);
     assert!(angle.abs() < 0.01, "hinge friction should hold: {angle}");
 }
+
+#[test]
+fn a_closer_closes_the_released_door_in_seconds_not_with_a_slam() {
+    // A 15 N·m closer with the scene's hydraulic damping: opened by a push on the leaf with
+    // the lever pressed, then let go at about 80°.
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenes/door.toml");
+    let mut scene = edan_sim::scene::Scene::load(p).unwrap();
+    scene.camera.enabled = false;
+    scene.door.as_mut().unwrap().closer_torque = 15.0;
+    let mut w = SimWorld::new(scene).unwrap();
+    let d = w.door.clone().unwrap();
+    let mut steps = 0;
+    while w.ground_truth().door_angle < 1.4 && steps < 20_000 {
+        w.external_forces.clear();
+        let leaf = *w.world.bodies[d.leaf].position();
+        let n = leaf.rotation * Vector::Y * d.cfg.opening_sign;
+        w.external_forces.push((d.leaf, n * 60.0, leaf * Vector::new(0.5 * d.cfg.width - 0.1, 0.0, 0.0)));
+        let tip = *w.world.bodies[d.handle].position() * Vector::new(-d.cfg.handle_length, 0.0, 0.0);
+        w.external_forces.push((d.handle, Vector::new(0.0, 0.0, -40.0), tip));
+        w.step();
+        steps += 1;
+    }
+    assert!(w.ground_truth().door_angle >= 1.4, "opened to {}", w.ground_truth().door_angle);
+    w.external_forces.clear();
+    let (mut t_closed, mut w_max) = (None, 0.0f64);
+    for k in 0..15_000 {
+        let before = w.ground_truth().door_angle;
+        w.step();
+        let a = w.ground_truth().door_angle;
+        if a > 0.1 && k > 1500 {
+            // The swing back (not the push's overshoot just after release, nor the latch's snap).
+            w_max = w_max.max(((a - before) / 1e-3).abs());
+        }
+        if a < 0.05 && t_closed.is_none() {
+            t_closed = Some(k as f64 * 1e-3);
+        }
+    }
+    let g = w.ground_truth();
+    println!("closer: closed after {t_closed:?} s, fastest swing {w_max:.2} rad/s, latched {}", g.latched);
+    let t = t_closed.expect("the closer closes the door");
+    assert!(t > 2.0 && w_max < 0.8, "a damped closer: {t} s, {w_max} rad/s");
+    assert!(g.latched, "closed with the lever up, the latch holds it");
+}
