@@ -32,19 +32,19 @@ fn track(cfg: VelocityControlConfig, secs: f64) -> (f64, f64) {
 }
 
 #[test]
-fn synchronized_sinusoids_are_tracked_forward_within_the_papers_rms() {
-    // Measured here: forward 0.0045 m/s (paper 0.0071); angular 0.052 rad/s (paper 0.0163),
-    // not reached — open loop, the simulated chair yaws up to twice the power module's yaw
-    // reference at 0.8 m/s (see the issue notes), which no PI of this structure removes. The
-    // best fixed gains tie with the schedule here for the same reason. Both are reported.
+fn synchronized_sinusoids_are_tracked_within_the_papers_rms_and_scheduling_beats_fixed_gains() {
+    // RMS against the simulator's ground truth (stricter than the encoders: it includes the
+    // lateral tyre slip of this front-wheel-drive chair, which oversteers at speed and which
+    // no encoder sees; that is why the angular gains are high). Paper: 0.0071 m/s, 0.0163 rad/s.
     let scheduled = scheduled();
     let (e_v, e_w) = track(scheduled, 14.0);
     println!("gain-scheduled PI: RMS {e_v:.4} m/s forward, {e_w:.4} rad/s angular (paper: 0.0071, 0.0163)");
     let (f_v, f_w) = track(VelocityControlConfig::fixed(scheduled.low, scheduled.u_max, scheduled.i_max), 14.0);
     println!("fixed PI (low-speed design point): RMS {f_v:.4} m/s forward, {f_w:.4} rad/s angular");
     assert!(e_v <= 0.0071, "forward RMS {e_v} m/s above the paper's 0.0071");
-    assert!(e_v < f_v, "scheduling should beat the low-speed fixed gains forward");
-    let (z_v, _) = track(VelocityControlConfig::fixed(PiGains { kp: [0.0; 2], ki: [0.0; 2] }, scheduled.u_max, scheduled.i_max), 14.0);
-    println!("feed-forward only: RMS {z_v:.4} m/s forward");
-    assert!(e_v < 0.5 * z_v, "feedback should at least halve the feed-forward error");
+    assert!(e_w <= 0.0163, "angular RMS {e_w} rad/s above the paper's 0.0163");
+    assert!(e_v < f_v && e_w < f_w, "scheduling should beat the low-speed fixed gains on both axes");
+    let (z_v, z_w) = track(VelocityControlConfig::fixed(PiGains { kp: [0.0; 2], ki: [0.0; 2] }, scheduled.u_max, scheduled.i_max), 14.0);
+    println!("feed-forward only: RMS {z_v:.4} m/s forward, {z_w:.4} rad/s angular");
+    assert!(e_v < 0.5 * z_v && e_w < 0.5 * z_w, "feedback should at least halve the feed-forward error");
 }

@@ -25,8 +25,8 @@ pub fn open_floor_robot() -> SimRobot {
 /// The gain schedule tuned on the simulated chair (as in assets/edan.toml [control.velocity]).
 pub fn scheduled() -> VelocityControlConfig {
     VelocityControlConfig {
-        low: PiGains { kp: [1.5, 1.5], ki: [4.0, 4.0] },
-        high: PiGains { kp: [4.0, 2.5], ki: [12.0, 8.0] },
+        low: PiGains { kp: [1.5, 6.0], ki: [4.0, 10.0] },
+        high: PiGains { kp: [4.0, 25.0], ki: [12.0, 20.0] },
         v_min: 0.15,
         v_max: 0.85,
         u_max: [1.2, 1.5],
