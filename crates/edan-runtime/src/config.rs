@@ -131,6 +131,31 @@ impl EdanConfig {
         Ok(c)
     }
 
+    /// This configuration with the `[control.*]` values of `over` replacing its own (a
+    /// scenario's `[control]` table), checked like the file; the text it records is the merged one.
+    pub fn with_control(&self, over: &toml::Table, name: &str) -> Result<EdanConfig, ConfigError> {
+        fn merge(into: &mut toml::Table, from: &toml::Table) {
+            for (k, v) in from {
+                match (into.get_mut(k), v) {
+                    (Some(toml::Value::Table(a)), toml::Value::Table(b)) => merge(a, b),
+                    _ => {
+                        into.insert(k.clone(), v.clone());
+                    }
+                }
+            }
+        }
+        let mut t: toml::Table = toml::from_str(&self.text).map_err(|e| ConfigError::Parse { path: name.into(), what: e.to_string() })?;
+        match t.get_mut("control") {
+            Some(toml::Value::Table(c)) => merge(c, over),
+            _ => return Err(ConfigError::Invalid { path: name.into(), what: "the configuration has no [control] table".into() }),
+        }
+        let text = toml::to_string(&t).map_err(|e| ConfigError::Parse { path: name.into(), what: e.to_string() })?;
+        let mut c = Self::parse(&text, name)?;
+        c.dir = self.dir.clone();
+        c.set_tasks(self.task_texts.clone(), name)?;
+        Ok(c)
+    }
+
     /// Parse the task files' `texts` (in `daemon.tasks` order); `name` is used in errors.
     pub fn set_tasks(&mut self, texts: Vec<String>, name: &str) -> Result<(), ConfigError> {
         let mut specs = Vec::new();

@@ -33,6 +33,9 @@ pub struct Metrics {
     door_max: f64,
     /// First tick a fault was injected (scenario runs with `[[fault]]`).
     pub injected_at: Option<u64>,
+    /// Tracking (the velocity RMS metrics) is measured from this tick on (a scenario's
+    /// `measure_from`: after the warm-up from rest).
+    pub tracking_from: u64,
     fault_at: Option<(u64, [f64; 3])>,
     moving_after_fault: Option<u64>,
     hand_drift_after_fault: f64,
@@ -134,7 +137,7 @@ impl Metrics {
             if let Some(l) = &self.last {
                 self.path += (g.chair[0] - l.chair[0]).hypot(g.chair[1] - l.chair[1]);
             }
-            if s.eta_cmd[0] != 0.0 || s.eta_cmd[1] != 0.0 {
+            if k >= self.tracking_from && (s.eta_cmd[0] != 0.0 || s.eta_cmd[1] != 0.0) {
                 self.sq_v += (s.eta_cmd[0] - g.chair_eta[0]).powi(2);
                 self.sq_w += (s.eta_cmd[1] - g.chair_eta[1]).powi(2);
                 self.n_v += 1;

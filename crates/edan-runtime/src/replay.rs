@@ -261,6 +261,11 @@ pub fn report(rec: &Recording) -> BTreeMap<String, f64> {
         (Some(a), Some(b)) => (b.stamp.time_ns - a.stamp.time_ns) as f64 * 1e-9,
         _ => 1e-3,
     };
+    // What the recorded scenario says about measuring (as `edan sim run` used it).
+    if let Ok(sc) = toml::from_str::<crate::scenario::Scenario>(&rec.info.scenario_toml) {
+        m.tracking_from = (sc.measure_from / dt).round() as u64;
+        m.injected_at = edan_sim::faults::Faults::new(&sc.fault, dt).ok().and_then(|f| f.first_tick());
+    }
     for (i, s) in rec.state.iter().enumerate() {
         m.update(s, rec.truth.get(i), dt);
     }

@@ -43,6 +43,22 @@ pub struct React {
     pub axes: [f64; 3],
 }
 
+/// The user's 3D input as a sinusoid from `from` to `to`: `offset + amplitude · sin(2π (t − from) / period)`.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Sine {
+    /// Start, s.
+    pub from: f64,
+    /// End, s.
+    pub to: f64,
+    /// Axes offset, normalized.
+    pub offset: [f64; 3],
+    /// Axes amplitude, normalized.
+    pub amplitude: [f64; 3],
+    /// Period, s.
+    pub period: f64,
+}
+
 /// A push on the hand, in the chair frame C, N.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -99,6 +115,15 @@ pub struct Scenario {
     /// Injected hardware faults (simulation).
     #[serde(default)]
     pub fault: Vec<edan_sim::faults::FaultSpec>,
+    /// Sinusoidal 3D input.
+    #[serde(default)]
+    pub sine: Vec<Sine>,
+    /// Velocity tracking metrics are measured from this time on, s (after a warm-up).
+    #[serde(default)]
+    pub measure_from: f64,
+    /// `[control.*]` values replacing the configuration's for this scenario (same tables and
+    /// keys as the configuration file; checked the same way).
+    pub control: Option<toml::Table>,
 }
 
 /// A loaded scenario: the file, its scene and configuration, all validated.
@@ -157,6 +182,10 @@ impl LoadedScenario {
             None => EdanConfig::load(crate::config::default_config_path()),
         }
         .map_err(|e| e.to_string())?;
+        let config = match &sc.control {
+            Some(over) => config.with_control(over, &format!("{p}: [control]")).map_err(|e| e.to_string())?,
+            None => config,
+        };
         let scene_path = dir.join(&sc.scene);
         let scene_text = std::fs::read_to_string(&scene_path).map_err(|e| format!("{p}: scene = {:?}: {e}", sc.scene))?;
         let scene = Scene::load(&scene_path).map_err(|e| e.to_string())?;
@@ -219,6 +248,19 @@ impl LoadedScenario {
             {
                 return Err(format!("{p}: push[{i}]: expected from < to and forces within ±500 N"));
             }
+        }
+        for (i, w) in sc.sine.iter().enumerate() {
+            let ok = [w.from, w.to, w.period].iter().all(|x| x.is_finite())
+                && w.from >= 0.0
+                && w.from < w.to
+                && w.period > 0.0
+                && (0..3).all(|k| w.offset[k].is_finite() && w.amplitude[k].is_finite() && w.offset[k].abs() + w.amplitude[k].abs() <= 1.0);
+            if !ok {
+                return Err(format!("{p}: sine[{i}]: expected from < to, period > 0 and |offset| + |amplitude| ≤ 1 on every axis"));
+            }
+        }
+        if !(sc.measure_from.is_finite() && sc.measure_from >= 0.0 && sc.measure_from < sc.duration) {
+            return Err(format!("{p}: measure_from = {}: expected a time in [0, duration)", sc.measure_from));
         }
         for (i, f) in sc.fault.iter().enumerate() {
             f.validate().map_err(|e| format!("{p}: fault[{i}].{e}"))?;
@@ -380,6 +422,7 @@ pub fn run_observed(
     let n = (sc.scenario.duration / dt).round() as u64;
     let mut metrics = Metrics::new();
     metrics.injected_at = edan_sim::faults::Faults::new(&sc.scenario.fault, dt)?.first_tick();
+    metrics.tracking_from = (sc.scenario.measure_from / dt).round() as u64;
     let mut next_event = 0;
     let mut step_i = 0;
     let mut user = ScriptedUser::default();
@@ -463,9 +506,16 @@ impl ScriptedUser {
             *step_i += 1;
         }
         let Some(be) = backend.as_sim() else { return };
-        be.robot.set_input(self.axes);
-        be.robot.set_head_switch(k < self.press_until);
         let t = k as f64 * dt;
+        let mut axes = self.axes;
+        for w in &sc.sine {
+            if t >= w.from && t < w.to {
+                let s = (std::f64::consts::TAU * (t - w.from) / w.period).sin();
+                axes = [w.offset[0] + w.amplitude[0] * s, w.offset[1] + w.amplitude[1] * s, w.offset[2] + w.amplitude[2] * s];
+            }
+        }
+        be.robot.set_input(axes);
+        be.robot.set_head_switch(k < self.press_until);
         let theta = be.robot.sim.ground_truth().chair[2];
         be.hand_force = [0.0; 3];
         for pu in &sc.push {

@@ -29,7 +29,7 @@ fn payloads(path: &Path) -> BTreeMap<String, Vec<Vec<u8>>> {
 
 #[test]
 fn packaged_scenarios_meet_their_expectations() {
-    for name in ["manual_drive", "whole_body_reach", "following", "odometry", "door_sequential"] {
+    for name in ["manual_drive", "whole_body_reach", "following", "odometry", "door_sequential", "velocity_tracking"] {
         let sc = LoadedScenario::load(asset(&format!("scenarios/{name}.toml"))).unwrap();
         let out = scenario::run(&sc, None, None, &mut |_| {}).unwrap();
         for c in &out.checks {
@@ -245,4 +245,23 @@ fn a_one_minute_soak_cycles_every_mode_without_faults_or_drops() {
     assert_eq!(modes.len(), 6, "hold, manual-arm, manual-base, whole-body, following, task: {modes:?}");
     assert!(r.state.iter().any(|s| s.estop == 1) && r.state.last().unwrap().estop == 0);
     std::fs::remove_file(&rec).ok();
+}
+
+#[test]
+fn fig5_gain_scheduling_tracks_better_than_the_fixed_low_speed_gains() {
+    let run = |name: &str| {
+        let sc = LoadedScenario::load(asset(&format!("scenarios/{name}.toml"))).unwrap();
+        let out = scenario::run(&sc, None, None, &mut |_| {}).unwrap();
+        assert!(out.passed, "{name}: {:?}", out.checks);
+        (out.metrics["velocity_rms_forward"], out.metrics["velocity_rms_angular"])
+    };
+    let (sv, sw) = run("velocity_tracking");
+    let (fv, fw) = run("velocity_tracking_fixed");
+    println!("scheduled: {sv:.4} m/s, {sw:.4} rad/s; fixed: {fv:.4} m/s, {fw:.4} rad/s (paper: 0.0071, 0.0163)");
+    assert!(sv < fv && sw < fw, "scheduling beats the fixed low-speed gains on both axes");
+    // The fixed run's [control] table really replaced the gains (recorded config differs).
+    let a = LoadedScenario::load(asset("scenarios/velocity_tracking.toml")).unwrap();
+    let b = LoadedScenario::load(asset("scenarios/velocity_tracking_fixed.toml")).unwrap();
+    assert_eq!(b.config.control.velocity.high, a.config.control.velocity.low);
+    assert_ne!(a.config.text, b.config.text);
 }
