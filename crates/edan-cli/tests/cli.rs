@@ -535,14 +535,18 @@ fn only_holders_of_the_daemons_key_command_the_robot() {
     assert_eq!(st["loop"]["refused"], 2, "{st}");
     // Another unprivileged user (when the tests run as root): iceoryx2's owner-only files
     // already keep it out; either way nothing it sends is obeyed.
-    if unsafe { libc::geteuid() } == 0 {
-        let o = Command::new("runuser").args(["-u", "nobody", "--", EDAN, "estop", "--namespace", &d.ns]).output().unwrap();
+    let as_nobody = if unsafe { libc::geteuid() } == 0 {
+        Command::new("runuser").args(["-u", "nobody", "--", EDAN, "estop", "--namespace", &d.ns]).output().ok()
+    } else {
+        None
+    };
+    if let Some(o) = as_nobody.filter(|o| !String::from_utf8_lossy(&o.stderr).contains("does not exist")) {
         println!("as nobody: {}", text(&o));
         assert_ne!(o.status.code(), Some(0), "{}", text(&o));
         assert!(text(&o).contains("another user") || text(&o).contains("not authorized"), "{}", text(&o));
         assert_eq!(d.status()["estop"], false);
     } else {
-        println!("not root: the other-user check needs runuser as root");
+        println!("not root (or no runuser / nobody): the other-user check needs runuser as root");
     }
     // The daemon's own user, with its key: obeyed.
     assert_eq!(d.cmd(&["mode", "manual-base"]).status.code(), Some(0));
