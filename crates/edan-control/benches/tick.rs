@@ -3,6 +3,9 @@
 //! admittance, the safety filter, the velocity PI and the supervisor.
 //! `cargo bench -p edan-control --bench tick`.
 
+#[path = "../tests/common/mod.rs"]
+mod common;
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use edan_control::*;
 use edan_model::platform::{Odometry, PlatformParams};
@@ -26,18 +29,7 @@ fn bench(c: &mut Criterion) {
     let mut safety =
         SafetyFilter::new(SafetyConfig { eta_max: [0.8, 1.0], accel_max: [1.0, 2.0], user_distance_min: 0.3, gamma: 1.2 }).unwrap();
     let mut vel = VelocityController::new(VelocityControlConfig::fixed(PiGains { kp: [2.0, 2.0], ki: [6.0, 6.0] }, [1.2, 1.5], [0.4, 0.6]));
-    let mut sup = Supervisor::new(SupervisorConfig {
-        dq_max: 4.0,
-        tau_sensed_max: 250.0,
-        input_timeout_ticks: 200,
-        tau_max: [1e3; 8],
-        wheel_rate_max: 20.0,
-        moving_command: 0.3,
-        encoder_stuck_ticks: 300,
-        tracking_band: [0.25, 0.8],
-        tracking_ticks: 700,
-        sensor_timeout_ticks: 5,
-    });
+    let mut sup = Supervisor::new(SupervisorConfig { tau_max: [1e3; 8], ..common::packaged().supervisor });
     let mut odo = Odometry::new(PlatformParams::from_model(&model).unwrap(), [0.0; 3], [0.0; 2]);
     let q = [0.0, 0.0, -0.2, 0.0, 1.9, 0.0, 0.8, 0.0];
     let v = [0.05, -0.02, 0.03, 0.0, 0.04, -0.01, 0.02, 0.0];

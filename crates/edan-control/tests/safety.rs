@@ -2,6 +2,8 @@
 //! barrier and each fault class triggers, and what reaches the actuators stays within
 //! limits and finite.
 
+mod common;
+
 use edan_control::*;
 
 fn filter() -> SafetyFilter {
@@ -102,18 +104,7 @@ fn non_finite_inputs_give_a_stop_never_a_nan() {
 }
 
 fn sup() -> Supervisor {
-    Supervisor::new(SupervisorConfig {
-        dq_max: 4.0,
-        tau_sensed_max: 250.0,
-        input_timeout_ticks: 200,
-        tau_max: [176.0, 176.0, 176.0, 100.0, 100.0, 100.0, 38.0, 38.0],
-        wheel_rate_max: 20.0,
-        moving_command: 0.3,
-        encoder_stuck_ticks: 300,
-        tracking_band: [0.25, 0.8],
-        tracking_ticks: 700,
-        sensor_timeout_ticks: 5,
-    })
+    Supervisor::new(common::packaged().supervisor)
 }
 
 #[test]

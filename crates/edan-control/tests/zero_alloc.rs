@@ -1,5 +1,7 @@
 //! The control laws allocate nothing per tick (counting global allocator).
 
+mod common;
+
 use edan_control::*;
 use edan_model::{Model, edan};
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -44,18 +46,7 @@ fn no_allocation_in_the_control_laws_per_tick() {
     let mut follow = FollowingMap::new(&model, model.frame_id(edan::FRAME_EE).unwrap(), 0.02);
     let mut safety =
         SafetyFilter::new(SafetyConfig { eta_max: [0.8, 1.0], accel_max: [1.0, 2.0], user_distance_min: 0.3, gamma: 1.2 }).unwrap();
-    let mut sup = Supervisor::new(SupervisorConfig {
-        dq_max: 4.0,
-        tau_sensed_max: 250.0,
-        input_timeout_ticks: 200,
-        tau_max: [1e3; 8],
-        wheel_rate_max: 20.0,
-        moving_command: 0.3,
-        encoder_stuck_ticks: 300,
-        tracking_band: [0.25, 0.8],
-        tracking_ticks: 700,
-        sensor_timeout_ticks: 5,
-    });
+    let mut sup = Supervisor::new(SupervisorConfig { tau_max: [1e3; 8], ..common::packaged().supervisor });
     let mut eta_prev = [0.0; 2];
     let mut q = [0.1, 0.5, 0.2, -1.3, 0.3, 0.9, -0.2, 0.4];
     let v = [0.05; 8];

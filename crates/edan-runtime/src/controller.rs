@@ -374,9 +374,9 @@ impl Controller {
         // An implausible jump (a failing encoder; the supervisor latches it below) is not
         // integrated: the casters' sub-stepped integration of a huge path would take
         // milliseconds (found by the controller's fuzz target).
+        let rates = self.wheels_prev.map(|(p0, _)| [(phi[0] - p0[0]) / dt, (phi[1] - p0[1]) / dt]);
         let rate_max = self.cfg.supervisor.wheel_rate_max;
-        let jump = self.wheels_prev.is_some_and(|(p0, _)| (0..2).any(|w| ((phi[w] - p0[w]) / dt).abs() > rate_max));
-        if jump {
+        if rates.is_some_and(|r| r.iter().any(|w| w.abs() > rate_max)) {
             self.odo.qb[5] = phi[0];
             self.odo.qb[6] = phi[1];
         } else {
@@ -388,9 +388,9 @@ impl Controller {
         if fresh {
             // Encoders against physics, the chair against its command (a frame repeated by a
             // hung driver is not a stuck encoder: the freshness check owns that case).
-            if let Some((phi0, c0)) = self.wheels_prev {
+            if let (Some((_, c0)), Some(wheel_rates)) = (self.wheels_prev, rates) {
                 let pc = PlatformCheck {
-                    wheel_rates: [(phi[0] - phi0[0]) / dt, (phi[1] - phi0[1]) / dt],
+                    wheel_rates,
                     counts_changed: [s.encoders.counts[0] != c0[0], s.encoders.counts[1] != c0[1]],
                     u_prev: self.state.analog_u,
                     eta,

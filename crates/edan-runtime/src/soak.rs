@@ -75,7 +75,8 @@ pub fn scenario_text(minutes: u64) -> String {
 
 /// Resident set size of this process, MiB (Linux; NaN elsewhere).
 pub fn rss_mib() -> f64 {
-    let page = 4096.0;
+    // SAFETY: sysconf has no preconditions.
+    let page = unsafe { libc::sysconf(libc::_SC_PAGESIZE) } as f64;
     std::fs::read_to_string("/proc/self/statm")
         .ok()
         .and_then(|s| s.split_whitespace().nth(1).and_then(|x| x.parse::<f64>().ok()))

@@ -97,8 +97,16 @@ fn a_latched_fault_holds_until_reset_and_the_chair_drives_again_after_it() {
 
 #[test]
 fn head_switch_chatter_is_filtered_and_a_slipping_wheel_is_stopped() {
-    let o = drive("[[fault]]\nkind = \"head_switch_bounce\"\nat = 1.0\nuntil = 2.0\n", 3.0);
+    // The contact really chatters (in the recorded sensor frames), and no press comes of it.
+    let rec = std::env::temp_dir().join(format!("edan-test-{}-bounce.mcap", std::process::id()));
+    let text = "name = \"bounce\"\nscene = \"../scenes/open_floor.toml\"\nduration = 3.0\n[[script]]\nat = 0.2\nmode = \"manual-arm\"\n[[fault]]\nkind = \"head_switch_bounce\"\nat = 1.0\nuntil = 2.0\n";
+    let sc = LoadedScenario::parse(text, &asset("scenarios/bounce.toml")).unwrap();
+    let o = scenario::run(&sc, None, Some(&rec), &mut |_| {}).unwrap();
     show("head_switch_bounce", &o);
+    let levels: Vec<u8> = edan_runtime::replay::read(&rec).unwrap().sensor.iter().map(|s| s.head_switch.level).collect();
+    std::fs::remove_file(&rec).ok();
+    let edges = levels.windows(2).filter(|w| w[0] != w[1]).count();
+    assert!(edges > 200, "the injected chatter toggles the contact ({edges} edges)");
     assert_eq!(m(&o, "head_switch_presses"), 0.0, "chatter is no press");
     assert_eq!(m(&o, "fault"), 0.0);
     // A drive wheel on ice: the encoders cannot tell (the wheel turns as commanded), so no
@@ -111,6 +119,8 @@ fn head_switch_chatter_is_filtered_and_a_slipping_wheel_is_stopped() {
     show("wheel_slip", &o);
     assert_eq!(m(&o, "fault"), 0.0);
     assert!(m(&o, "final_speed") < 0.02, "the chair stops when the user lets go");
+    // The slip is real (the same drive without it: a few mm of odometry error).
+    assert!(m(&o, "odometry_error_m") > 0.03, "the injected slip shows as odometry error");
     println!("wheel_slip: odometry error {:.3} m, heading error {:.3} rad", m(&o, "odometry_error_m"), m(&o, "heading_error_rad"));
 }
 

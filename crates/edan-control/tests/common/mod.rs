@@ -22,16 +22,19 @@ pub fn open_floor_robot() -> SimRobot {
     r
 }
 
-/// The gain schedule tuned on the simulated chair (as in assets/edan.toml [control.velocity]).
-pub fn scheduled() -> VelocityControlConfig {
-    VelocityControlConfig {
-        low: PiGains { kp: [1.5, 6.0], ki: [4.0, 10.0] },
-        high: PiGains { kp: [4.0, 25.0], ki: [12.0, 20.0] },
-        v_min: 0.15,
-        v_max: 0.85,
-        u_max: [1.2, 1.5],
-        i_max: [0.4, 0.6],
+/// The `[control.*]` tables of the packaged configuration, assets/edan.toml.
+pub fn packaged() -> ControlConfig {
+    #[derive(serde::Deserialize)]
+    struct File {
+        control: ControlConfig,
     }
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/edan.toml");
+    toml::from_str::<File>(&std::fs::read_to_string(path).unwrap()).unwrap().control
+}
+
+/// The gain schedule tuned on the simulated chair (assets/edan.toml `[control.velocity]`).
+pub fn scheduled() -> VelocityControlConfig {
+    packaged().velocity
 }
 
 /// The platform path of a tick: the velocity PI of Eq. (8) through the chair's inverted
