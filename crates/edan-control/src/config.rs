@@ -127,7 +127,7 @@ impl ControlConfig {
             pos(&format!("supervisor.tau_max[{k}]"), *t)?;
         }
         pos("supervisor.wheel_rate_max", sv.wheel_rate_max)?;
-        pos("supervisor.moving_command", sv.moving_command)?;
+        pos("supervisor.moving_wheel_rate", sv.moving_wheel_rate)?;
         pos("supervisor.tracking_band[0]", sv.tracking_band[0])?;
         pos("supervisor.tracking_band[1]", sv.tracking_band[1])?;
         let f = &self.following;

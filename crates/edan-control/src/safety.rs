@@ -225,9 +225,10 @@ pub struct SupervisorConfig {
     pub tau_max: [f64; 8],
     /// Largest plausible drive-wheel speed, rad/s (an encoder that jumps reads faster).
     pub wheel_rate_max: f64,
-    /// Normalized analog command beyond which the chair must move.
-    pub moving_command: f64,
-    /// Ticks a wheel's count may stay unchanged while the command says move.
+    /// Commanded drive-wheel speed beyond which that wheel must turn, rad/s (each wheel on its
+    /// own: creeping forward while turning, the inner wheel stands still).
+    pub moving_wheel_rate: f64,
+    /// Ticks a wheel's count may stay unchanged while its command says turn.
     pub encoder_stuck_ticks: u64,
     /// Band on |η − η_cmd| (m/s, rad/s) the chair must stay within...
     pub tracking_band: [f64; 2],
@@ -244,8 +245,8 @@ pub struct PlatformCheck {
     pub wheel_rates: [f64; 2],
     /// Whether each wheel's count changed since the last tick.
     pub counts_changed: [bool; 2],
-    /// The normalized analog command sent last tick.
-    pub u_prev: [f64; 2],
+    /// Each drive wheel's speed implied by last tick's commanded η, rad/s (wheel 1, 2).
+    pub wheel_cmd_prev: [f64; 2],
     /// Measured η (forward m/s, angular rad/s).
     pub eta: [f64; 2],
     /// The η the chair was commanded last tick (zero while stopped).
@@ -330,7 +331,7 @@ impl Supervisor {
 
     /// Check the chair's encoders against physics and the chair against its command:
     /// implausible wheel speeds (a jump), a count that does not change while the command
-    /// says move (a stuck encoder), η outside the band around the command (stuck output,
+    /// says that wheel turns (a stuck encoder), η outside the band around the command (stuck output,
     /// runaway). Returns true while no fault is latched.
     pub fn check_platform(&mut self, tick: u64, p: &PlatformCheck) -> bool {
         let c = self.cfg;
@@ -339,8 +340,8 @@ impl Supervisor {
         } else if p.wheel_rates.iter().any(|w| w.abs() > c.wheel_rate_max) {
             self.latch(FaultReason::OutOfRange(Source::Encoders), tick);
         }
-        let moving = p.u_prev.iter().any(|u| u.abs() > c.moving_command);
         for w in 0..2 {
+            let moving = p.wheel_cmd_prev[w].abs() > c.moving_wheel_rate;
             self.stuck[w] = if moving && !p.counts_changed[w] { self.stuck[w] + 1 } else { 0 };
             if self.stuck[w] > c.encoder_stuck_ticks {
                 self.latch(FaultReason::Stale(Source::Encoders), tick);

@@ -135,3 +135,32 @@ fn each_fault_class_latches_the_safe_state_with_its_reason_until_reset() {
     s.qp_failed(5);
     assert_eq!(s.fault, Some(FaultReason::QpFailed));
 }
+
+#[test]
+fn a_wheel_counts_as_stuck_only_when_its_own_command_turns_it() {
+    // Creeping forward while turning (0.045 m/s, −0.18 rad/s): the right wheel's commanded
+    // rate is ≈ 0, so its count may stand still for as long as the manoeuvre lasts; the left
+    // wheel is commanded and does turn. Found by a gain search whose slow runs latched
+    // STALE(encoders) when any axis of the analog command was large.
+    let mut s = sup();
+    let n = s.cfg.encoder_stuck_ticks + 50;
+    let (r, l) = (0.175f64, 0.52f64);
+    let eta_cmd = [0.045f64, -0.18];
+    let wheel_cmd = [(eta_cmd[0] + 0.5 * l * eta_cmd[1]) / r, (eta_cmd[0] - 0.5 * l * eta_cmd[1]) / r];
+    assert!(wheel_cmd[0].abs() < s.cfg.moving_wheel_rate && wheel_cmd[1].abs() > s.cfg.moving_wheel_rate, "{wheel_cmd:?}");
+    let pc = PlatformCheck {
+        wheel_rates: [0.0, wheel_cmd[1]],
+        counts_changed: [false, true],
+        wheel_cmd_prev: wheel_cmd,
+        eta: eta_cmd,
+        eta_cmd_prev: eta_cmd,
+    };
+    for t in 0..n {
+        assert!(s.check_platform(t, &pc), "tick {t}: {:?}", s.fault);
+    }
+    // The same frozen count on the wheel that is commanded to turn is a stuck encoder.
+    let frozen = PlatformCheck { counts_changed: [true, false], ..pc };
+    let tripped = (0..n).find(|&t| !s.check_platform(n + t, &frozen));
+    assert_eq!(tripped, Some(s.cfg.encoder_stuck_ticks), "latches after encoder_stuck_ticks");
+    assert_eq!(s.fault, Some(FaultReason::Stale(Source::Encoders)));
+}

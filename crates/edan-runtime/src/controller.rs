@@ -11,7 +11,7 @@ use edan_hw::*;
 use edan_model::platform::{Odometry, PlatformParams};
 use edan_model::{Data, FrameIndex, Model, Se3, edan, forward_kinematics, update_frame_placement};
 use edan_sim::scene::Scene;
-use nalgebra::{Matrix3, Vector3, Vector6};
+use nalgebra::{Matrix3, Vector2, Vector3, Vector6};
 
 /// What the controller must know about the hardware behind the frames (a driver describes
 /// itself; the simulated backend derives it from its scene).
@@ -392,7 +392,10 @@ impl Controller {
                 let pc = PlatformCheck {
                     wheel_rates,
                     counts_changed: [s.encoders.counts[0] != c0[0], s.encoders.counts[1] != c0[1]],
-                    u_prev: self.state.analog_u,
+                    wheel_cmd_prev: {
+                        let w = self.odo.params.wheel_rates_from_eta(&Vector2::new(self.state.eta_cmd[0], self.state.eta_cmd[1]));
+                        [w[0], w[1]]
+                    },
                     eta,
                     eta_cmd_prev: self.state.eta_cmd,
                 };

@@ -211,4 +211,10 @@ fn braking_from_full_speed_and_turning_in_place_are_no_tracking_faults() {
     );
     show("turn in place", &o);
     assert_eq!(m(&o, "fault"), 0.0);
+    // Creeping forward while turning: near the sine's trough the right wheel stands still for
+    // longer than encoder_stuck_ticks while the angular command is large. The stuck check
+    // judges each wheel by its own commanded rate (it used to latch STALE encoders here).
+    let o = drive("[[sine]]\nfrom = 0.6\nto = 14.0\noffset = [0.2, 0.0, 0.0]\namplitude = [0.05, 0.3, 0.0]\nperiod = 10.47\n", 14.0);
+    show("creeping turn", &o);
+    assert_eq!(m(&o, "fault"), 0.0);
 }
