@@ -245,6 +245,19 @@ pub fn sweep(scenario_path: Option<PathBuf>, runs: u32, seed: u64, jobs: usize, 
                 last
             );
         }
+        // What failed, by expectation, so that a failed run can be acted on.
+        for x in &res {
+            if let Ok(o) = &x.outcome {
+                for c in o.checks.iter().filter(|c| !c.passed) {
+                    let bound = match (c.min, c.max) {
+                        (Some(lo), _) if c.value < lo || c.value.is_nan() => format!("< min {lo}"),
+                        (_, Some(hi)) => format!("> max {hi}"),
+                        _ => String::new(),
+                    };
+                    println!("  run {}: {} = {:.4} {bound}", x.variation.index, c.metric, c.value);
+                }
+            }
+        }
         println!(
             "{passed}/{runs} succeeded ({:.0} %), mean task time {mean:.1} s, {:.0} s wall on {} threads",
             rate * 100.0,
