@@ -36,7 +36,16 @@ fn bench(c: &mut Criterion) {
     let mut target = ImpedanceTarget { x_ee_d: Se3::identity(), p_elbow_d: nalgebra::Vector3::new(0.4, -0.4, 1.1) };
     target.x_ee_d.trans = nalgebra::Vector3::new(0.95, -0.4, 1.0);
     let mut k = 0u64;
-    let mut tick = |active_qp: bool| {
+    // Which safety path the tick takes: none binds; the velocity limits bind (the filter's
+    // closed form); the user-distance barrier binds (the held hand 0.35 m from the user while
+    // the chair is asked forward: clarabel's interior point).
+    #[derive(Clone, Copy, PartialEq)]
+    enum Path {
+        Free,
+        Limits,
+        Barrier,
+    }
+    let mut tick = |path: Path| {
         k += 1;
         let phi = k as f64 * 1e-3;
         odo.update(phi, 0.98 * phi, 1e-3);
@@ -46,16 +55,25 @@ fn bench(c: &mut Criterion) {
         let p_w = [0.95 - 0.3 + law.out.x_err[0], law.out.x_err[1]];
         let tau_b = platform_wrench(&bounds, p_w[0], p_w[1]);
         let eta_d = adm.update([tau_b[0] + 0.0 * tb_follow[0], tau_b[1]], 1e-3);
-        let request = if active_qp { [2.0, 0.0] } else { eta_d };
-        let (eta, _) = safety.filter(request, eta_d, [0.95, -0.4], [-0.2, 0.0], true, 1e-3);
+        let (request, prev, hand) = match path {
+            Path::Free => (eta_d, eta_d, [0.95, -0.4]),
+            Path::Limits => ([2.0, 0.0], eta_d, [0.95, -0.4]),
+            // Held hand 0.717 m from the user, the chair at 0.5 m/s and asked for 0.6: the
+            // barrier allows γ(d − d_min) = 0.5 m/s, inside the rate box, so only it binds.
+            Path::Barrier => ([0.6, 0.0], [0.5, 0.0], [0.517, 0.0]),
+        };
+        let (eta, outcome) = safety.filter(request, prev, hand, [-0.2, 0.0], true, 1e-3);
+        // Below the rate box's 0.501: the barrier bound the answer, which only clarabel gives.
+        assert!(path != Path::Barrier || (outcome == FilterOutcome::Modified && eta[0] < 0.501 - 2e-4), "{outcome:?} {eta:?}");
         let u = vel.update(eta, odo.eta.into(), 1e-3);
         let mut tau8 = [0.0; 8];
         tau8.copy_from_slice(law.out.tau.as_slice());
         let ok = sup.check(k, &q, &v, &tau8, k, &tau8, &eta);
         black_box((u, ok));
     };
-    c.bench_function("control_tick", |b| b.iter(|| tick(false)));
-    c.bench_function("control_tick_active_qp", |b| b.iter(|| tick(true)));
+    c.bench_function("control_tick", |b| b.iter(|| tick(Path::Free)));
+    c.bench_function("control_tick_velocity_limits_bind", |b| b.iter(|| tick(Path::Limits)));
+    c.bench_function("control_tick_user_barrier_binds", |b| b.iter(|| tick(Path::Barrier)));
 }
 
 criterion_group! {
