@@ -191,7 +191,9 @@ enum Cmd {
     /// The door task over seeded variations (door 0.3 m nearer or farther, 0.2 m to either
     /// side, rotated up to ±10°, depth noise, hinge friction); the success rate and the mean
     /// task time. Exit 0 only if every run succeeds.
-    #[command(after_help = "Examples:\n  edan sweep --runs 50 --jobs 2\n  edan sweep --runs 10 --seed 7 --json")]
+    #[command(
+        after_help = "Examples:\n  edan sweep --runs 50 --jobs 2\n  edan sweep --runs 10 --seed 7 --json\n  edan sweep --only 30 --record failures   # one variation again, recorded"
+    )]
     Sweep {
         /// Another scenario than the packaged door scenario.
         #[arg(long)]
@@ -205,6 +207,12 @@ enum Cmd {
         /// Parallel runs.
         #[arg(long, default_value_t = 2)]
         jobs: usize,
+        /// Run only this variation (its index in the table), e.g. to look at a failure.
+        #[arg(long, value_name = "INDEX")]
+        only: Option<u32>,
+        /// Record every run to DIR/run_<index>.mcap.
+        #[arg(long, value_name = "DIR")]
+        record: Option<PathBuf>,
         /// Machine-readable output.
         #[arg(long)]
         json: bool,
@@ -375,7 +383,7 @@ fn main() -> ExitCode {
         }
         Cmd::Sim(SimCmd::Serve { ns, scene, seed, scenario }) => daemon_cmd::serve(&ns.namespace, scene, seed, scenario),
         Cmd::Demo { scenario, seed, record, json } => offline::demo(scenario, seed, record, json),
-        Cmd::Sweep { scenario, runs, seed, jobs, json } => offline::sweep(scenario, runs, seed, jobs, json),
+        Cmd::Sweep { scenario, runs, seed, jobs, only, record, json } => offline::sweep(scenario, runs, seed, jobs, only, record, json),
         Cmd::Soak { minutes, record, json } => offline::soak(minutes, record, json),
         Cmd::Replay { file, verify, json } => offline::replay(&file, verify, json),
         Cmd::Report { file, json } => offline::report(&file, json),

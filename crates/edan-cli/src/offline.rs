@@ -177,18 +177,38 @@ pub fn demo(scenario_path: Option<PathBuf>, seed: Option<u64>, record: Option<Pa
 }
 
 /// `edan sweep`: the door task over seeded variations of the door and its sensors.
-pub fn sweep(scenario_path: Option<PathBuf>, runs: u32, seed: u64, jobs: usize, as_json: bool) -> Result<ExitCode> {
-    use edan_runtime::sweep::{Ranges, sweep};
+pub fn sweep(
+    scenario_path: Option<PathBuf>,
+    runs: u32,
+    seed: u64,
+    jobs: usize,
+    only: Option<u32>,
+    record: Option<PathBuf>,
+    as_json: bool,
+) -> Result<ExitCode> {
+    use edan_runtime::sweep::{Ranges, sweep_indices};
     let path = scenario_path.unwrap_or_else(demo_scenario);
     let sc = LoadedScenario::load(&path).map_err(|e| anyhow!(e))?;
     if runs == 0 || runs > 10_000 {
         eprintln!("error: --runs {runs}: expected 1..=10000");
         return Ok(ExitCode::from(2));
     }
+    if let Some(i) = only.filter(|&i| i >= runs) {
+        eprintln!("error: --only {i}: expected an index below --runs ({runs})");
+        return Ok(ExitCode::from(2));
+    }
+    if let Some(d) = &record {
+        std::fs::create_dir_all(d).map_err(|e| anyhow!("--record {}: {e}", d.display()))?;
+    }
+    let indices: Vec<u32> = match only {
+        Some(i) => vec![i],
+        None => (0..runs).collect(),
+    };
+    let runs = indices.len() as u32;
     let r = Ranges::default();
     let tty = std::io::stderr().is_terminal();
     let t0 = std::time::Instant::now();
-    let res = sweep(&sc, runs, seed, &r, jobs.max(1), &|done, n| {
+    let res = sweep_indices(&sc, &indices, seed, &r, jobs.max(1), record.as_deref(), &|done, n| {
         if tty {
             eprint!("\rsweep: {done}/{n} runs");
             let _ = std::io::stderr().flush();

@@ -655,6 +655,7 @@ fn out_of_range_cli_arguments_are_refused_naming_the_argument() {
         (vec!["daemon", "--pace", "nan"], "--pace"),
         (vec!["daemon", "--namespace", "../../etc"], "--namespace"),
         (vec!["sweep", "--runs", "0"], "--runs"),
+        (vec!["sweep", "--runs", "3", "--only", "3"], "--only 3"),
         (vec!["soak", "--minutes", "0"], "--minutes"),
         (vec!["soak", "--minutes", "99999999999999999999999"], "minutes"),
         (vec!["mode", "warp-drive"], "warp-drive"),

@@ -221,6 +221,9 @@ pub struct StateSpec {
     pub hand: HandSpec,
     /// Boundaries [x_min, r_x, y_min, y_max] in this state, m (default: the configuration's).
     pub boundaries: Option<[f64; 4]>,
+    /// Largest speed along the fixture in this state, m/s (default: the task's `speed`): a
+    /// fixture that ends at a hard stop whose place is only estimated is driven slowly.
+    pub speed: Option<f64>,
     /// The task ends here.
     pub end: Option<Outcome>,
     /// Transitions, checked in order.
@@ -414,6 +417,9 @@ impl TaskSpec {
                         key("boundaries")
                     ));
                 }
+            }
+            if let Some(v) = s.speed.filter(|v| !(v.is_finite() && *v > 0.0)) {
+                return Err(format!("{} = {v}: expected a finite number > 0", key("speed")));
             }
             if s.end.is_some() && !s.transition.is_empty() {
                 return Err(format!("{}: an end state has no transitions", key("transition")));
@@ -739,7 +745,7 @@ impl TaskRun {
         let s = &self.spec.state[self.state];
         let (map, hand, platform, boundaries) = (s.map, s.hand, s.platform, s.boundaries);
         let dt = inp.dt;
-        let speed = self.spec.speed;
+        let speed = s.speed.unwrap_or(self.spec.speed);
         let v_user = inp.x_fc.rot * Vector3::from(inp.axes) * speed;
         let along = |t: &Vector3<f64>| match map {
             CommandMap::Project => v_user.dot(t),

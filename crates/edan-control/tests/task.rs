@@ -86,6 +86,7 @@ fn malformed_tasks_are_refused_naming_the_key() {
     has(err(ok.replace("initial = \"s\"", "initial = \"x\"")), &["initial", "\"x\""]);
     has(err(ok.replace("speed = 0.1", "speed = -1.0")), &["speed"]);
     has(err(ok.replace("speed = 0.1", "speed = nan")), &["speed"]);
+    has(err(ok.replace("map = \"project\"", "map = \"project\"\nspeed = 0.0")), &["state[0] (s).speed", "> 0"]);
     has(err(ok.replace("end = \"success\"", "end = \"success\"\n[[state.transition]]\nto = \"s\"\nwhen = \"holding\"")), &["end state"]);
     has(
         err(ok
@@ -137,18 +138,23 @@ fn an_arc_keeps_the_hand_on_the_circle_about_the_hinge_and_stops_at_its_end() {
     let p0 = door().grip;
     let hinge = Vector3::new(3.05, -0.3, 0.0);
     let r0 = (p0 - hinge).xy().norm();
-    let (targets, run) = run(spec, p0, [1.0, 0.0, 0.0], 20_000, &mut Se3::identity());
+    let (targets, arc) = run(spec, p0, [1.0, 0.0, 0.0], 20_000, &mut Se3::identity());
     for t in &targets {
         assert!(((t - hinge).xy().norm() - r0).abs() < 1e-9, "off the circle: {t:?}");
         assert!((t.z - p0.z).abs() < 1e-12);
     }
     // Forward opens (the first step goes into the push direction +x), and it stops at max.
     assert!(targets[10].x > p0.x);
-    assert!((run.progress - 1.2).abs() < 1e-9, "progress {}", run.progress);
+    assert!((arc.progress - 1.2).abs() < 1e-9, "progress {}", arc.progress);
     // 0.1 m/s along a 0.79 m radius: 1.2 rad takes 9.5 s; by 20 s it has stopped at the end.
     let k_end = targets.iter().position(|t| (t - targets[19_999]).norm() < 1e-12).unwrap();
     let expect = 1.2 * r0 / 0.1 / 1e-3;
     assert!((k_end as f64 - expect).abs() < 5.0, "reached the end at tick {k_end}, expected {expect:.0}");
+    // A state's own `speed` replaces the task's: at 0.05 m/s the same arc takes twice as long.
+    let slow = TaskSpec::parse(&text.replace("map = \"forward\"", "map = \"forward\"\nspeed = 0.05"), "arc").unwrap();
+    let (targets, _) = run(slow, p0, [1.0, 0.0, 0.0], 30_000, &mut Se3::identity());
+    let k_end = targets.iter().position(|t| (t - targets[29_999]).norm() < 1e-12).unwrap();
+    assert!((k_end as f64 - 2.0 * expect).abs() < 10.0, "slow state reached the end at tick {k_end}, expected {:.0}", 2.0 * expect);
 }
 
 #[test]

@@ -3,6 +3,7 @@
 
 use crate::scenario::{self, LoadedScenario, RunOutcome};
 use edan_sim::scene::Scene;
+use std::path::Path;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -110,20 +111,36 @@ pub fn sweep(
     jobs: usize,
     progress: &(dyn Fn(u32, u32) + Sync),
 ) -> Vec<SweepRun> {
+    let all: Vec<u32> = (0..runs).collect();
+    sweep_indices(sc, &all, base_seed, ranges, jobs, None, progress)
+}
+
+/// Run the variations `indices` of a sweep with `base_seed` (the same variation as in the
+/// full sweep: a failed run is re-run alone by its index), each recorded to
+/// `record_dir/run_<index>.mcap` when a directory is given.
+pub fn sweep_indices(
+    sc: &LoadedScenario,
+    indices: &[u32],
+    base_seed: u64,
+    ranges: &Ranges,
+    jobs: usize,
+    record_dir: Option<&Path>,
+    progress: &(dyn Fn(u32, u32) + Sync),
+) -> Vec<SweepRun> {
+    let runs = indices.len() as u32;
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    let out = Mutex::new(Vec::with_capacity(runs as usize));
+    let out = Mutex::new(Vec::with_capacity(indices.len()));
     std::thread::scope(|s| {
         for _ in 0..jobs.max(1) {
             s.spawn(|| {
                 loop {
-                    let i = next.fetch_add(1, Ordering::SeqCst) as u32;
-                    if i >= runs {
-                        break;
-                    }
+                    let k = next.fetch_add(1, Ordering::SeqCst);
+                    let Some(&i) = indices.get(k) else { break };
                     let v = Variation::draw(i, base_seed, ranges);
                     let mut one = sc.clone();
-                    let outcome = v.apply(&mut one.scene).and_then(|_| scenario::run(&one, Some(v.seed), None, &mut |_| {}));
+                    let file = record_dir.map(|d| d.join(format!("run_{i}.mcap")));
+                    let outcome = v.apply(&mut one.scene).and_then(|_| scenario::run(&one, Some(v.seed), file.as_deref(), &mut |_| {}));
                     out.lock().unwrap_or_else(|e| e.into_inner()).push(SweepRun { variation: v, outcome });
                     progress(done.fetch_add(1, Ordering::SeqCst) as u32 + 1, runs);
                 }
