@@ -7,10 +7,24 @@ use common::*;
 use edan_control::*;
 
 /// Run the sinusoidal references for `secs`; returns RMS (forward, angular) errors of the
-/// ground-truth velocity after a 2 s warm-up.
+/// ground-truth velocity after a 2 s warm-up. The arm is held where it starts by the
+/// Cartesian impedance with gravity compensation, as the daemon holds it while the chair
+/// drives (`SimRobot::activate` releases the brakes: without torques the arm would hang limp
+/// and swing on the chair, which is what this harness did until 2026-12-12).
 fn track(cfg: VelocityControlConfig, secs: f64) -> (f64, f64) {
+    use edan_hw::*;
+    use edan_model::{Data, edan, forward_kinematics, update_frame_placement};
     let mut r = open_floor_robot();
     let mut plat = Platform::new(&r, cfg);
+    let model = arm();
+    let (ee, el) = (model.frame_id(edan::FRAME_EE).unwrap(), model.frame_id(edan::FRAME_ELBOW).unwrap());
+    let imp = packaged().impedance;
+    let mut law = WholeBodyImpedance::new(&model, imp, ee, el);
+    let mut d = Data::new(&model);
+    let q0 = r.read_arm().unwrap().q;
+    forward_kinematics(&model, &mut d, &q0);
+    let hold =
+        ImpedanceTarget { x_ee_d: update_frame_placement(&model, &mut d, ee), p_elbow_d: update_frame_placement(&model, &mut d, el).trans };
     let dt = 1e-3;
     let w = 0.6;
     let reference = |t: f64| [0.5 + 0.35 * (w * t).sin(), 0.4 * (w * t).sin()];
@@ -19,6 +33,11 @@ fn track(cfg: VelocityControlConfig, secs: f64) -> (f64, f64) {
         let t = k as f64 * dt;
         let (_, eta) = plat.sense(&mut r, dt);
         plat.drive(&mut r, reference(t), eta, dt);
+        let s = r.read_arm().unwrap();
+        law.update(&model, &s.q, &s.dq, &hold);
+        let mut cmd = ArmCommand::default();
+        cmd.tau.copy_from_slice(law.out.tau.as_slice());
+        r.write_arm(&cmd).unwrap();
         r.step();
         if t > 2.0 {
             let gt = r.sim.ground_truth().chair_eta;
