@@ -670,3 +670,21 @@ fn out_of_range_cli_arguments_are_refused_naming_the_argument() {
         assert!(!t.contains("panicked"), "{args:?}: {t}");
     }
 }
+
+#[test]
+fn one_sweep_variation_runs_alone_and_is_recorded() {
+    // `--only` runs the variation the full sweep's table lists under that index (same draw,
+    // same seed), and `--record` writes it where a user can replay or plot it.
+    let dir = tmp("sweep-record");
+    let o = edan(&["sweep", "--runs", "50", "--only", "7", "--record", dir.to_str().unwrap(), "--json"]);
+    let t = text(&o);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {t}"));
+    let rows = v["results"].as_array().unwrap();
+    assert_eq!(rows.len(), 1, "{t}");
+    assert_eq!(rows[0]["index"], 7);
+    assert_eq!(rows[0]["seed"], 8, "the sweep's seed for run 7 with --seed 1");
+    let file = dir.join("run_7.mcap");
+    let r = edan(&["replay", file.to_str().unwrap(), "--verify"]);
+    assert!(r.status.success(), "the recorded run replays bit for bit: {}", text(&r));
+    std::fs::remove_dir_all(&dir).ok();
+}
