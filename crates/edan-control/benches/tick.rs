@@ -37,8 +37,8 @@ fn bench(c: &mut Criterion) {
     target.x_ee_d.trans = nalgebra::Vector3::new(0.95, -0.4, 1.0);
     let mut k = 0u64;
     // Which safety path the tick takes: none binds; the velocity limits bind (the filter's
-    // closed form); the user-distance barrier binds (the held hand 0.35 m from the user while
-    // the chair is asked forward: clarabel's interior point).
+    // closed form); the user-distance barrier binds (the held hand near the user while the
+    // chair is asked forward: clarabel's interior point).
     #[derive(Clone, Copy, PartialEq)]
     enum Path {
         Free,
