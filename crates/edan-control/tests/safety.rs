@@ -144,9 +144,10 @@ fn a_wheel_counts_as_stuck_only_when_its_own_command_turns_it() {
     // STALE(encoders) when any axis of the analog command was large.
     let mut s = sup();
     let n = s.cfg.encoder_stuck_ticks + 50;
-    let (r, l) = (0.175f64, 0.52f64);
-    let eta_cmd = [0.045f64, -0.18];
-    let wheel_cmd = [(eta_cmd[0] + 0.5 * l * eta_cmd[1]) / r, (eta_cmd[0] - 0.5 * l * eta_cmd[1]) / r];
+    let params = edan_model::platform::PlatformParams::from_model(&common::arm()).unwrap();
+    let eta_cmd = [0.045, -0.18];
+    let w = params.wheel_rates_from_eta(&nalgebra::Vector2::new(eta_cmd[0], eta_cmd[1]));
+    let wheel_cmd = [w[0], w[1]];
     assert!(wheel_cmd[0].abs() < s.cfg.moving_wheel_rate && wheel_cmd[1].abs() > s.cfg.moving_wheel_rate, "{wheel_cmd:?}");
     let pc = PlatformCheck {
         wheel_rates: [0.0, wheel_cmd[1]],
