@@ -25,5 +25,5 @@ pub use manual::{ManualCommand, ManualConfig, ManualMode, ManualTarget, integrat
 pub use observer::{FollowingMap, MomentumObserver};
 pub use perception::{DoorDetection, DoorFrames, DoorModel, HingeSide, PerceptionConfig, PerceptionError, Pinhole, detect_door};
 pub use safety::{FaultReason, FilterOutcome, PlatformCheck, SafetyConfig, SafetyFilter, Source, Supervisor, SupervisorConfig};
-pub use task::{Condition, Grasp, HandSpec, Outcome, PlatformCmd, TaskInput, TaskOutput, TaskRun, TaskSpec};
+pub use task::{Condition, Grasp, HandSpec, OrientSpec, Outcome, PlatformCmd, TaskInput, TaskOutput, TaskRun, TaskSpec};
 pub use velocity_control::{AnalogMap, PiGains, VelocityControlConfig, VelocityController};

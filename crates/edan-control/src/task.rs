@@ -129,7 +129,22 @@ pub enum PlatformSpec {
     Approach {
         /// Where the chair frame C should end up.
         at: PointSpec,
+        /// Which way it should face at the end (default: the door's push direction).
+        #[serde(default)]
+        heading: Option<DirSpec>,
     },
+}
+
+/// What the hand's orientation is held in during a state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum OrientSpec {
+    /// Held in the room (the floor frame F), as the task began.
+    #[default]
+    Floor,
+    /// Carried with the chair: a chair turning in place turns the hand with it, so that the
+    /// arm keeps its posture relative to the chair.
+    Chair,
 }
 
 /// What the hand does in a state.
@@ -179,6 +194,9 @@ pub enum Condition {
     PastDoor(f64),
     /// This long in the state, s.
     After(f64),
+    /// The measured progress along the fixture has not grown (by 2 mm or 2 mrad) for this
+    /// long, s: the hand is against something (a door against its frame).
+    Stalled(f64),
 }
 
 /// A transition.
@@ -219,6 +237,12 @@ pub struct StateSpec {
     pub platform: PlatformSpec,
     /// Hand.
     pub hand: HandSpec,
+    /// What the hand's orientation is held in.
+    #[serde(default)]
+    pub orient: OrientSpec,
+    /// The hand's approach axis (the tool's z) is turned toward this direction, at most at
+    /// the task's `turn_rate` (the smallest rotation: the hand's roll about it is kept).
+    pub hand_axis: Option<DirSpec>,
     /// Boundaries [x_min, r_x, y_min, y_max] in this state, m (default: the configuration's).
     pub boundaries: Option<[f64; 4]>,
     /// Largest speed along the fixture in this state, m/s (default: the task's `speed`): a
@@ -266,12 +290,19 @@ pub struct TaskSpec {
     pub speed: f64,
     /// Largest lead of the target over the measured hand along a fixture, m.
     pub lead_max: f64,
+    /// Largest rate at which a state's `hand_axis` turns the hand, rad/s.
+    #[serde(default = "default_turn_rate")]
+    pub turn_rate: f64,
     /// What is known of the door.
     pub door: DoorModel,
     /// The platform's own controllers.
     pub drive: DriveConfig,
     /// States.
     pub state: Vec<StateSpec>,
+}
+
+fn default_turn_rate() -> f64 {
+    0.4
 }
 
 /// A task file may derive from another: `extends = "door.toml"` (relative to it), its own
@@ -351,6 +382,7 @@ impl TaskSpec {
             |key: String, v: f64| if v.is_finite() && v > 0.0 { Ok(()) } else { Err(format!("{key} = {v}: expected a finite number > 0")) };
         pos("speed".into(), self.speed)?;
         pos("lead_max".into(), self.lead_max)?;
+        pos("turn_rate".into(), self.turn_rate)?;
         let d = &self.drive;
         for (k, v) in [
             ("v_max", d.v_max),
@@ -406,8 +438,17 @@ impl TaskSpec {
                 }
                 FixtureSpec::Plane { normal } => dir("fixture.normal", normal)?,
             }
-            if let PlatformSpec::Approach { at } = &s.platform {
+            if let PlatformSpec::Approach { at, heading } = &s.platform {
                 finite3("platform.at.at", at.at)?;
+                if let Some(h) = heading {
+                    dir("platform.heading", h)?;
+                    if h.dir[0].hypot(h.dir[1]) < 1e-9 && h.frame == FrameRef::Floor {
+                        return Err(format!("{} = {:?}: expected a horizontal direction", key("platform.heading.dir"), h.dir));
+                    }
+                }
+            }
+            if let Some(h) = &s.hand_axis {
+                dir("hand_axis", h)?;
             }
             if let Some(b) = s.boundaries {
                 let [x_min, r_x, y_min, y_max] = b;
@@ -432,7 +473,9 @@ impl TaskSpec {
                     return Err(format!("{}.to = {:?}: no such state", key(&format!("transition[{j}]")), t.to));
                 }
                 let bad = match t.when {
-                    Condition::AtGoal(v) | Condition::PastDoor(v) | Condition::After(v) => !(v.is_finite() && v >= 0.0),
+                    Condition::AtGoal(v) | Condition::PastDoor(v) | Condition::After(v) | Condition::Stalled(v) => {
+                        !(v.is_finite() && v >= 0.0)
+                    }
                     Condition::Progress(v) => !v.is_finite(),
                     Condition::Aligned([p, h]) => !(p.is_finite() && p > 0.0 && h.is_finite() && h > 0.0),
                     _ => false,
@@ -442,6 +485,11 @@ impl TaskSpec {
                 }
                 if matches!(t.when, Condition::AtGoal(_)) && !matches!(s.fixture, FixtureSpec::Line { .. } | FixtureSpec::Hold) {
                     return Err(format!("{}.when: at_goal needs a line or hold fixture", key(&format!("transition[{j}]"))));
+                }
+                if matches!(t.when, Condition::Stalled(_) | Condition::Progress(_))
+                    && !matches!(s.fixture, FixtureSpec::Line { .. } | FixtureSpec::Ray { .. } | FixtureSpec::Arc { .. })
+                {
+                    return Err(format!("{}.when: progress and stalled need a line, ray or arc fixture", key(&format!("transition[{j}]"))));
                 }
                 if matches!(t.when, Condition::Aligned(_)) && !matches!(s.platform, PlatformSpec::Approach { .. }) {
                     return Err(format!("{}.when: aligned needs an approach platform", key(&format!("transition[{j}]"))));
@@ -509,6 +557,11 @@ pub struct TaskOutput {
     pub platform: PlatformCmd,
     /// Boundaries in this state (None: the configuration's).
     pub boundaries: Option<[f64; 4]>,
+    /// What the hand's orientation is held in.
+    pub orient: OrientSpec,
+    /// The direction (F) the hand's approach axis is turned toward, and the largest rate,
+    /// rad/s.
+    pub hand_axis: Option<(Vector3<f64>, f64)>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -544,8 +597,13 @@ pub struct TaskRun {
     goal: Option<([f64; 3], u8)>,
     /// The passing line: a point and its heading.
     line: Option<([f64; 2], f64)>,
+    /// The largest progress in this state and the tick it was reached (for `stalled`).
+    best: (f64, u64),
     started: bool,
 }
+
+/// Growth of the progress that counts as moving on (m along lines, rad along arcs).
+const STALL_STEP: f64 = 0.002;
 
 fn wrap(a: f64) -> f64 {
     (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
@@ -572,6 +630,7 @@ impl TaskRun {
             presses_at_entry: 0,
             goal: None,
             line: None,
+            best: (0.0, 0),
             started: false,
         }
     }
@@ -618,6 +677,7 @@ impl TaskRun {
         self.entry_chair = *inp.x_fc;
         self.presses_at_entry = inp.presses;
         self.progress = 0.0;
+        self.best = (0.0, inp.tick);
         let (fixture, platform, end) = {
             let s = &self.spec.state[i];
             (s.fixture, s.platform, s.end)
@@ -659,12 +719,17 @@ impl TaskRun {
             }
         };
         self.goal = None;
-        if let PlatformSpec::Approach { at } = platform {
-            match (self.point(&at, door), door) {
-                (Some(g), Some(d)) => {
-                    let push = d.door.rot.column(1);
-                    self.goal = Some(([g.x, g.y, push.y.atan2(push.x)], 0));
-                    self.line = Some(([g.x, g.y], push.y.atan2(push.x)));
+        if let PlatformSpec::Approach { at, heading } = platform {
+            let push = door.map(|d| d.door.rot.column(1).into_owned());
+            let face = match heading {
+                Some(h) => self.dir(&h, door),
+                None => push,
+            };
+            match (self.point(&at, door), face) {
+                (Some(g), Some(f)) if f.x.hypot(f.y) > 1e-9 => {
+                    let h = f.y.atan2(f.x);
+                    self.goal = Some(([g.x, g.y, h], 0));
+                    self.line = Some(([g.x, g.y], h));
                 }
                 _ => {
                     self.error = Some("the approach needs a door estimate and there is none");
@@ -708,6 +773,7 @@ impl TaskRun {
                 None => false,
             },
             Condition::After(s) => (inp.tick.saturating_sub(self.entered_tick)) as f64 * inp.dt >= s,
+            Condition::Stalled(s) => (inp.tick.saturating_sub(self.best.1)) as f64 * inp.dt >= s,
         }
     }
 
@@ -743,7 +809,8 @@ impl TaskRun {
             }
         }
         let s = &self.spec.state[self.state];
-        let (map, hand, platform, boundaries) = (s.map, s.hand, s.platform, s.boundaries);
+        let (map, hand, platform, boundaries, orient, hand_axis) = (s.map, s.hand, s.platform, s.boundaries, s.orient, s.hand_axis);
+        let hand_axis = hand_axis.and_then(|h| self.dir(&h, inp.door)).map(|d| (d, self.spec.turn_rate));
         let dt = inp.dt;
         let speed = s.speed.unwrap_or(self.spec.speed);
         let v_user = inp.x_fc.rot * Vector3::from(inp.axes) * speed;
@@ -785,6 +852,9 @@ impl TaskRun {
             }
         }
         self.progress = measured;
+        if measured > self.best.0 + STALL_STEP {
+            self.best = (measured, inp.tick);
+        }
         let d = self.spec.drive;
         let th = heading(inp.x_fc);
         let platform = match platform {
@@ -822,8 +892,22 @@ impl TaskRun {
             },
         };
         let platform = if self.outcome.is_some() && !matches!(platform, PlatformCmd::Stop) { PlatformCmd::Stop } else { platform };
-        TaskOutput { target: self.target, hand, platform, boundaries }
+        TaskOutput { target: self.target, hand, platform, boundaries, orient, hand_axis }
     }
+}
+
+/// `r` turned by the smallest rotation that brings its z axis toward the unit direction `d`,
+/// by at most `max_step` rad (no allocation). Opposite axes turn about `r`'s x axis.
+pub fn turn_axis_toward(r: &nalgebra::Matrix3<f64>, d: &Vector3<f64>, max_step: f64) -> nalgebra::Matrix3<f64> {
+    let z = r.column(2).into_owned();
+    let d = d.normalize();
+    let cross = z.cross(&d);
+    let angle = cross.norm().atan2(z.dot(&d));
+    if !(angle > 1e-12) || !max_step.is_finite() {
+        return *r;
+    }
+    let axis = if cross.norm() > 1e-9 { Unit::new_normalize(cross) } else { Unit::new_normalize(r.column(0).into_owned()) };
+    *Rotation3::from_axis_angle(&axis, angle.min(max_step.max(0.0))).matrix() * r
 }
 
 /// The configuration's boundaries with a state's override applied.

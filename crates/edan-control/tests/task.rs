@@ -63,7 +63,26 @@ fn door() -> DoorFrames {
 fn the_packaged_door_task_is_valid_and_every_state_reachable() {
     let t = TaskSpec::parse(&door_task_text(), "door.toml").unwrap();
     assert_eq!(t.name, "door");
-    for s in ["detect", "align", "reach", "insert", "grasp", "press", "open", "release", "tuck", "pass", "through"] {
+    for s in [
+        "detect",
+        "align",
+        "reach",
+        "insert",
+        "grasp",
+        "press",
+        "open",
+        "release",
+        "tuck",
+        "pass",
+        "onward",
+        "point",
+        "behind",
+        "touch",
+        "close",
+        "press_shut",
+        "leave",
+        "done",
+    ] {
         assert!(t.state_index(s).is_some(), "state {s}");
     }
     assert_eq!(
@@ -103,6 +122,24 @@ fn malformed_tasks_are_refused_naming_the_key() {
         "{ok}[[state]]\nname = \"island\"\nfixture = {{ kind = \"hold\" }}\nplatform = {{ kind = \"stop\" }}\nhand = \"open\"\nend = \"failure\"\n"
     );
     has(err(unreachable), &["island", "unreachable"]);
+    // stalled and progress need a fixture that measures progress; headings and hand axes are
+    // directions.
+    has(err(one_state(r#"{ kind = "hold" }"#, "project", r#"{ kind = "stop" }"#, "{ stalled = 1.0 }")), &["stalled"]);
+    has(err(one_state(r#"{ kind = "free" }"#, "project", r#"{ kind = "stop" }"#, "{ progress = 0.1 }")), &["progress"]);
+    has(
+        err(one_state(
+            r#"{ kind = "carry" }"#,
+            "project",
+            r#"{ kind = "approach", at = { frame = "door", at = [0.0, 1.0, 0.0] }, heading = { frame = "door", dir = [0.0, 0.0, 0.0] } }"#,
+            "{ after = 1.0 }",
+        )),
+        &["platform.heading"],
+    );
+    has(
+        err(ok.replace("map = \"project\"", "map = \"project\"\nhand_axis = { frame = \"floor\", dir = [0.0, 0.0, 0.0] }")),
+        &["hand_axis"],
+    );
+    has(err(ok.replace("map = \"project\"", "map = \"project\"\norient = \"sky\"")), &["sky"]);
     has(err(ok.replace("name = \"end\"", "name = \"s\"")), &["unique"]);
 }
 
@@ -229,6 +266,88 @@ fn the_approach_drives_a_unicycle_to_its_pose_and_reports_aligned() {
         assert_eq!(run.state_name(), "end", "aligned from {start:?}");
         assert!((chair.trans.x - 2.2).abs() < 0.03 && (chair.trans.y - 0.275).abs() < 0.03 && th.abs() < 0.015);
     }
+}
+
+#[test]
+fn an_approach_with_a_heading_ends_facing_it() {
+    // Facing back along the wall (−y in F, −x of D): the closing pose of the door task.
+    let text = one_state(
+        r#"{ kind = "carry" }"#,
+        "project",
+        r#"{ kind = "approach", at = { frame = "door", at = [0.15, 1.75, 0.0] }, heading = { frame = "door", dir = [-1.0, 0.0, 0.0] } }"#,
+        "{ aligned = [0.03, 0.015] }",
+    );
+    let spec = TaskSpec::parse(&text, "approach").unwrap();
+    let mut chair = Se3::new(Matrix3::identity(), Vector3::new(4.25, 0.27, 0.0));
+    let (_, run) = run(spec, Vector3::new(4.9, -0.1, 0.95), [0.0; 3], 40_000, &mut chair);
+    let th = chair.rot[(1, 0)].atan2(chair.rot[(0, 0)]);
+    assert_eq!(run.state_name(), "end");
+    // D's origin (3.05, −0.3), D's x = F's y, D's y = F's x: the goal is (4.8, −0.15) in F.
+    assert!((chair.trans.x - 4.8).abs() < 0.03 && (chair.trans.y + 0.15).abs() < 0.03, "{:?}", chair.trans);
+    assert!((th + std::f64::consts::FRAC_PI_2).abs() < 0.015, "heading {th}");
+}
+
+#[test]
+fn a_hand_against_something_stalls_its_fixture() {
+    // A line of 1 m driven at full command; the hand stops 0.2 m along it (a wall): after
+    // 0.5 s without progress the state is left, and not before.
+    let text = one_state(
+        r#"{ kind = "line", to = { frame = "floor", at = [3.0, 0.0, 0.9] } }"#,
+        "forward",
+        r#"{ kind = "stop" }"#,
+        "{ stalled = 0.5 }",
+    );
+    let spec = TaskSpec::parse(&text, "stall").unwrap();
+    let mut run = TaskRun::new(spec, Vector3::new(2.0, 0.0, 0.9));
+    let chair = Se3::identity();
+    let d = door();
+    let mut p = Vector3::new(2.0, 0.0, 0.9);
+    let mut left = None;
+    for k in 0..6000u64 {
+        let o = run.update(&TaskInput {
+            tick: k,
+            dt: 1e-3,
+            x_fc: &chair,
+            p_hand: p,
+            axes: [1.0, 0.0, 0.0],
+            grasp: Grasp::Open,
+            presses: 0,
+            door: Some(&d),
+        });
+        p = o.target;
+        p.x = p.x.min(2.2);
+        if run.state_name() == "end" && left.is_none() {
+            left = Some(k);
+        }
+    }
+    // 0.2 m at 0.1 m/s takes 2 s; stalled 0.5 s after the last 2 mm of progress.
+    let k = left.expect("the stalled hand leaves the state");
+    assert!((2400..2600).contains(&k), "left at tick {k}");
+}
+
+#[test]
+fn the_hand_axis_turns_by_the_smallest_rotation_at_the_rate() {
+    // Tool z forward (F's x), asked to point down: a quarter turn about F's y, 0.4 rad/s.
+    let r0 = Matrix3::from_columns(&[-Vector3::z(), Vector3::y(), Vector3::x()]);
+    let down = -Vector3::z();
+    let mut r = r0;
+    let mut steps = 0;
+    while (r.column(2) - down).norm() > 1e-9 && steps < 10_000 {
+        let next = turn_axis_toward(&r, &down, 0.4e-3);
+        let step = (next.transpose() * r).trace();
+        assert!(((step - 1.0) / 2.0).clamp(-1.0, 1.0).acos() <= 0.4e-3 + 1e-9, "step too large");
+        r = next;
+        steps += 1;
+    }
+    // π/2 at 0.4 mrad per tick.
+    assert!((3925..=3928).contains(&steps), "{steps} ticks");
+    // Orthonormal, and the roll kept: the y axis (about which it turned) is unchanged.
+    assert!((r.transpose() * r - Matrix3::identity()).norm() < 1e-9);
+    assert!((r.column(1) - Vector3::y()).norm() < 1e-9);
+    // Opposite axes still turn; a reached axis stays.
+    let up = turn_axis_toward(&r, &Vector3::z(), 0.1);
+    assert!((up.column(2).dot(&down) - 0.1f64.cos()).abs() < 1e-9);
+    assert_eq!(turn_axis_toward(&r, &down, 0.1), r);
 }
 
 #[test]

@@ -5,7 +5,7 @@
 //! construction, so the daemon, the scenario runner and replay all run the same code.
 
 use crate::messages::*;
-use edan_control::task::{self, PlatformCmd};
+use edan_control::task::{self, PlatformCmd, turn_axis_toward};
 use edan_control::*;
 use edan_hw::*;
 use edan_model::platform::{Odometry, PlatformParams};
@@ -476,6 +476,14 @@ impl Controller {
                         door: self.door_f.as_ref(),
                     });
                     self.target_f.trans = out.target;
+                    if out.orient == task::OrientSpec::Chair {
+                        // Keep last tick's orientation relative to the chair (continuous at
+                        // the state's entry, turning with the chair after it).
+                        self.target_f.rot = x_cf.rot * self.target.x_ee_d.rot;
+                    }
+                    if let Some((d, rate)) = out.hand_axis {
+                        self.target_f.rot = turn_axis_toward(&self.target_f.rot, &d, rate * dt);
+                    }
                     self.target.x_ee_d = x_cf.inverse().mul(&self.target_f);
                     self.limit_lead(&x_ee.trans);
                     self.target_f = x_cf.mul(&self.target.x_ee_d);

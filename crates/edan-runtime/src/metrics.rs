@@ -27,6 +27,9 @@ pub struct Metrics {
     odo_err_max: f64,
     max_frame_contact: f64,
     max_door_contact: f64,
+    /// The last `DOOR_WINDOW` ticks of robot–leaf contact force and the peak of their mean.
+    door_window: [f64; DOOR_WINDOW],
+    max_door_contact_avg: f64,
     max_hand_force: f64,
     task_start: Option<u64>,
     task_end: Option<u64>,
@@ -41,13 +44,18 @@ pub struct Metrics {
     hand_drift_after_fault: f64,
 }
 
+/// Ticks of the window over which the robot–leaf contact force is also averaged (10 ms at
+/// 1 kHz, what a force sensor of 100 Hz bandwidth reads): the contact solver resolves an
+/// impact in one or two ticks as a short, high force whose impulse the raw peak overstates.
+const DOOR_WINDOW: usize = 10;
+
 fn wrap(a: f64) -> f64 {
     (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI
 }
 
 impl Metrics {
     /// Every metric's name (what scenarios' `expect` may name).
-    pub const NAMES: [&'static str; 33] = [
+    pub const NAMES: [&'static str; 34] = [
         "duration_s",
         "chair_travel_m",
         "chair_path_m",
@@ -76,6 +84,7 @@ impl Metrics {
         "chair_past_door_m",
         "max_frame_contact_force_n",
         "max_door_contact_force_n",
+        "max_door_contact_force_10ms_n",
         "max_hand_force_n",
         "fault_first_s",
         "fault_latency_ticks",
@@ -145,6 +154,10 @@ impl Metrics {
             self.max_contact = self.max_contact.max(g.contact_force);
             self.max_frame_contact = self.max_frame_contact.max(g.contact_force - g.door_contact_force);
             self.max_door_contact = self.max_door_contact.max(g.door_contact_force);
+            let slot = (k as usize) % DOOR_WINDOW;
+            self.door_window[slot] = g.door_contact_force;
+            let mean = self.door_window.iter().sum::<f64>() / DOOR_WINDOW as f64;
+            self.max_door_contact_avg = self.max_door_contact_avg.max(mean);
             self.max_hand_force = self.max_hand_force.max(g.hand_force);
             self.odo_err_max = self.odo_err_max.max(self.odo_error(s, g).0);
             self.last = Some(*g);
@@ -205,6 +218,7 @@ impl Metrics {
         m.insert("chair_past_door_m".into(), self.last.map(|g| g.chair_past_door).unwrap_or(nan));
         m.insert("max_frame_contact_force_n".into(), gt(self.max_frame_contact));
         m.insert("max_door_contact_force_n".into(), gt(self.max_door_contact));
+        m.insert("max_door_contact_force_10ms_n".into(), gt(self.max_door_contact_avg));
         m.insert("max_hand_force_n".into(), gt(self.max_hand_force));
         // Faults: when the first latched, how many ticks after the first injected one, how
         // long the chair (ground truth) still moved after it, how far the hand drifted in C.

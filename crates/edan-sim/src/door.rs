@@ -7,8 +7,10 @@ use crate::robot::groups;
 use crate::scene::DoorConfig;
 use rapier3d_f64::prelude::*;
 
-/// Below this opening angle the door counts as closed (the latch can engage), rad.
-pub const CLOSED_ANGLE: f64 = 0.02;
+/// Below this opening angle the latch's bolt snaps into the strike plate, rad (4 mm at the
+/// free edge of a 0.95 m leaf): the leaf is then held closed. A wider catch would pull the
+/// leaf shut through the hinge limit in one step, an impulse that a real latch does not give.
+pub const CLOSED_ANGLE: f64 = 0.004;
 
 /// Handles and state of the door.
 #[derive(Clone, Debug)]
