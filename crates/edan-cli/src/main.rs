@@ -189,7 +189,7 @@ enum Cmd {
         json: bool,
     },
     /// The door task over seeded variations (door 0.3 m nearer or farther, 0.2 m to either
-    /// side, rotated up to ±10°, depth noise, hinge friction); the success rate and the mean
+    /// side, rotated up to ±10°, depth noise, hinge friction, a closer on half of them); the success rate and the mean
     /// task time. Exit 0 only if every run succeeds.
     #[command(
         after_help = "Examples:\n  edan sweep --runs 50 --jobs 2\n  edan sweep --runs 10 --seed 7 --json\n  edan sweep --only 30 --record failures   # one variation again, recorded"
@@ -213,6 +213,9 @@ enum Cmd {
         /// Record every run to DIR/run_<index>.mcap.
         #[arg(long, value_name = "DIR")]
         record: Option<PathBuf>,
+        /// The share of doors with a closer (10-25 N·m), 0 to 1.
+        #[arg(long, value_name = "SHARE", default_value_t = 0.5)]
+        closer_share: f64,
         /// Machine-readable output.
         #[arg(long)]
         json: bool,
@@ -383,7 +386,9 @@ fn main() -> ExitCode {
         }
         Cmd::Sim(SimCmd::Serve { ns, scene, seed, scenario }) => daemon_cmd::serve(&ns.namespace, scene, seed, scenario),
         Cmd::Demo { scenario, seed, record, json } => offline::demo(scenario, seed, record, json),
-        Cmd::Sweep { scenario, runs, seed, jobs, only, record, json } => offline::sweep(scenario, runs, seed, jobs, only, record, json),
+        Cmd::Sweep { scenario, runs, seed, jobs, only, record, closer_share, json } => {
+            offline::sweep(scenario, runs, seed, jobs, only, record, closer_share, json)
+        }
         Cmd::Soak { minutes, record, json } => offline::soak(minutes, record, json),
         Cmd::Replay { file, verify, json } => offline::replay(&file, verify, json),
         Cmd::Report { file, json } => offline::report(&file, json),

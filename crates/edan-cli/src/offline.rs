@@ -148,7 +148,12 @@ pub fn demo(scenario_path: Option<PathBuf>, seed: Option<u64>, record: Option<Pa
         println!("  {t:6.2} s  {s:<10} {len}");
     }
     let g = |k: &str| m.get(k).copied().unwrap_or(f64::NAN);
-    println!("\nresult: {}", if g("task_success") == 1.0 { "through the door" } else { "the task did not succeed" });
+    let result = match (g("task_success") == 1.0, g("door_latched_final") == 1.0) {
+        (true, true) => "through the door, and the door closed and latched behind",
+        (true, false) => "the task ended, but the door is not latched",
+        _ => "the task did not succeed",
+    };
+    println!("\nresult: {result}");
     println!("  task time            {:6.1} s", g("task_time_s"));
     println!("  door opened to       {:6.1}°", g("door_angle_max_rad").to_degrees());
     println!("  chair past the door  {:6.2} m (C, the drive-axle midpoint, beyond the door's plane)", g("chair_past_door_m"));
@@ -156,7 +161,12 @@ pub fn demo(scenario_path: Option<PathBuf>, seed: Option<u64>, record: Option<Pa
     println!("  hand–user distance ≥ {:6.2} m", g("min_user_distance_m"));
     println!("  hand–handle force    {:6.1} N peak", g("max_hand_force_n"));
     println!("  contact robot–frame  {:6.1} N peak (walls, door frame)", g("max_frame_contact_force_n"));
-    println!("  contact robot–leaf   {:6.1} N peak", g("max_door_contact_force_n"));
+    println!(
+        "  contact robot–leaf   {:6.1} N peak, 10 ms mean: hand {:.1} N (pushing it shut), rest of the robot {:.1} N",
+        g("max_door_contact_force_n"),
+        g("max_hand_leaf_force_10ms_n"),
+        g("max_body_leaf_force_10ms_n")
+    );
     println!("  odometry error       {:6.3} m at the end", g("odometry_error_m"));
     println!("  faults               {}", if g("fault") == 0.0 { "none".to_string() } else { format!("code {}", g("fault")) });
     if out.perception_failures.0 > 0 {
@@ -184,6 +194,7 @@ pub fn sweep(
     jobs: usize,
     only: Option<u32>,
     record: Option<PathBuf>,
+    closer_share: f64,
     as_json: bool,
 ) -> Result<ExitCode> {
     use edan_runtime::sweep::{Ranges, sweep_indices};
@@ -205,7 +216,11 @@ pub fn sweep(
         None => (0..runs).collect(),
     };
     let runs = indices.len() as u32;
-    let r = Ranges::default();
+    if !(0.0..=1.0).contains(&closer_share) {
+        eprintln!("error: --closer-share {closer_share}: expected a share from 0 to 1");
+        return Ok(ExitCode::from(2));
+    }
+    let r = Ranges { closer_share, ..Ranges::default() };
     let tty = std::io::stderr().is_terminal();
     let t0 = std::time::Instant::now();
     let res = sweep_indices(&sc, &indices, seed, &r, jobs.max(1), record.as_deref(), &|done, n| {
@@ -233,14 +248,14 @@ pub fn sweep(
                 };
                 let last = x.outcome.as_ref().ok().and_then(|o| o.phases.last().map(|p| p.2.clone()));
                 json!({"index": v.index, "seed": v.seed, "shift": v.shift, "yaw_rad": v.yaw, "noise_at_1m": v.noise_at_1m,
-                       "hinge_friction": v.hinge_friction, "passed": passed, "last_state": last, "metrics": metrics, "error": error})
+                       "hinge_friction": v.hinge_friction, "closer_torque": v.closer_torque, "passed": passed, "last_state": last, "metrics": metrics, "error": error})
             })
             .collect();
         let v = json!({"scenario": sc.scenario.name, "runs": runs, "passed": passed, "success_rate": rate, "mean_task_time_s": num(mean),
                        "wall_secs": t0.elapsed().as_secs_f64(), "results": rows});
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!("  run  seed  farther   left    yaw°  noise@1m  hinge N·m  result      task s  last state");
+        println!("  run  seed  farther   left    yaw°  noise@1m  hinge N·m  closer N·m  result      task s  last state");
         for x in &res {
             let v = &x.variation;
             let (verdict, t, last) = match &x.outcome {
@@ -252,7 +267,7 @@ pub fn sweep(
                 Err(e) => ("ERROR", f64::NAN, e.clone()),
             };
             println!(
-                "  {:3}  {:4}  {:+.3}  {:+.3}  {:+5.1}  {:.4}    {:.2}       {:<10}  {:6.1}  {}",
+                "  {:3}  {:4}  {:+.3}  {:+.3}  {:+5.1}  {:.4}    {:.2}       {:5.1}       {:<10}  {:6.1}  {}",
                 v.index,
                 v.seed,
                 v.shift[0],
@@ -260,6 +275,7 @@ pub fn sweep(
                 v.yaw.to_degrees(),
                 v.noise_at_1m,
                 v.hinge_friction,
+                v.closer_torque,
                 verdict,
                 t,
                 last

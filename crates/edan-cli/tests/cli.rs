@@ -483,7 +483,11 @@ fn demo_runs_the_door_task_and_writes_its_recording() {
     assert_eq!(v["passed"], true);
     let states: Vec<&str> = v["phases"].as_array().unwrap().iter().map(|p| p["state"].as_str().unwrap()).collect();
     assert_eq!(states.first(), Some(&"detect"));
-    assert_eq!(states.last(), Some(&"through"), "{states:?}");
+    assert_eq!(states.last(), Some(&"done"), "{states:?}");
+    for s in ["pass", "behind", "close", "press_shut"] {
+        assert!(states.contains(&s), "{s} in {states:?}");
+    }
+    assert_eq!(v["metrics"]["door_latched_final"], 1.0, "closed and latched behind the chair");
     assert!(v["metrics"]["task_time_s"].as_f64().unwrap() > 10.0);
     let o = edan(&["replay", rec.to_str().unwrap(), "--verify"]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));

@@ -111,6 +111,7 @@ impl Backend for SimBackend {
             handle_angle: g.handle_angle,
             contact_force: g.contact_force,
             door_contact_force: g.door_contact_force,
+            hand_door_contact_force: g.hand_door_contact_force,
             hand_force: g.hand_force,
             chair_past_door: g.chair_past_door,
             latched: g.latched as u8,

@@ -392,6 +392,8 @@ pub struct GroundTruthMsg {
     pub contact_force: f64,
     /// Contact force robot–door leaf (part of `contact_force`), N.
     pub door_contact_force: f64,
+    /// Contact force hand–door leaf (part of `door_contact_force`), N.
+    pub hand_door_contact_force: f64,
     /// Force through the grasp, hand–handle, N.
     pub hand_force: f64,
     /// C's distance past the closed door's plane in the push direction, m.
@@ -414,6 +416,7 @@ impl Fields for GroundTruthMsg {
         v.f64("handle_angle", &mut self.handle_angle);
         v.f64("contact_force", &mut self.contact_force);
         v.f64("door_contact_force", &mut self.door_contact_force);
+        v.f64("hand_door_contact_force", &mut self.hand_door_contact_force);
         v.f64("hand_force", &mut self.hand_force);
         v.f64("chair_past_door", &mut self.chair_past_door);
         v.u8("latched", &mut self.latched);

@@ -27,9 +27,10 @@ pub struct Metrics {
     odo_err_max: f64,
     max_frame_contact: f64,
     max_door_contact: f64,
-    /// The last `DOOR_WINDOW` ticks of robot–leaf contact force and the peak of their mean.
-    door_window: [f64; DOOR_WINDOW],
-    max_door_contact_avg: f64,
+    /// The last `DOOR_WINDOW` ticks of contact force with the leaf, of the hand and of the
+    /// rest of the robot, and the peaks of their means.
+    door_window: [[f64; 2]; DOOR_WINDOW],
+    max_door_contact_avg: [f64; 2],
     max_hand_force: f64,
     task_start: Option<u64>,
     task_end: Option<u64>,
@@ -55,7 +56,7 @@ fn wrap(a: f64) -> f64 {
 
 impl Metrics {
     /// Every metric's name (what scenarios' `expect` may name).
-    pub const NAMES: [&'static str; 34] = [
+    pub const NAMES: [&'static str; 35] = [
         "duration_s",
         "chair_travel_m",
         "chair_path_m",
@@ -84,7 +85,8 @@ impl Metrics {
         "chair_past_door_m",
         "max_frame_contact_force_n",
         "max_door_contact_force_n",
-        "max_door_contact_force_10ms_n",
+        "max_hand_leaf_force_10ms_n",
+        "max_body_leaf_force_10ms_n",
         "max_hand_force_n",
         "fault_first_s",
         "fault_latency_ticks",
@@ -155,9 +157,11 @@ impl Metrics {
             self.max_frame_contact = self.max_frame_contact.max(g.contact_force - g.door_contact_force);
             self.max_door_contact = self.max_door_contact.max(g.door_contact_force);
             let slot = (k as usize) % DOOR_WINDOW;
-            self.door_window[slot] = g.door_contact_force;
-            let mean = self.door_window.iter().sum::<f64>() / DOOR_WINDOW as f64;
-            self.max_door_contact_avg = self.max_door_contact_avg.max(mean);
+            self.door_window[slot] = [g.hand_door_contact_force, g.door_contact_force - g.hand_door_contact_force];
+            for (i, peak) in self.max_door_contact_avg.iter_mut().enumerate() {
+                let mean = self.door_window.iter().map(|w| w[i]).sum::<f64>() / DOOR_WINDOW as f64;
+                *peak = peak.max(mean);
+            }
             self.max_hand_force = self.max_hand_force.max(g.hand_force);
             self.odo_err_max = self.odo_err_max.max(self.odo_error(s, g).0);
             self.last = Some(*g);
@@ -218,7 +222,8 @@ impl Metrics {
         m.insert("chair_past_door_m".into(), self.last.map(|g| g.chair_past_door).unwrap_or(nan));
         m.insert("max_frame_contact_force_n".into(), gt(self.max_frame_contact));
         m.insert("max_door_contact_force_n".into(), gt(self.max_door_contact));
-        m.insert("max_door_contact_force_10ms_n".into(), gt(self.max_door_contact_avg));
+        m.insert("max_hand_leaf_force_10ms_n".into(), gt(self.max_door_contact_avg[0]));
+        m.insert("max_body_leaf_force_10ms_n".into(), gt(self.max_door_contact_avg[1]));
         m.insert("max_hand_force_n".into(), gt(self.max_hand_force));
         // Faults: when the first latched, how many ticks after the first injected one, how
         // long the chair (ground truth) still moved after it, how far the hand drifted in C.

@@ -1,5 +1,6 @@
 //! Robustness sweeps: the same scenario over seeded variations of its door (nearer or
-//! farther, to either side, rotated), depth noise and hinge friction, run in parallel.
+//! farther, to either side, rotated), depth noise, hinge friction and the door's closer, run
+//! in parallel.
 
 use crate::scenario::{self, LoadedScenario, RunOutcome};
 use edan_sim::scene::Scene;
@@ -20,11 +21,23 @@ pub struct Ranges {
     pub noise_at_1m: [f64; 2],
     /// Hinge friction, N·m (from, to).
     pub hinge_friction: [f64; 2],
+    /// The share of doors with a closer (`ROBOT.md`: "optional"), 0 to 1.
+    pub closer_share: f64,
+    /// The closer's torque near closed where there is one, N·m (from, to).
+    pub closer: [f64; 2],
 }
 
 impl Default for Ranges {
     fn default() -> Self {
-        Ranges { nearer_farther: 0.3, sideways: 0.2, yaw: 10f64.to_radians(), noise_at_1m: [0.002, 0.006], hinge_friction: [0.5, 2.0] }
+        Ranges {
+            nearer_farther: 0.3,
+            sideways: 0.2,
+            yaw: 10f64.to_radians(),
+            noise_at_1m: [0.002, 0.006],
+            hinge_friction: [0.5, 2.0],
+            closer_share: 0.5,
+            closer: [10.0, 25.0],
+        }
     }
 }
 
@@ -43,6 +56,8 @@ pub struct Variation {
     pub noise_at_1m: f64,
     /// Hinge friction, N·m.
     pub hinge_friction: f64,
+    /// The closer's torque, N·m (0: no closer).
+    pub closer_torque: f64,
 }
 
 fn splitmix(x: &mut u64) -> f64 {
@@ -65,6 +80,8 @@ impl Variation {
             yaw: u(-r.yaw, r.yaw),
             noise_at_1m: u(r.noise_at_1m[0], r.noise_at_1m[1]),
             hinge_friction: u(r.hinge_friction[0], r.hinge_friction[1]),
+            // Drawn after the others: the earlier fields of a variation stay what they were.
+            closer_torque: if u(0.0, 1.0) < r.closer_share { u(r.closer[0], r.closer[1]) } else { 0.0 },
         }
     }
 
@@ -81,6 +98,7 @@ impl Variation {
         d.hinge = map(d.hinge);
         d.along = [co * d.along[0] - s * d.along[1], s * d.along[0] + co * d.along[1]];
         d.hinge_friction = self.hinge_friction;
+        d.closer_torque = self.closer_torque;
         for w in &mut scene.walls {
             let p = map([w.center[0], w.center[1]]);
             w.center[0] = p[0];

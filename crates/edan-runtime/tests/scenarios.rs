@@ -163,8 +163,8 @@ fn the_door_task_succeeds_at_opposite_corners_of_the_sweep_ranges() {
     let sc = LoadedScenario::load(asset("scenarios/door.toml")).unwrap();
     let deg = 10f64.to_radians();
     let corners = [
-        Variation { index: 0, seed: 11, shift: [0.3, 0.2], yaw: deg, noise_at_1m: 0.006, hinge_friction: 2.0 },
-        Variation { index: 1, seed: 12, shift: [-0.3, -0.2], yaw: -deg, noise_at_1m: 0.002, hinge_friction: 0.5 },
+        Variation { index: 0, seed: 11, shift: [0.3, 0.2], yaw: deg, noise_at_1m: 0.006, hinge_friction: 2.0, closer_torque: 0.0 },
+        Variation { index: 1, seed: 12, shift: [-0.3, -0.2], yaw: -deg, noise_at_1m: 0.002, hinge_friction: 0.5, closer_torque: 0.0 },
     ];
     // The variation moves walls and door rigidly: the opening keeps its width.
     let mut moved = sc.scene.clone();

@@ -112,12 +112,12 @@ fn the_door_task_allocates_nothing_in_any_of_its_states() {
     let axes_in = |state: &str| match state {
         "reach" => [-0.3, 0.9, 0.3],
         "press" => [0.0, 0.0, -1.0],
-        "insert" | "open" | "tuck" | "pass" => [1.0, 0.0, 0.0],
+        "insert" | "open" | "tuck" | "pass" | "behind" | "touch" | "close" | "press_shut" => [1.0, 0.0, 0.0],
         _ => [0.0; 3],
     };
     let mut states = std::collections::BTreeSet::new();
     let (mut s, mut i) = (SensorFrame::default(), InputFrame::default());
-    for k in 0..40_000u64 {
+    for k in 0..150_000u64 {
         let st = ex.ctl.state;
         let name = if st.task_state > 0 { spec.state[st.task_state as usize - 1].name.as_str() } else { "" };
         states.insert(name.to_string());
@@ -150,7 +150,9 @@ fn the_door_task_allocates_nothing_in_any_of_its_states() {
     }
     let n = ALLOCS.with(|a| a.get());
     println!("{n} allocations through task states {states:?}");
-    for must in ["detect", "align", "reach", "grasp", "press", "open", "pass"] {
+    for must in
+        ["detect", "align", "reach", "grasp", "press", "open", "pass", "onward", "point", "behind", "close", "press_shut", "leave", "done"]
+    {
         assert!(states.contains(must), "the run reached {must}: {states:?}");
     }
     assert_eq!(n, 0, "the controller's tick allocated in the door task");

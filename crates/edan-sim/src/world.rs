@@ -41,6 +41,8 @@ pub struct GroundTruth {
     pub contact_force: f64,
     /// The part of it between the robot and the door leaf, N.
     pub door_contact_force: f64,
+    /// The part of that between the hand (the last arm body: flange and hand) and the leaf, N.
+    pub hand_door_contact_force: f64,
     /// Force the hand transmits to the handle through the grasp, N (0 when not holding).
     pub hand_force: f64,
     /// Signed distance of C beyond the closed door's plane in the push direction, m (0
@@ -348,7 +350,7 @@ impl SimWorld {
             }
             None => (0.0, 0.0, false, 0.0),
         };
-        let (contact_force, door_contact_force) = self.contact_forces();
+        let (contact_force, door_contact_force, hand_door_contact_force) = self.contact_forces();
         let hand_force = match self.grasp_joint.and_then(|j| self.world.impulse_joints.get(j)) {
             Some(j) => (j.impulses[0].powi(2) + j.impulses[1].powi(2) + j.impulses[2].powi(2)).sqrt() / self.scene.sim.dt,
             None => 0.0,
@@ -364,6 +366,7 @@ impl SimWorld {
             latched,
             contact_force,
             door_contact_force,
+            hand_door_contact_force,
             hand_force,
             chair_past_door: past,
         }
@@ -374,11 +377,14 @@ impl SimWorld {
         self.contact_forces().0
     }
 
-    /// Contact force magnitudes robot–world, and robot–door leaf (a part of the first), N.
-    pub fn contact_forces(&self) -> (f64, f64) {
+    /// Contact force magnitudes robot–world, robot–door leaf (a part of the first) and
+    /// hand–door leaf (a part of the second), N.
+    pub fn contact_forces(&self) -> (f64, f64, f64) {
         let dt = self.scene.sim.dt;
         let leaf = self.door.as_ref().map(|d| d.leaf);
+        let hand = Some(self.robot.bodies[self.robot.model.frames[self.ee_frame].parent]);
         let mut door = 0.0;
+        let mut hand_door = 0.0;
         let mut total = 0.0;
         for pair in self.world.narrow_phase.contact_pairs() {
             let (Some(c1), Some(c2)) = (self.world.colliders.get(pair.collider1), self.world.colliders.get(pair.collider2)) else {
@@ -393,10 +399,13 @@ impl SimWorld {
                 total += f;
                 if leaf.is_some() && (c1.parent() == leaf || c2.parent() == leaf) {
                     door += f;
+                    if c1.parent() == hand || c2.parent() == hand {
+                        hand_door += f;
+                    }
                 }
             }
         }
-        (total, door)
+        (total, door, hand_door)
     }
 
     /// World pose of the end-effector frame (tcp).
