@@ -145,6 +145,8 @@ fn the_door_task_allocates_nothing_in_any_of_its_states() {
             }
         }
         if ex.ctl.state.task_outcome != 0 {
+            let end = ex.ctl.state.task_state as usize;
+            states.insert(spec.state[end - 1].name.clone());
             break;
         }
     }
