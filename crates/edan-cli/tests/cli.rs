@@ -660,6 +660,7 @@ fn out_of_range_cli_arguments_are_refused_naming_the_argument() {
         (vec!["daemon", "--namespace", "../../etc"], "--namespace"),
         (vec!["sweep", "--runs", "0"], "--runs"),
         (vec!["sweep", "--runs", "3", "--only", "3"], "--only 3"),
+        (vec!["sweep", "--runs", "3", "--closer-share", "1.5"], "--closer-share"),
         (vec!["soak", "--minutes", "0"], "--minutes"),
         (vec!["soak", "--minutes", "99999999999999999999999"], "minutes"),
         (vec!["mode", "warp-drive"], "warp-drive"),
@@ -687,6 +688,8 @@ fn one_sweep_variation_runs_alone_and_is_recorded() {
     assert_eq!(rows.len(), 1, "{t}");
     assert_eq!(rows[0]["index"], 7);
     assert_eq!(rows[0]["seed"], 8, "the sweep's seed for run 7 with --seed 1");
+    assert_eq!(rows[0]["closer_torque"], 0.0, "run 7 draws no closer");
+    assert_eq!(rows[0]["passed"], true, "{t}");
     let file = dir.join("run_7.mcap");
     let r = edan(&["replay", file.to_str().unwrap(), "--verify"]);
     assert!(r.status.success(), "the recorded run replays bit for bit: {}", text(&r));

@@ -123,9 +123,9 @@ pub enum PlatformSpec {
     /// Forward and backward from the whole-body controller; the heading from an absolute
     /// orientation controller keeping the chair normal to the door on its passing line.
     Forward,
-    /// Drives itself to the pose at `at` facing the door's push direction (rotate, drive,
-    /// rotate), the paper's alignment normal to the door, with the lateral placement a
-    /// 0.95 m door needs.
+    /// Drives itself to the pose at `at` (rotate, drive, rotate), facing the door's push
+    /// direction (the paper's alignment normal to the door, with the lateral placement a
+    /// 0.95 m door needs) or `heading`.
     Approach {
         /// Where the chair frame C should end up.
         at: PointSpec,
@@ -442,7 +442,8 @@ impl TaskSpec {
                 finite3("platform.at.at", at.at)?;
                 if let Some(h) = heading {
                     dir("platform.heading", h)?;
-                    if h.dir[0].hypot(h.dir[1]) < 1e-9 && h.frame == FrameRef::Floor {
+                    // Every frame's z is vertical (D's and the grip's too): a heading needs x or y.
+                    if h.dir[0].hypot(h.dir[1]) < 1e-9 {
                         return Err(format!("{} = {:?}: expected a horizontal direction", key("platform.heading.dir"), h.dir));
                     }
                 }

@@ -127,7 +127,10 @@ fn head_switch_chatter_is_filtered_and_a_slipping_wheel_is_stopped() {
 /// The packaged door scenario with `extra` appended, run for `duration` s.
 fn door(extra: &str, duration: f64) -> RunOutcome {
     let path = asset("scenarios/door.toml");
-    let text = std::fs::read_to_string(&path).unwrap().replace("duration = 60.0", &format!("duration = {duration}"));
+    let text = std::fs::read_to_string(&path).unwrap();
+    let text: String =
+        text.lines().map(|l| if l.starts_with("duration = ") { format!("duration = {duration}\n") } else { format!("{l}\n") }).collect();
+    assert!(text.contains(&format!("duration = {duration}\n")), "the door scenario sets its duration");
     let sc = LoadedScenario::parse(&format!("{text}\n{extra}"), &path).unwrap();
     scenario::run(&sc, None, None, &mut |_| {}).unwrap()
 }
