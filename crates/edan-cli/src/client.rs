@@ -31,17 +31,17 @@ pub fn connect(ns: &str) -> Result<std::result::Result<Client, ExitCode>> {
         return Err(anyhow!("--namespace {ns:?}: expected 1-32 characters of A-Z a-z 0-9 _ -"));
     }
     let alive = services::alive(ns, services::DAEMON_NODE).map_err(|e| {
-        if e.contains("InsufficientPermissions") {
+        if e.to_string().contains("InsufficientPermissions") {
             anyhow!("{e}: the daemon's shared memory belongs to another user (iceoryx2 files are owner-only): commanding this robot needs the daemon's user")
         } else {
-            anyhow!(e)
+            anyhow!("{e}")
         }
     })?;
     if alive.is_empty() {
         eprintln!("error: no edan daemon is running on namespace '{ns}' (start one with `edan daemon --namespace {ns}`)");
         return Ok(Err(ExitCode::from(NO_DAEMON)));
     }
-    let node = services::node(ns, &format!("edan-cli-{}", std::process::id())).map_err(|e| anyhow!(e))?;
+    let node = services::node(ns, &format!("edan-cli-{}", std::process::id())).map_err(|e| anyhow!("{e}"))?;
     let key = match access::read_key(ns) {
         Ok(k) => Some(k),
         Err(e) => {
@@ -61,7 +61,7 @@ impl Client {
     /// Send one request; wait for the reply.
     pub fn request_with(&self, req: ControlRequest) -> Result<ControlReply> {
         let client = services::control_service(&self.node, &self.ns)
-            .map_err(|e| anyhow!(e))?
+            .map_err(|e| anyhow!("{e}"))?
             .client_builder()
             .create()
             .map_err(|e| anyhow!("iceoryx2 client: {e:?}"))?;
@@ -78,8 +78,8 @@ impl Client {
 
     /// The latest state and loop statistics (waits up to 2 s for the first).
     pub fn status(&self) -> Result<(RobotState, LoopStats)> {
-        let st = services::subscriber::<RobotState>(&self.node, &self.ns, topic::STATE).map_err(|e| anyhow!(e))?;
-        let lp = services::subscriber::<LoopStats>(&self.node, &self.ns, topic::LOOP).map_err(|e| anyhow!(e))?;
+        let st = services::subscriber::<RobotState>(&self.node, &self.ns, topic::STATE).map_err(|e| anyhow!("{e}"))?;
+        let lp = services::subscriber::<LoopStats>(&self.node, &self.ns, topic::LOOP).map_err(|e| anyhow!("{e}"))?;
         let (mut s, mut l) = (None, None);
         let t0 = Instant::now();
         while (s.is_none() || l.is_none()) && t0.elapsed() < Duration::from_secs(2) {
@@ -323,7 +323,10 @@ pub struct TeleopOut {
 
 impl TeleopOut {
     pub fn new(c: &Client) -> Result<TeleopOut> {
-        Ok(TeleopOut { publisher: services::publisher::<TeleopFrame>(&c.node, &c.ns, topic::INPUT).map_err(|e| anyhow!(e))?, key: c.key })
+        Ok(TeleopOut {
+            publisher: services::publisher::<TeleopFrame>(&c.node, &c.ns, topic::INPUT).map_err(|e| anyhow!("{e}"))?,
+            key: c.key,
+        })
     }
     pub fn send(&self, axes: [f64; 3]) {
         let f = InputFrame { axes, valid: 1, ..Default::default() };
@@ -351,9 +354,18 @@ pub fn teleop_stdin(ns: &str) -> Result<ExitCode> {
             std::thread::sleep(Duration::from_millis(20).min(Duration::from_secs_f64(secs)));
         }
     };
-    for (n, line) in std::io::stdin().lines().enumerate() {
-        let line = line?;
-        match parse_teleop_line(&line) {
+    // Lines as bytes: a line that is not UTF-8 is one bad line, not the end of the session.
+    use std::io::BufRead;
+    for (n, raw) in std::io::stdin().lock().split(b'\n').enumerate() {
+        let mut raw = raw?;
+        if raw.last() == Some(&b'\r') {
+            raw.pop();
+        }
+        let parsed = match String::from_utf8(raw) {
+            Ok(line) => parse_teleop_line(&line),
+            Err(e) => Err(format!("not UTF-8 text (invalid byte at column {})", e.utf8_error().valid_up_to() + 1)),
+        };
+        match parsed {
             Err(e) => {
                 bad += 1;
                 eprintln!("stdin line {}: {e}; line skipped", n + 1);

@@ -1,8 +1,16 @@
-//! `edan daemon`: configuration, signals, and the run.
+//! `edan daemon`: configuration, signals, the backend, and the run. The daemon itself
+//! (edan-runtime) knows no backend; this is where one is chosen and built.
 
 use anyhow::{Result, anyhow};
 use edan_runtime::config::{EdanConfig, default_config_path, valid_namespace};
-use edan_runtime::daemon::{self, BackendKind, DaemonOptions};
+use edan_runtime::daemon::{self, DaemonExit, DaemonOptions};
+use edan_runtime::loopback::LoopbackBackend;
+use edan_runtime::record::RunInfo;
+use edan_runtime::{Controller, HardwareInfo};
+use edan_scenario::sim_backend::SimBackend;
+use edan_scenario::sim_process::SimProcessBackend;
+use edan_scenario::world_view::SceneView;
+use edan_sim::scene::Scene;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -21,11 +29,56 @@ fn install_signal_handlers() {
     }
 }
 
+/// The daemon's backend.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Backend {
+    /// The simulator in the daemon's process.
+    Sim,
+    /// The simulator in its own process (`edan sim serve`).
+    SimProcess,
+    /// Commands echoed as states.
+    Loopback,
+}
+
+impl Backend {
+    fn name(self) -> &'static str {
+        match self {
+            Backend::Sim => "sim",
+            Backend::SimProcess => "sim-process",
+            Backend::Loopback => "loopback",
+        }
+    }
+}
+
+/// The simulated world's scene: `--scene`, else the configuration's `[backend.sim] scene`
+/// (relative to the configuration file); errors name the key.
+fn scene_path(cfg: &EdanConfig, scene: Option<PathBuf>) -> Result<PathBuf> {
+    if let Some(s) = scene {
+        return Ok(s);
+    }
+    let key = cfg.backend_table("sim").and_then(|t| t.get("scene"));
+    match key {
+        Some(toml::Value::String(s)) => Ok(cfg.dir.join(s)),
+        Some(v) => Err(anyhow!("{}: backend.sim.scene = {v}: expected a file name", cfg.name())),
+        None => Err(anyhow!("{}: no backend.sim.scene (the simulated world) and no --scene given", cfg.name())),
+    }
+}
+
+/// The scene, checked against the daemon's period; its text for the recording.
+fn load_scene(cfg: &EdanConfig, path: &std::path::Path) -> Result<(Scene, String)> {
+    let text = std::fs::read_to_string(path).map_err(|e| anyhow!("backend.sim.scene: {}: {e}", path.display()))?;
+    let scene = Scene::load(path).map_err(|e| anyhow!("{e}"))?;
+    if (scene.sim.dt * 1e9).round() as u64 != cfg.daemon.period_ns {
+        return Err(anyhow!("{}: sim.dt = {} s differs from daemon.period_ns = {} ns", path.display(), scene.sim.dt, cfg.daemon.period_ns));
+    }
+    Ok((scene, text))
+}
+
 #[allow(clippy::too_many_arguments)]
 pub fn daemon(
     config: Option<PathBuf>,
     namespace: Option<String>,
-    sim_process: bool,
+    backend: Backend,
     scene: Option<PathBuf>,
     record: Option<PathBuf>,
     realtime: bool,
@@ -36,11 +89,6 @@ pub fn daemon(
 ) -> Result<ExitCode> {
     let path = config.unwrap_or_else(default_config_path);
     let mut cfg = EdanConfig::load(&path).map_err(|e| anyhow!("{e}"))?;
-    let faults = match &faults {
-        Some(f) if sim_process => return Err(anyhow!("--faults {}: only with the in-process simulator (--backend sim)", f.display())),
-        Some(f) => Some(edan_sim::faults::FaultFile::load(f, cfg.dt()).map_err(|e| anyhow!(e))?),
-        None => None,
-    };
     if let Some(ns) = namespace {
         if !valid_namespace(&ns) {
             return Err(anyhow!("--namespace {ns:?}: expected 1-32 characters of A-Z a-z 0-9 _ -"));
@@ -50,30 +98,78 @@ pub fn daemon(
     if !(pace.is_finite() && pace >= 0.0) {
         return Err(anyhow!("--pace {pace}: expected a factor ≥ 0 (0: as fast as possible)"));
     }
+    if faults.is_some() && backend != Backend::Sim {
+        return Err(anyhow!("--faults: only with the in-process simulator (--backend sim)"));
+    }
+    if backend == Backend::Loopback && (scene.is_some() || seed.is_some()) {
+        return Err(anyhow!("--scene and --seed are the simulator's: the loopback backend has no world"));
+    }
+    let faults = match &faults {
+        Some(f) => Some(edan_sim::faults::FaultFile::load(f, cfg.dt()).map_err(|e| anyhow!("--faults {e}"))?),
+        None => None,
+    };
     install_signal_handlers();
     let ns = cfg.daemon.namespace.clone();
     eprintln!(
         "edan daemon: namespace '{ns}', {} clock{}, backend {}, pid {}",
         if realtime { "wall" } else { "lockstep" },
         if !realtime && pace != 1.0 { format!(" at pace {pace}") } else { String::new() },
-        if sim_process { "sim-process" } else { "sim" },
+        backend.name(),
         std::process::id()
     );
-    let opts = DaemonOptions {
-        config: cfg,
-        scene,
-        backend: if sim_process { BackendKind::SimProcess } else { BackendKind::Sim },
+    let mut opts = DaemonOptions {
+        config: cfg.clone(),
         record,
         realtime,
         pace,
         max_ticks,
-        seed,
-        sim_exe: std::env::current_exe().ok(),
-        faults,
+        run_info: RunInfo { backend: backend.name().into(), ..Default::default() },
     };
-    let exit = daemon::run(opts, &STOP);
+    let exit = match backend {
+        Backend::Loopback => {
+            let (urdf, urdf_path) = cfg.read_urdf().map_err(|e| anyhow!("{e}"))?;
+            let ctl = Controller::from_config(&cfg, &urdf, &urdf_path.display().to_string()).map_err(|e| anyhow!("{e}"))?;
+            // The arm stands still in the packaged scenes' forward pose.
+            let q0 = [0.0, 0.0, -0.2, 0.0, 1.9, 0.0, 0.8, 0.0];
+            let be = LoopbackBackend::new(HardwareInfo::from_config(&cfg), ctl.platform_params(), q0);
+            daemon::run(opts, be, None, None, &STOP)
+        }
+        Backend::Sim | Backend::SimProcess => {
+            let scene_path = scene_path(&cfg, scene)?;
+            let (scene, scene_text) = load_scene(&cfg, &scene_path)?;
+            let seed = seed.unwrap_or(scene.sim.seed);
+            opts.run_info.seed = seed;
+            opts.run_info.scene_toml = scene_text;
+            opts.run_info.scene_path = scene_path.display().to_string();
+            let view = Box::new(SceneView::new(&scene));
+            if backend == Backend::Sim {
+                let mut be = SimBackend::new(scene, seed).map_err(|e| anyhow!("{e}"))?;
+                if let Some(f) = faults {
+                    be.robot.faults = f;
+                }
+                daemon::run(opts, be, Some(SimBackend::ground_truth), Some(view), &STOP)
+            } else {
+                if let Some(pid) =
+                    edan_runtime::services::alive(&ns, edan_runtime::services::DAEMON_NODE).map_err(|e| anyhow!("{e}"))?.first()
+                {
+                    return Err(anyhow!("{}", edan_runtime::Error::AlreadyRunning { namespace: ns.clone(), pid: *pid }));
+                }
+                let be = if edan_runtime::services::alive(&ns, edan_runtime::services::SIM_NODE).map_err(|e| anyhow!("{e}"))?.is_empty() {
+                    SimProcessBackend::spawn(&std::env::current_exe()?, &ns, &scene_path, seed, None)
+                } else {
+                    SimProcessBackend::connect(&ns, None)
+                }
+                .map_err(|e| anyhow!("{e}"))?;
+                daemon::run(opts, be, Some(SimProcessBackend::ground_truth), Some(view), &STOP)
+            }
+        }
+    };
     let _ = edan_runtime::services::cleanup_namespace(&ns);
-    let exit = exit.map_err(|e| anyhow!(e))?;
+    report_exit(&exit.map_err(|e| anyhow!("{e}"))?);
+    Ok(ExitCode::SUCCESS)
+}
+
+fn report_exit(exit: &DaemonExit) {
     eprintln!(
         "edan daemon: stopped ({}) after {} ticks; max tick {:.1} µs, deadline misses {}, record drops {}",
         exit.reason,
@@ -98,7 +194,6 @@ pub fn daemon(
     if let Some(r) = &exit.record {
         eprintln!("recorded {} ({} ticks)", r.path.display(), r.ticks);
     }
-    Ok(ExitCode::SUCCESS)
 }
 
 /// `edan sim serve`.
@@ -107,16 +202,19 @@ pub fn serve(ns: &str, scene: Option<PathBuf>, seed: Option<u64>, scenario: Opti
         return Err(anyhow!("--namespace {ns:?}: expected 1-32 characters of A-Z a-z 0-9 _ -"));
     }
     let sc = match &scenario {
-        Some(p) => Some(edan_runtime::scenario::LoadedScenario::load(p).map_err(|e| anyhow!(e))?),
+        Some(p) => Some(edan_scenario::LoadedScenario::load(p).map_err(|e| anyhow!("{e}"))?),
         None => None,
     };
-    let scene_path = scene.unwrap_or_else(|| default_config_path().parent().unwrap().join("scenes/door.toml"));
-    let scene = edan_sim::scene::Scene::load(&scene_path).map_err(|e| anyhow!("{e}"))?;
+    let scene_path = match scene {
+        Some(s) => s,
+        None => scene_path(&EdanConfig::load(default_config_path()).map_err(|e| anyhow!("{e}"))?, None)?,
+    };
+    let scene = Scene::load(&scene_path).map_err(|e| anyhow!("{e}"))?;
     let seed = seed.unwrap_or(scene.sim.seed);
     install_signal_handlers();
-    let ticks = edan_runtime::sim_process::serve(ns, scene, seed, sc.as_ref(), &STOP);
+    let ticks = edan_scenario::sim_process::serve(ns, scene, seed, sc.as_ref(), &STOP);
     let _ = edan_runtime::services::cleanup_namespace(ns);
-    let ticks = ticks.map_err(|e| anyhow!(e))?;
+    let ticks = ticks.map_err(|e| anyhow!("{e}"))?;
     eprintln!("edan sim serve: namespace '{ns}' stopped after {ticks} ticks");
     Ok(ExitCode::SUCCESS)
 }

@@ -44,9 +44,8 @@ enum Cmd {
         /// Arm configuration A0..A7 in rad, comma separated (default: zeros).
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         q: Option<Vec<f64>>,
-        /// Machine-readable output.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        out: Output,
     },
     /// Run the whole-body controller at 1 kHz with its iceoryx2 services and recorder.
     #[command(
@@ -62,7 +61,7 @@ enum Cmd {
         /// Backend.
         #[arg(long, value_enum, default_value = "sim")]
         backend: BackendArg,
-        /// Scene of the simulated backend (default: the configuration's daemon.scene).
+        /// Scene of the simulated backend (default: the configuration's [backend.sim] scene).
         #[arg(long)]
         scene: Option<PathBuf>,
         /// Record every channel to this MCAP file.
@@ -93,9 +92,8 @@ enum Cmd {
     Status {
         #[command(flatten)]
         ns: Ns,
-        /// Machine-readable output.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        out: Output,
         /// Live terminal view (q quits).
         #[arg(long, conflicts_with = "json")]
         watch: bool,
@@ -108,9 +106,8 @@ enum Cmd {
         mode: String,
         #[command(flatten)]
         ns: Ns,
-        /// Machine-readable output.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        out: Output,
     },
     /// Start or cancel a shared-control task.
     #[command(
@@ -121,41 +118,36 @@ enum Cmd {
         task: String,
         #[command(flatten)]
         ns: Ns,
-        /// Machine-readable output.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        out: Output,
     },
     /// Press the head switch (toggles what the 3D input drives).
     Switch {
         #[command(flatten)]
         ns: Ns,
-        /// Machine-readable output.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        out: Output,
     },
     /// Emergency stop: chair to neutral, arm held; latched until `edan reset`.
     Estop {
         #[command(flatten)]
         ns: Ns,
-        /// Machine-readable output.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        out: Output,
     },
     /// Release an emergency stop or clear a latched fault.
     Reset {
         #[command(flatten)]
         ns: Ns,
-        /// Machine-readable output.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        out: Output,
     },
     /// Stop the daemon (the robot is brought to its safe state, the recording finished).
     Shutdown {
         #[command(flatten)]
         ns: Ns,
-        /// Machine-readable output.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        out: Output,
     },
     /// Keyboard teleop in raw mode (key map on screen), or scripted lines with --stdin.
     #[command(
@@ -184,9 +176,8 @@ enum Cmd {
         /// Where to write the recording (default: door.mcap here).
         #[arg(long)]
         record: Option<PathBuf>,
-        /// Machine-readable output.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        out: Output,
     },
     /// The door task over seeded variations (door 0.3 m nearer or farther, 0.2 m to either
     /// side, rotated up to ±10°, depth noise, hinge friction, a closer on half of them); the success rate and the mean
@@ -216,9 +207,8 @@ enum Cmd {
         /// The share of doors with a closer (10-25 N·m), 0 to 1.
         #[arg(long, value_name = "SHARE", default_value_t = 0.5)]
         closer_share: f64,
-        /// Machine-readable output.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        out: Output,
     },
     /// A long lockstep run of mixed modes and tasks; memory, tick work and recorder drops
     /// per simulated minute (RELIABILITY.md).
@@ -230,9 +220,8 @@ enum Cmd {
         /// Record every channel to this MCAP file.
         #[arg(long)]
         record: Option<PathBuf>,
-        /// Machine-readable output.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        out: Output,
     },
     /// Feed a recording's sensor frames, inputs and events through the same controller;
     /// with --verify, compare every recorded command and state bit for bit.
@@ -243,9 +232,8 @@ enum Cmd {
         /// Check every command and state; exit 1 at the first divergence.
         #[arg(long)]
         verify: bool,
-        /// Machine-readable output.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        out: Output,
     },
     /// Print a recording's metrics: tracking errors, odometry drift against ground truth,
     /// peak forces, deadline misses, faults.
@@ -253,9 +241,8 @@ enum Cmd {
     Report {
         /// The recording.
         file: PathBuf,
-        /// Machine-readable output.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        out: Output,
     },
     /// Print a shell completion script.
     #[command(after_help = "Examples:\n  edan completions bash > ~/.local/share/bash-completion/completions/edan")]
@@ -263,6 +250,14 @@ enum Cmd {
         /// Shell.
         shell: clap_complete::Shell,
     },
+}
+
+/// How results are printed (every command that reports has it).
+#[derive(clap::Args)]
+struct Output {
+    /// Machine-readable output (one JSON object).
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(clap::Args)]
@@ -278,6 +273,8 @@ enum BackendArg {
     Sim,
     /// The simulator as its own process.
     SimProcess,
+    /// No robot: commands echoed as states (the daemon and the CLI without hardware or simulator).
+    Loopback,
 }
 
 #[derive(Subcommand)]
@@ -298,9 +295,8 @@ enum SimCmd {
         /// Do not record.
         #[arg(long, conflicts_with = "record")]
         no_record: bool,
-        /// One JSON object with the metrics and the verdict.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        out: Output,
         /// Where the simulator runs: in this process, or as its own process.
         #[arg(long, value_enum, default_value = "sim")]
         backend: BackendArg,
@@ -326,29 +322,27 @@ enum SimCmd {
 }
 
 fn main() -> ExitCode {
+    // A closed pipe (`edan report run.mcap | head`) ends the program quietly, as other
+    // command-line tools do, instead of a panic in `println!`.
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread starts.
+    unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
     let cli = Cli::parse();
     let res = match cli.cmd {
-        Cmd::Model { urdf, q, json } => model::model_cmd(urdf, q, json).map(|_| ExitCode::SUCCESS),
+        Cmd::Model { urdf, q, out: Output { json } } => model::model_cmd(urdf, q, json).map(|_| ExitCode::SUCCESS),
         Cmd::Daemon { config, namespace, backend, scene, record, lockstep: _, realtime, pace, max_ticks, seed, faults } => {
-            daemon_cmd::daemon(
-                config,
-                namespace,
-                matches!(backend, BackendArg::SimProcess),
-                scene,
-                record,
-                realtime,
-                pace,
-                max_ticks,
-                seed,
-                faults,
-            )
+            let backend = match backend {
+                BackendArg::Sim => daemon_cmd::Backend::Sim,
+                BackendArg::SimProcess => daemon_cmd::Backend::SimProcess,
+                BackendArg::Loopback => daemon_cmd::Backend::Loopback,
+            };
+            daemon_cmd::daemon(config, namespace, backend, scene, record, realtime, pace, max_ticks, seed, faults)
         }
-        Cmd::Status { ns, json, watch } => client::status(&ns.namespace, json, watch),
-        Cmd::Mode { mode, ns, json } => {
+        Cmd::Status { ns, out: Output { json }, watch } => client::status(&ns.namespace, json, watch),
+        Cmd::Mode { mode, ns, out: Output { json } } => {
             let m = edan_runtime::Mode::from_name(&mode).expect("clap checked the name");
             client::send(&ns.namespace, edan_runtime::Event::new(edan_runtime::EventKind::SetMode, m as u8), &format!("mode {mode}"), json)
         }
-        Cmd::Task { task, ns, json } => {
+        Cmd::Task { task, ns, out: Output { json } } => {
             let req = if task == "cancel" {
                 edan_runtime::ControlRequest::new(edan_runtime::Event::new(edan_runtime::EventKind::TaskCancel, 0))
             } else {
@@ -362,12 +356,16 @@ fn main() -> ExitCode {
             };
             client::send_request(&ns.namespace, req, &format!("task {task}"), json)
         }
-        Cmd::Switch { ns, json } => {
+        Cmd::Switch { ns, out: Output { json } } => {
             client::send(&ns.namespace, edan_runtime::Event::new(edan_runtime::EventKind::HeadSwitch, 0), "switch", json)
         }
-        Cmd::Estop { ns, json } => client::send(&ns.namespace, edan_runtime::Event::new(edan_runtime::EventKind::Estop, 0), "estop", json),
-        Cmd::Reset { ns, json } => client::send(&ns.namespace, edan_runtime::Event::new(edan_runtime::EventKind::Reset, 0), "reset", json),
-        Cmd::Shutdown { ns, json } => {
+        Cmd::Estop { ns, out: Output { json } } => {
+            client::send(&ns.namespace, edan_runtime::Event::new(edan_runtime::EventKind::Estop, 0), "estop", json)
+        }
+        Cmd::Reset { ns, out: Output { json } } => {
+            client::send(&ns.namespace, edan_runtime::Event::new(edan_runtime::EventKind::Reset, 0), "reset", json)
+        }
+        Cmd::Shutdown { ns, out: Output { json } } => {
             client::send(&ns.namespace, edan_runtime::Event::new(edan_runtime::EventKind::Shutdown, 0), "shutdown", json)
         }
         Cmd::Teleop { ns, stdin } => {
@@ -381,17 +379,18 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Cmd::Sim(SimCmd::Run { scenario, seed, record, no_record, json, backend }) => {
-            offline::sim_run(&scenario, seed, record, no_record, json, matches!(backend, BackendArg::SimProcess))
-        }
+        Cmd::Sim(SimCmd::Run { scenario, seed, record, no_record, out: Output { json }, backend }) => match backend {
+            BackendArg::Loopback => Err(anyhow::anyhow!("--backend loopback: a scenario runs on the simulator (sim or sim-process)")),
+            b => offline::sim_run(&scenario, seed, record, no_record, json, matches!(b, BackendArg::SimProcess)),
+        },
         Cmd::Sim(SimCmd::Serve { ns, scene, seed, scenario }) => daemon_cmd::serve(&ns.namespace, scene, seed, scenario),
-        Cmd::Demo { scenario, seed, record, json } => offline::demo(scenario, seed, record, json),
-        Cmd::Sweep { scenario, runs, seed, jobs, only, record, closer_share, json } => {
+        Cmd::Demo { scenario, seed, record, out: Output { json } } => offline::demo(scenario, seed, record, json),
+        Cmd::Sweep { scenario, runs, seed, jobs, only, record, closer_share, out: Output { json } } => {
             offline::sweep(scenario, runs, seed, jobs, only, record, closer_share, json)
         }
-        Cmd::Soak { minutes, record, json } => offline::soak(minutes, record, json),
-        Cmd::Replay { file, verify, json } => offline::replay(&file, verify, json),
-        Cmd::Report { file, json } => offline::report(&file, json),
+        Cmd::Soak { minutes, record, out: Output { json } } => offline::soak(minutes, record, json),
+        Cmd::Replay { file, verify, out: Output { json } } => offline::replay(&file, verify, json),
+        Cmd::Report { file, out: Output { json } } => offline::report(&file, json),
         Cmd::Completions { shell } => {
             clap_complete::generate(shell, &mut Cli::command(), "edan", &mut std::io::stdout());
             Ok(ExitCode::SUCCESS)

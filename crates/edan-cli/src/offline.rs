@@ -2,7 +2,7 @@
 
 use anyhow::{Result, anyhow};
 use edan_runtime::replay;
-use edan_runtime::scenario::{self, LoadedScenario};
+use edan_scenario::scenario::{self, LoadedScenario};
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
 use std::io::{IsTerminal, Write};
@@ -41,7 +41,7 @@ pub fn sim_run(
     as_json: bool,
     sim_process: bool,
 ) -> Result<ExitCode> {
-    let sc = LoadedScenario::load(path).map_err(|e| anyhow!(e))?;
+    let sc = LoadedScenario::load(path).map_err(|e| anyhow!("{e}"))?;
     let record = if no_record { None } else { Some(record.unwrap_or_else(|| PathBuf::from(format!("{}.mcap", sc.scenario.name)))) };
     let at = if sim_process {
         let exe = std::env::current_exe()?;
@@ -60,7 +60,7 @@ pub fn sim_run(
         }
         let _ = edan_runtime::services::cleanup_namespace(ns);
     }
-    let out = out.map_err(|e| anyhow!(e))?;
+    let out = out.map_err(|e| anyhow!("{e}"))?;
     let sim_secs = out.ticks as f64 * sc.config.dt();
     if as_json {
         let checks: Vec<_> = out
@@ -117,14 +117,14 @@ pub fn demo_scenario() -> PathBuf {
 pub fn demo(scenario_path: Option<PathBuf>, seed: Option<u64>, record: Option<PathBuf>, as_json: bool) -> Result<ExitCode> {
     let path = scenario_path.unwrap_or_else(demo_scenario);
     let path = std::fs::canonicalize(&path).unwrap_or(path);
-    let sc = LoadedScenario::load(&path).map_err(|e| anyhow!(e))?;
+    let sc = LoadedScenario::load(&path).map_err(|e| anyhow!("{e}"))?;
     let record = record.unwrap_or_else(|| PathBuf::from(format!("{}.mcap", sc.scenario.name)));
     if !as_json {
         println!("edan demo: {} ({})", sc.scenario.description, path.display());
         println!("  the simulated EDAN before a closed, latched door; the scripted user starts the door task and");
         println!("  gives 3D commands as the task asks (toward the handle, down on the lever, forward)");
     }
-    let out = scenario::run(&sc, seed, Some(&record), &mut bar("door")).map_err(|e| anyhow!(e))?;
+    let out = scenario::run(&sc, seed, Some(&record), &mut bar("door")).map_err(|e| anyhow!("{e}"))?;
     let m = &out.metrics;
     let sim_secs = out.ticks as f64 * sc.config.dt();
     if as_json {
@@ -197,9 +197,9 @@ pub fn sweep(
     closer_share: f64,
     as_json: bool,
 ) -> Result<ExitCode> {
-    use edan_runtime::sweep::{Ranges, sweep_indices};
+    use edan_scenario::sweep::{Ranges, sweep_indices};
     let path = scenario_path.unwrap_or_else(demo_scenario);
-    let sc = LoadedScenario::load(&path).map_err(|e| anyhow!(e))?;
+    let sc = LoadedScenario::load(&path).map_err(|e| anyhow!("{e}"))?;
     if runs == 0 || runs > 10_000 {
         eprintln!("error: --runs {runs}: expected 1..=10000");
         return Ok(ExitCode::from(2));
@@ -244,7 +244,7 @@ pub fn sweep(
                 let v = &x.variation;
                 let (passed, metrics, error) = match &x.outcome {
                     Ok(o) => (o.passed, metrics_json(&o.metrics), Value::Null),
-                    Err(e) => (false, Value::Null, json!(e)),
+                    Err(e) => (false, Value::Null, json!(e.to_string())),
                 };
                 let last = x.outcome.as_ref().ok().and_then(|o| o.phases.last().map(|p| p.2.clone()));
                 json!({"index": v.index, "seed": v.seed, "shift": v.shift, "yaw_rad": v.yaw, "noise_at_1m": v.noise_at_1m,
@@ -264,7 +264,7 @@ pub fn sweep(
                     o.metrics["task_time_s"],
                     o.phases.last().map(|p| p.2.clone()).unwrap_or_default(),
                 ),
-                Err(e) => ("ERROR", f64::NAN, e.clone()),
+                Err(e) => ("ERROR", f64::NAN, e.to_string()),
             };
             println!(
                 "  {:3}  {:4}  {:+.3}  {:+.3}  {:+5.1}  {:.4}    {:.2}       {:5.1}       {:<10}  {:6.1}  {}",
@@ -304,14 +304,28 @@ pub fn sweep(
     Ok(if passed == runs as usize { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
+/// A recording with its metadata in today's form: one made before recordings carried the
+/// robot's description is converted from its recorded scene (said on stderr).
+fn read_recording(path: &Path) -> Result<replay::Recording> {
+    let mut rec = replay::read(path).map_err(|e| anyhow!("{e}"))?;
+    if edan_scenario::legacy::is_legacy(&rec.info) {
+        eprintln!(
+            "note: {} predates recorded robot descriptions: its hardware description is taken from its recorded scene",
+            path.display()
+        );
+        rec.info = edan_scenario::legacy::upgrade(&rec.info).map_err(|e| anyhow!("{e}"))?;
+    }
+    Ok(rec)
+}
+
 pub fn replay(path: &Path, verify: bool, as_json: bool) -> Result<ExitCode> {
-    let rec = replay::read(path).map_err(|e| anyhow!(e))?;
+    let rec = read_recording(path)?;
     if let Some(w) = &rec.truncated {
         eprintln!("warning: {w}");
     }
     if !verify {
         // Replay without checking: run the controller over the file and summarize.
-        let r = replay::verify(&rec).map_err(|e| anyhow!(e))?;
+        let r = replay::verify(&rec).map_err(|e| anyhow!("{e}"))?;
         if as_json {
             println!("{}", json!({"ticks": r.ticks, "identical": r.divergence.is_none()}));
         } else {
@@ -319,7 +333,7 @@ pub fn replay(path: &Path, verify: bool, as_json: bool) -> Result<ExitCode> {
         }
         return Ok(ExitCode::SUCCESS);
     }
-    let r = replay::verify(&rec).map_err(|e| anyhow!(e))?;
+    let r = replay::verify(&rec).map_err(|e| anyhow!("{e}"))?;
     if as_json {
         let d = r
             .divergence
@@ -339,11 +353,11 @@ pub fn replay(path: &Path, verify: bool, as_json: bool) -> Result<ExitCode> {
 }
 
 pub fn report(path: &Path, as_json: bool) -> Result<ExitCode> {
-    let rec = replay::read(path).map_err(|e| anyhow!(e))?;
+    let rec = read_recording(path)?;
     if let Some(w) = &rec.truncated {
         eprintln!("warning: {w}");
     }
-    let m = replay::report(&rec);
+    let m = edan_scenario::report::report(&rec);
     let channels: BTreeMap<_, _> = rec.counts.iter().map(|(k, v)| (k.clone(), *v)).collect();
     if as_json {
         println!(
@@ -383,13 +397,13 @@ pub fn report(path: &Path, as_json: bool) -> Result<ExitCode> {
 pub fn soak(minutes: u64, record: Option<PathBuf>, as_json: bool) -> Result<ExitCode> {
     let tty = std::io::stderr().is_terminal();
     let t0 = std::time::Instant::now();
-    let (rows, out) = edan_runtime::soak::run(minutes, None, record.as_deref(), &mut |f| {
+    let (rows, out) = edan_scenario::soak::run(minutes, None, record.as_deref(), &mut |f| {
         if tty {
             eprint!("\rsoak: {:5.1} %", 100.0 * f);
             let _ = std::io::stderr().flush();
         }
     })
-    .map_err(|e| anyhow!(e))?;
+    .map_err(|e| anyhow!("{e}"))?;
     if tty {
         eprintln!();
     }

@@ -135,8 +135,8 @@ fn draw_state(out: &mut impl Write, row0: u16, s: &RobotState, l: &LoopStats, ns
 
 /// `edan status --watch`.
 pub fn watch(c: &Client) -> Result<ExitCode> {
-    let st = services::subscriber::<RobotState>(&c.node, &c.ns, topic::STATE).map_err(|e| anyhow!(e))?;
-    let lp = services::subscriber::<LoopStats>(&c.node, &c.ns, topic::LOOP).map_err(|e| anyhow!(e))?;
+    let st = services::subscriber::<RobotState>(&c.node, &c.ns, topic::STATE).map_err(|e| anyhow!("{e}"))?;
+    let lp = services::subscriber::<LoopStats>(&c.node, &c.ns, topic::LOOP).map_err(|e| anyhow!("{e}"))?;
     let _screen = Screen::enter()?;
     let (mut s, mut l) = (RobotState::default(), LoopStats::default());
     let mut last_seen = Instant::now();
@@ -179,8 +179,8 @@ const KEYMAP: &str = " w / s   axis 1 + / −   (arm: forward/back · chair: for
 /// `edan teleop`: the interactive keyboard teleop.
 pub fn teleop(c: &Client) -> Result<ExitCode> {
     let out_pub = TeleopOut::new(c)?;
-    let st = services::subscriber::<RobotState>(&c.node, &c.ns, topic::STATE).map_err(|e| anyhow!(e))?;
-    let lp = services::subscriber::<LoopStats>(&c.node, &c.ns, topic::LOOP).map_err(|e| anyhow!(e))?;
+    let st = services::subscriber::<RobotState>(&c.node, &c.ns, topic::STATE).map_err(|e| anyhow!("{e}"))?;
+    let lp = services::subscriber::<LoopStats>(&c.node, &c.ns, topic::LOOP).map_err(|e| anyhow!("{e}"))?;
     let _screen = Screen::enter()?;
     let mut l = LoopStats::default();
     let mut axes = [0.0f64; 3];

@@ -22,9 +22,13 @@ fn edan(args: &[&str]) -> Output {
 }
 
 fn edan_stdin(args: &[&str], input: &str) -> Output {
+    edan_stdin_bytes(args, input.as_bytes())
+}
+
+fn edan_stdin_bytes(args: &[&str], input: &[u8]) -> Output {
     use std::io::Write;
     let mut c = Command::new(EDAN).args(args).stdin(Stdio::piped()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
-    c.stdin.take().unwrap().write_all(input.as_bytes()).unwrap();
+    c.stdin.take().unwrap().write_all(input).unwrap();
     c.wait_with_output().unwrap()
 }
 
@@ -198,6 +202,13 @@ fn a_daemon_driven_through_the_cli() {
     assert!(text(&o).contains("emergency stop is latched"), "{}", text(&o));
     assert_eq!(d.cmd(&["reset"]).status.code(), Some(0));
     assert_eq!(d.status()["estop"].as_bool(), Some(false));
+    // A line that is not UTF-8 is one bad line, reported with its number; the lines after
+    // it still go out (here: the emergency stop).
+    let o = edan_stdin_bytes(&["teleop", "--stdin", "--namespace", &d.ns], b"mode manual-base\n\xff\xfe\nestop\n");
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("line 2: not UTF-8") && text(&o).contains("estop: accepted"), "{}", text(&o));
+    assert_eq!(d.status()["estop"].as_bool(), Some(true));
+    assert_eq!(d.cmd(&["reset"]).status.code(), Some(0));
     let o = d.cmd(&["reset"]);
     assert_eq!(o.status.code(), Some(4), "nothing to reset");
     let o = d.cmd(&["mode", "whole-body"]);
@@ -229,7 +240,7 @@ fn teleop_deadman_zeroes_the_input_200_ms_after_the_last_message() {
         // Another process publishing the wrong payload type on the input service is refused
         // by iceoryx2 (type-checked services); the daemon is not disturbed.
         let wrong = edan_runtime::services::publisher::<edan_hw::InputFrame>(&node, &d.ns, "input");
-        assert!(wrong.is_err_and(|e| e.contains("Incompatible")), "a wrongly typed publisher is refused");
+        assert!(wrong.is_err_and(|e| e.to_string().contains("Incompatible")), "a wrongly typed publisher is refused");
         let input = edan_runtime::services::publisher::<edan_runtime::TeleopFrame>(&node, &d.ns, "input").unwrap();
         let key = edan_runtime::access::read_key(&d.ns).unwrap();
         let state = edan_runtime::services::subscriber::<edan_runtime::RobotState>(&node, &d.ns, "state").unwrap();
@@ -539,19 +550,39 @@ fn only_holders_of_the_daemons_key_command_the_robot() {
     assert_eq!(st["loop"]["refused"], 2, "{st}");
     // Another unprivileged user (when the tests run as root): iceoryx2's owner-only files
     // already keep it out; either way nothing it sends is obeyed.
-    let as_nobody = if unsafe { libc::geteuid() } == 0 {
-        Command::new("runuser").args(["-u", "nobody", "--", EDAN, "estop", "--namespace", &d.ns]).output().ok()
-    } else {
-        None
+    // The binary is copied where that user can execute it: the checkout (and its target
+    // directory) may sit in a directory only this user can enter (a 0700 home, `mktemp -d`).
+    let exe_dir = std::env::temp_dir().join(format!("edan-access-{}", std::process::id()));
+    let exe = exe_dir.join("edan");
+    let copied = (|| -> std::io::Result<()> {
+        std::fs::create_dir_all(&exe_dir)?;
+        std::fs::set_permissions(&exe_dir, std::fs::Permissions::from_mode(0o755))?;
+        std::fs::copy(EDAN, &exe)?;
+        std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755))
+    })();
+    let as_nobody = match (&copied, unsafe { libc::geteuid() } == 0) {
+        (Ok(()), true) => {
+            Command::new("runuser").args(["-u", "nobody", "--"]).arg(&exe).args(["estop", "--namespace", &d.ns]).output().ok()
+        }
+        (Err(e), _) => {
+            println!("skipped the other-user check: cannot copy the binary to {}: {e}", exe.display());
+            None
+        }
+        _ => None,
     };
-    if let Some(o) = as_nobody.filter(|o| !String::from_utf8_lossy(&o.stderr).contains("does not exist")) {
+    let runs = |o: &Output| {
+        let err = String::from_utf8_lossy(&o.stderr);
+        !err.contains("does not exist") && !err.contains("Permission denied") && o.status.code() != Some(126)
+    };
+    if let Some(o) = as_nobody.filter(runs) {
         println!("as nobody: {}", text(&o));
         assert_ne!(o.status.code(), Some(0), "{}", text(&o));
         assert!(text(&o).contains("another user") || text(&o).contains("not authorized"), "{}", text(&o));
         assert_eq!(d.status()["estop"], false);
     } else {
-        println!("not root (or no runuser / nobody): the other-user check needs runuser as root");
+        println!("skipped the other-user check: it needs root, runuser and the user nobody, and the binary executable by nobody");
     }
+    std::fs::remove_dir_all(&exe_dir).ok();
     // The daemon's own user, with its key: obeyed.
     assert_eq!(d.cmd(&["mode", "manual-base"]).status.code(), Some(0));
     drop(d);
@@ -694,4 +725,33 @@ fn one_sweep_variation_runs_alone_and_is_recorded() {
     let r = edan(&["replay", file.to_str().unwrap(), "--verify"]);
     assert!(r.status.success(), "the recorded run replays bit for bit: {}", text(&r));
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn the_daemon_runs_without_a_simulator_on_the_loopback_backend_and_its_recording_verifies() {
+    let ns = format!("lb{}", std::process::id());
+    let rec = tmp("loopback.mcap");
+    let o = edan(&[
+        "daemon",
+        "--backend",
+        "loopback",
+        "--namespace",
+        &ns,
+        "--pace",
+        "0",
+        "--max-ticks",
+        "500",
+        "--record",
+        rec.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert!(text(&o).contains("backend loopback"), "{}", text(&o));
+    let o = edan(&["replay", rec.to_str().unwrap(), "--verify", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert!(text(&o).contains("\"identical\":true") && text(&o).contains("\"ticks\":500"), "{}", text(&o));
+    // The simulator's options are refused on a backend that has no world.
+    let o = edan(&["daemon", "--backend", "loopback", "--namespace", &ns, "--scene", "x.toml"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("--scene"), "{}", text(&o));
+    std::fs::remove_file(&rec).ok();
 }

@@ -53,7 +53,7 @@ pub struct ConfigError {
 
 impl ControlConfig {
     /// Check every value's range and the consistency between laws.
-    pub fn validate(&self) -> Result<(), ConfigError> {
+    pub fn validate(&self) -> std::result::Result<(), ConfigError> {
         let err = |key: &str, value: f64, expected: &str| {
             Err(ConfigError { key: key.into(), value: format!("{value}"), expected: expected.into() })
         };

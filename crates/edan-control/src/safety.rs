@@ -57,7 +57,7 @@ const ROWS: usize = 9;
 
 impl SafetyFilter {
     /// Build the solver once (the only allocation); per tick only data is updated.
-    pub fn new(cfg: SafetyConfig) -> Result<SafetyFilter, String> {
+    pub fn new(cfg: SafetyConfig) -> crate::Result<SafetyFilter> {
         // P = I (upper triangle, CSC).
         let p = CscMatrix::new(2, 2, vec![0, 1, 2], vec![0, 1], vec![1.0, 1.0]);
         // A (9×2), rows: ±η0 ≤ max, ±η1 ≤ max, ±(η0 − prev) ≤ a dt, ±(η1 − prev) ≤ a dt,
@@ -71,9 +71,9 @@ impl SafetyFilter {
             .tol_gap_rel(1e-10)
             .tol_feas(1e-10)
             .build()
-            .map_err(|e| format!("{e:?}"))?;
+            .map_err(|e| crate::Error::Safety { what: format!("{e:?}") })?;
         let solver = DefaultSolver::new(&p, &[0.0, 0.0], &a, &[1.0; ROWS], &[SupportedConeT::NonnegativeConeT(ROWS)], settings)
-            .map_err(|e| format!("clarabel setup: {e}"))?;
+            .map_err(|e| crate::Error::Safety { what: format!("clarabel setup: {e}") })?;
         Ok(SafetyFilter { cfg, solver, q: vec![0.0; 2], b: vec![0.0; ROWS], a_vals: a.nzval.clone(), eta: [0.0; 2], always_solve: false })
     }
 

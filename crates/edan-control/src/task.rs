@@ -13,7 +13,7 @@
 
 use crate::boundaries::BoundaryConfig;
 use crate::perception::{DoorFrames, DoorModel};
-use edan_model::Se3;
+use edan_model::{Se3, wrap_angle};
 use nalgebra::{Rotation3, Unit, Vector3};
 use serde::Deserialize;
 
@@ -305,43 +305,54 @@ fn default_turn_rate() -> f64 {
     0.4
 }
 
-/// A task file may derive from another: `extends = "door.toml"` (relative to it), its own
+/// The base file a task text derives from (`extends = "door.toml"`, relative to the
+/// task file), if it names one. `origin` names the text in errors.
+pub fn extends_of(text: &str, origin: &str) -> crate::Result<Option<String>> {
+    let v: toml::Table = toml::from_str(text).map_err(|e| crate::Error::task(origin, e.to_string()))?;
+    match v.get("extends") {
+        None => Ok(None),
+        Some(b) => Ok(Some(b.as_str().ok_or_else(|| crate::Error::task(origin, "extends: expected a file name"))?.to_string())),
+    }
+}
+
+/// A task text that derives from another, resolved against the base's text: its own
 /// `name` and `description`, and `[[patch]]` tables that replace keys of the base's states
 /// (`state = "open"` names the state; every other key replaces that state's key), and
-/// `[[state]]` tables appended to the base's states. Returns
-/// the resolved TOML text (what a recording carries), or the text itself without `extends`.
-pub fn resolve_extends(text: &str, path: &std::path::Path) -> Result<String, String> {
-    let p = path.display().to_string();
-    let mut v: toml::Table = toml::from_str(text).map_err(|e| format!("{p}: {e}"))?;
+/// `[[state]]` tables appended to the base's states. Returns the resolved TOML text (what a
+/// recording carries), or the text itself without `extends`. The caller reads the files
+/// (see [`extends_of`]); `origin` and `base_origin` name them in errors.
+pub fn resolve_extends(text: &str, origin: &str, base_text: &str, base_origin: &str) -> crate::Result<String> {
+    let p = origin;
+    let err = |what: String| crate::Error::task(p, what);
+    let mut v: toml::Table = toml::from_str(text).map_err(|e| err(e.to_string()))?;
     let Some(base) = v.remove("extends") else {
         return Ok(text.to_string());
     };
-    let base = base.as_str().ok_or_else(|| format!("{p}: extends: expected a file name"))?;
-    let bp = path.parent().unwrap_or(std::path::Path::new(".")).join(base);
-    let btext = std::fs::read_to_string(&bp).map_err(|e| format!("{p}: extends = {base:?}: {}: {e}", bp.display()))?;
-    let mut b: toml::Table = toml::from_str(&btext).map_err(|e| format!("{}: {e}", bp.display()))?;
+    let base = base.as_str().ok_or_else(|| err("extends: expected a file name".into()))?.to_string();
+    let mut b: toml::Table = toml::from_str(base_text).map_err(|e| crate::Error::task(base_origin, e.to_string()))?;
     if b.contains_key("extends") {
-        return Err(format!("{p}: extends = {base:?}: the base extends another file (one level only)"));
+        return Err(err(format!("extends = {base:?}: the base extends another file (one level only)")));
     }
     let patches = v.remove("patch");
     let added = v.remove("state");
     for (k, val) in v {
         if k != "name" && k != "description" {
-            return Err(format!("{p}: {k}: a derived task sets only name, description and [[patch]]"));
+            return Err(err(format!("{k}: a derived task sets only name, description and [[patch]]")));
         }
         b.insert(k, val);
     }
+    let no_states = || crate::Error::task(base_origin, "no [[state]] tables");
     if let Some(patches) = patches {
-        let patches = patches.as_array().ok_or_else(|| format!("{p}: patch: expected [[patch]] tables"))?.clone();
-        let states = b.get_mut("state").and_then(|s| s.as_array_mut()).ok_or_else(|| format!("{}: no [[state]] tables", bp.display()))?;
+        let patches = patches.as_array().ok_or_else(|| err("patch: expected [[patch]] tables".into()))?.clone();
+        let states = b.get_mut("state").and_then(|s| s.as_array_mut()).ok_or_else(no_states)?;
         for (i, pt) in patches.iter().enumerate() {
-            let pt = pt.as_table().ok_or_else(|| format!("{p}: patch[{i}]: expected a table"))?;
-            let name = pt.get("state").and_then(|s| s.as_str()).ok_or_else(|| format!("{p}: patch[{i}].state: expected a state name"))?;
+            let pt = pt.as_table().ok_or_else(|| err(format!("patch[{i}]: expected a table")))?;
+            let name = pt.get("state").and_then(|s| s.as_str()).ok_or_else(|| err(format!("patch[{i}].state: expected a state name")))?;
             let st = states
                 .iter_mut()
                 .filter_map(|s| s.as_table_mut())
                 .find(|s| s.get("name").and_then(|n| n.as_str()) == Some(name))
-                .ok_or_else(|| format!("{p}: patch[{i}].state = {name:?}: the base has no such state"))?;
+                .ok_or_else(|| err(format!("patch[{i}].state = {name:?}: the base has no such state")))?;
             for (k, val) in pt {
                 if k != "state" {
                     st.insert(k.clone(), val.clone());
@@ -350,24 +361,17 @@ pub fn resolve_extends(text: &str, path: &std::path::Path) -> Result<String, Str
         }
     }
     if let Some(added) = added {
-        let added = added.as_array().ok_or_else(|| format!("{p}: state: expected [[state]] tables"))?.clone();
-        b.get_mut("state").and_then(|s| s.as_array_mut()).ok_or_else(|| format!("{}: no [[state]] tables", bp.display()))?.extend(added);
+        let added = added.as_array().ok_or_else(|| err("state: expected [[state]] tables".into()))?.clone();
+        b.get_mut("state").and_then(|s| s.as_array_mut()).ok_or_else(no_states)?.extend(added);
     }
-    toml::to_string(&b).map_err(|e| format!("{p}: {e}"))
+    toml::to_string(&b).map_err(|e| err(e.to_string()))
 }
 
 impl TaskSpec {
-    /// Read and check a task file (resolving `extends`); errors name the file and the key.
-    pub fn load(path: impl AsRef<std::path::Path>) -> Result<TaskSpec, String> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        Self::parse(&resolve_extends(&text, path)?, &path.display().to_string())
-    }
-
-    /// Parse and check task text (`origin` names it in errors).
-    pub fn parse(text: &str, origin: &str) -> Result<TaskSpec, String> {
-        let t: TaskSpec = toml::from_str(text).map_err(|e| format!("{origin}: {e}"))?;
-        t.validate().map_err(|e| format!("{origin}: {e}"))?;
+    /// Parse and check task text (`origin` names it in errors, with the key).
+    pub fn parse(text: &str, origin: &str) -> crate::Result<TaskSpec> {
+        let t: TaskSpec = toml::from_str(text).map_err(|e| crate::Error::task(origin, e.to_string()))?;
+        t.validate().map_err(|e| e.in_origin(origin))?;
         Ok(t)
     }
 
@@ -377,7 +381,7 @@ impl TaskSpec {
     }
 
     /// Check names, references, numbers and that every state is reachable.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> crate::Result<()> {
         let pos =
             |key: String, v: f64| if v.is_finite() && v > 0.0 { Ok(()) } else { Err(format!("{key} = {v}: expected a finite number > 0")) };
         pos("speed".into(), self.speed)?;
@@ -395,7 +399,7 @@ impl TaskSpec {
             pos(format!("drive.{k}"), v)?;
         }
         if !(d.k_lateral.is_finite() && d.k_lateral >= 0.0) {
-            return Err(format!("drive.k_lateral = {}: expected a finite number ≥ 0", d.k_lateral));
+            return Err(format!("drive.k_lateral = {}: expected a finite number ≥ 0", d.k_lateral).into());
         }
         let m = &self.door;
         for (k, v) in [("grip_from_hinge", m.grip_from_hinge), ("grip_standoff", m.grip_standoff), ("grip_fraction", m.grip_fraction)] {
@@ -410,7 +414,7 @@ impl TaskSpec {
         for (i, s) in self.state.iter().enumerate() {
             let key = |k: &str| format!("state[{i}] ({}).{k}", s.name);
             if s.name.is_empty() || self.state.iter().filter(|o| o.name == s.name).count() > 1 {
-                return Err(format!("{}: state names must be non-empty and unique", key("name")));
+                return Err(format!("{}: state names must be non-empty and unique", key("name")).into());
             }
             let finite3 = |k: &str, v: [f64; 3]| {
                 if v.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(format!("{} = {v:?}: expected finite numbers", key(k))) }
@@ -444,7 +448,7 @@ impl TaskSpec {
                     dir("platform.heading", h)?;
                     // Every frame's z is vertical (D's and the grip's too): a heading needs x or y.
                     if h.dir[0].hypot(h.dir[1]) < 1e-9 {
-                        return Err(format!("{} = {:?}: expected a horizontal direction", key("platform.heading.dir"), h.dir));
+                        return Err(format!("{} = {:?}: expected a horizontal direction", key("platform.heading.dir"), h.dir).into());
                     }
                 }
             }
@@ -457,21 +461,22 @@ impl TaskSpec {
                     return Err(format!(
                         "{} = {b:?}: expected [x_min, r_x, y_min, y_max] with r_x > 0, x_min < r_x, y_min < y_max",
                         key("boundaries")
-                    ));
+                    )
+                    .into());
                 }
             }
             if let Some(v) = s.speed.filter(|v| !(v.is_finite() && *v > 0.0)) {
-                return Err(format!("{} = {v}: expected a finite number > 0", key("speed")));
+                return Err(format!("{} = {v}: expected a finite number > 0", key("speed")).into());
             }
             if s.end.is_some() && !s.transition.is_empty() {
-                return Err(format!("{}: an end state has no transitions", key("transition")));
+                return Err(format!("{}: an end state has no transitions", key("transition")).into());
             }
             if s.end.is_none() && s.transition.is_empty() {
-                return Err(format!("{}: a state that is not an end needs a transition (or `end = \"success\"`)", key("transition")));
+                return Err(format!("{}: a state that is not an end needs a transition (or `end = \"success\"`)", key("transition")).into());
             }
             for (j, t) in s.transition.iter().enumerate() {
                 if self.state_index(&t.to).is_none() {
-                    return Err(format!("{}.to = {:?}: no such state", key(&format!("transition[{j}]")), t.to));
+                    return Err(format!("{}.to = {:?}: no such state", key(&format!("transition[{j}]")), t.to).into());
                 }
                 let bad = match t.when {
                     Condition::AtGoal(v) | Condition::PastDoor(v) | Condition::After(v) | Condition::Stalled(v) => {
@@ -482,18 +487,22 @@ impl TaskSpec {
                     _ => false,
                 };
                 if bad {
-                    return Err(format!("{}.when = {:?}: expected finite, non-negative values", key(&format!("transition[{j}]")), t.when));
+                    return Err(
+                        format!("{}.when = {:?}: expected finite, non-negative values", key(&format!("transition[{j}]")), t.when).into()
+                    );
                 }
                 if matches!(t.when, Condition::AtGoal(_)) && !matches!(s.fixture, FixtureSpec::Line { .. } | FixtureSpec::Hold) {
-                    return Err(format!("{}.when: at_goal needs a line or hold fixture", key(&format!("transition[{j}]"))));
+                    return Err(format!("{}.when: at_goal needs a line or hold fixture", key(&format!("transition[{j}]"))).into());
                 }
                 if matches!(t.when, Condition::Stalled(_) | Condition::Progress(_))
                     && !matches!(s.fixture, FixtureSpec::Line { .. } | FixtureSpec::Ray { .. } | FixtureSpec::Arc { .. })
                 {
-                    return Err(format!("{}.when: progress and stalled need a line, ray or arc fixture", key(&format!("transition[{j}]"))));
+                    return Err(
+                        format!("{}.when: progress and stalled need a line, ray or arc fixture", key(&format!("transition[{j}]"))).into()
+                    );
                 }
                 if matches!(t.when, Condition::Aligned(_)) && !matches!(s.platform, PlatformSpec::Approach { .. }) {
-                    return Err(format!("{}.when: aligned needs an approach platform", key(&format!("transition[{j}]"))));
+                    return Err(format!("{}.when: aligned needs an approach platform", key(&format!("transition[{j}]"))).into());
                 }
             }
         }
@@ -507,7 +516,7 @@ impl TaskSpec {
             todo.extend(self.state[i].transition.iter().filter_map(|t| self.state_index(&t.to)));
         }
         if let Some(i) = seen.iter().position(|s| !s) {
-            return Err(format!("state[{i}] ({}): unreachable from the initial state", self.state[i].name));
+            return Err(format!("state[{i}] ({}): unreachable from the initial state", self.state[i].name).into());
         }
         Ok(())
     }
@@ -605,10 +614,6 @@ pub struct TaskRun {
 
 /// Growth of the progress that counts as moving on (m along lines, rad along arcs).
 const STALL_STEP: f64 = 0.002;
-
-fn wrap(a: f64) -> f64 {
-    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
-}
 
 fn heading(x: &Se3) -> f64 {
     x.rot[(1, 0)].atan2(x.rot[(0, 0)])
@@ -761,7 +766,7 @@ impl TaskRun {
             Condition::Aligned([pt, ht]) => match self.goal {
                 Some((g, phase)) => {
                     let e = (inp.x_fc.trans.x - g[0]).hypot(inp.x_fc.trans.y - g[1]);
-                    phase == 2 && e <= pt && wrap(g[2] - heading(inp.x_fc)).abs() <= ht
+                    phase == 2 && e <= pt && wrap_angle(g[2] - heading(inp.x_fc)).abs() <= ht
                 }
                 None => false,
             },
@@ -866,14 +871,14 @@ impl TaskRun {
                 // Signed lateral offset from the passing line (left positive), steered back.
                 let e = -(inp.x_fc.trans.x - lx) * lh.sin() + (inp.x_fc.trans.y - ly) * lh.cos();
                 let h_ref = lh - (d.k_lateral * e).atan();
-                PlatformCmd::Forward((d.k_heading * wrap(h_ref - th)).clamp(-d.w_max, d.w_max))
+                PlatformCmd::Forward((d.k_heading * wrap_angle(h_ref - th)).clamp(-d.w_max, d.w_max))
             }
             PlatformSpec::Approach { .. } => match &mut self.goal {
                 None => PlatformCmd::Stop,
                 Some((g, phase)) => {
                     let (dx, dy) = (g[0] - inp.x_fc.trans.x, g[1] - inp.x_fc.trans.y);
                     let rho = dx.hypot(dy);
-                    let bearing = wrap(dy.atan2(dx) - th);
+                    let bearing = wrap_angle(dy.atan2(dx) - th);
                     if *phase < 2 && rho < d.position_tolerance {
                         *phase = 2;
                     }
@@ -887,7 +892,7 @@ impl TaskRun {
                     match *phase {
                         0 => PlatformCmd::Drive([0.0, w(bearing)]),
                         1 => PlatformCmd::Drive([(d.k_position * rho * bearing.cos()).min(d.v_max), w(bearing)]),
-                        _ => PlatformCmd::Drive([0.0, w(wrap(g[2] - th))]),
+                        _ => PlatformCmd::Drive([0.0, w(wrap_angle(g[2] - th))]),
                     }
                 }
             },

@@ -102,44 +102,6 @@ impl VelocityController {
     }
 }
 
-/// Maps a velocity command `u = (v, ω)` to the chair's normalized joystick command by
-/// inverting the power module's static map (deadband, shaping exponent, full-scale speeds):
-/// the feed-forward that makes `u` mean "this velocity" to an open-loop chair.
-#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct AnalogMap {
-    /// Deadband of the chair's input, normalized.
-    pub deadband: f64,
-    /// Shaping exponent of the chair's input curve.
-    pub shaping_exponent: f64,
-    /// Forward speed at full deflection, m/s.
-    pub max_forward: f64,
-    /// Reverse speed at full deflection, m/s.
-    pub max_reverse: f64,
-    /// Yaw rate at full deflection (standing), rad/s.
-    pub max_turn: f64,
-    /// Fraction of the yaw rate left at full forward speed.
-    pub turn_at_max_speed: f64,
-}
-
-impl AnalogMap {
-    fn inv(&self, frac: f64) -> f64 {
-        let a = frac.abs().min(1.0);
-        if a < 1e-9 {
-            return 0.0;
-        }
-        frac.signum() * (self.deadband + (1.0 - self.deadband) * a.powf(1.0 / self.shaping_exponent))
-    }
-
-    /// Normalized command (forward, turn) in [−1, 1] for the velocity command `u` at the
-    /// current forward speed `v`.
-    pub fn to_normalized(&self, u: [f64; 2], v: f64) -> [f64; 2] {
-        let fwd = if u[0] >= 0.0 { u[0] / self.max_forward } else { u[0] / self.max_reverse };
-        let turn_scale = 1.0 - (1.0 - self.turn_at_max_speed) * (v.abs() / self.max_forward).min(1.0);
-        [self.inv(fwd), self.inv(u[1] / (self.max_turn * turn_scale))]
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -194,16 +156,5 @@ mod tests {
         let mut c = VelocityController::new(cfg());
         assert_eq!(c.update([f64::NAN, 0.0], [0.0, 0.0], 1e-3), [0.0, 0.0]);
         assert_eq!(c.integral, [0.0, 0.0]);
-    }
-
-    #[test]
-    fn analog_map_inverts_deadband_and_shaping() {
-        let m =
-            AnalogMap { deadband: 0.08, shaping_exponent: 1.5, max_forward: 1.0, max_reverse: 0.5, max_turn: 1.2, turn_at_max_speed: 0.5 };
-        let n = m.to_normalized([0.5, 0.0], 0.0);
-        // Forward through the chair's curve: ((n − db)/(1 − db))^1.5 · 1.0 = 0.5.
-        let back = ((n[0] - 0.08) / 0.92).powf(1.5);
-        assert!((back - 0.5).abs() < 1e-12 && n[1] == 0.0);
-        assert!((m.to_normalized([-0.5, 0.0], 0.0)[0] + 1.0).abs() < 1e-12);
     }
 }

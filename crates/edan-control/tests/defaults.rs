@@ -9,7 +9,7 @@ struct File {
     control: ControlConfig,
 }
 
-fn load(text: &str) -> Result<ControlConfig, String> {
+fn load(text: &str) -> std::result::Result<ControlConfig, String> {
     let c = toml::from_str::<File>(text).map_err(|e| e.to_string())?.control;
     c.validate().map_err(|e| e.to_string())?;
     Ok(c)

@@ -95,7 +95,7 @@ fn the_packaged_door_task_is_valid_and_every_state_reachable() {
 fn malformed_tasks_are_refused_naming_the_key() {
     let ok = one_state(r#"{ kind = "free" }"#, "project", r#"{ kind = "stop" }"#, r#"{ after = 1.0 }"#);
     TaskSpec::parse(&ok, "t.toml").unwrap();
-    let err = |text: String| TaskSpec::parse(&text, "t.toml").unwrap_err();
+    let err = |text: String| TaskSpec::parse(&text, "t.toml").unwrap_err().to_string();
     let has = |e: String, parts: &[&str]| {
         for p in parts {
             assert!(e.contains(p), "{e:?} should contain {p:?}");
@@ -350,17 +350,34 @@ fn the_hand_axis_turns_by_the_smallest_rotation_at_the_rate() {
     assert_eq!(turn_axis_toward(&r, &down, 0.1), r);
 }
 
+/// A task file read as the runtime reads it: the file, then the base it extends (the
+/// control crate itself reads no files).
+fn load(path: impl AsRef<std::path::Path>) -> std::result::Result<TaskSpec, String> {
+    let path = path.as_ref();
+    let origin = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{origin}: {e}"))?;
+    let resolved = match edan_control::task::extends_of(&text, &origin).map_err(|e| e.to_string())? {
+        None => text,
+        Some(base) => {
+            let bp = path.parent().unwrap().join(&base);
+            let bt = std::fs::read_to_string(&bp).map_err(|e| format!("{origin}: extends = {base:?}: {}: {e}", bp.display()))?;
+            edan_control::task::resolve_extends(&text, &origin, &bt, &bp.display().to_string()).map_err(|e| e.to_string())?
+        }
+    };
+    TaskSpec::parse(&resolved, &origin).map_err(|e| e.to_string())
+}
+
 #[test]
 fn a_derived_task_patches_its_base_and_bad_patches_are_named() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/tasks");
     let seq = dir.join("door_sequential.toml");
-    let t = TaskSpec::load(&seq).unwrap();
+    let t = load(&seq).unwrap();
     assert_eq!(t.name, "door_sequential");
     let open = &t.state[t.state_index("open").unwrap()];
     assert_eq!(open.platform, PlatformSpec::Stop, "the patch replaced the platform");
     assert_eq!(open.transition.len(), 2);
     assert!(t.state_index("out_of_reach").is_some(), "the added state is there");
-    let base = TaskSpec::load(dir.join("door.toml")).unwrap();
+    let base = load(dir.join("door.toml")).unwrap();
     assert_eq!(base.state[base.state_index("open").unwrap()].platform, PlatformSpec::Forward, "the base is untouched");
     assert_eq!(t.state.len(), base.state.len() + 1);
     // Errors name the file and what is wrong.
@@ -370,7 +387,7 @@ fn a_derived_task_patches_its_base_and_bad_patches_are_named() {
     let bad = |body: &str| {
         let p = tmp.join("derived.toml");
         std::fs::write(&p, format!("extends = \"door.toml\"\nname = \"d\"\n{body}")).unwrap();
-        TaskSpec::load(&p).unwrap_err()
+        load(&p).unwrap_err()
     };
     let e = bad("[[patch]]\nstate = \"nosuch\"\nhand = \"open\"\n");
     assert!(e.contains("derived.toml") && e.contains("nosuch"), "{e}");
@@ -379,7 +396,7 @@ fn a_derived_task_patches_its_base_and_bad_patches_are_named() {
     let e = bad("[[patch]]\nstate = \"open\"\nplatform = { kind = \"hover\" }\n");
     assert!(e.contains("hover"), "{e}");
     std::fs::write(tmp.join("x.toml"), "extends = \"missing.toml\"\nname = \"x\"\n").unwrap();
-    let e = TaskSpec::load(tmp.join("x.toml")).unwrap_err();
+    let e = load(tmp.join("x.toml")).unwrap_err();
     assert!(e.contains("missing.toml"), "{e}");
     std::fs::remove_dir_all(&tmp).ok();
 }

@@ -4,31 +4,14 @@ mod common;
 
 use edan_control::*;
 use edan_model::{Model, edan};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.realloc(p, l, n) }
-    }
-}
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: edan_test_support::CountingAllocator = edan_test_support::CountingAllocator;
 
 #[test]
 fn no_allocation_in_the_control_laws_per_tick() {
+    edan_test_support::assert_counter_works();
+    edan_test_support::counting(true);
     let model = Model::from_urdf_file_with(edan::default_urdf_path(), &edan::arm_options()).unwrap();
     let mut law = WholeBodyImpedance::new(
         &model,
@@ -50,7 +33,7 @@ fn no_allocation_in_the_control_laws_per_tick() {
     let mut eta_prev = [0.0; 2];
     let mut q = [0.1, 0.5, 0.2, -1.3, 0.3, 0.9, -0.2, 0.4];
     let v = [0.05; 8];
-    let before = ALLOCS.load(Ordering::SeqCst);
+    let before = edan_test_support::allocations();
     let mut acc = 0.0;
     for k in 0..3000 {
         q[0] = 0.1 + 0.001 * k as f64;
@@ -69,7 +52,7 @@ fn no_allocation_in_the_control_laws_per_tick() {
         let u = vel.update(eta_safe, [0.0, 0.0], 1e-3);
         acc += law.out.tau[0] + u[0];
     }
-    let after = ALLOCS.load(Ordering::SeqCst);
+    let after = edan_test_support::allocations();
     assert!(acc.is_finite());
     assert_eq!(after - before, 0, "{} allocations in 3000 ticks", after - before);
     // In the same test: the global counter would see other tests running in parallel.
@@ -80,22 +63,22 @@ fn active_safety_qp_solves() {
     let mut safety =
         SafetyFilter::new(SafetyConfig { eta_max: [0.8, 1.0], accel_max: [1.0, 2.0], user_distance_min: 0.3, gamma: 1.2 }).unwrap();
     // Velocity and rate limits active: the closed form (clamp), no solve, no allocation.
-    let before = ALLOCS.load(Ordering::SeqCst);
+    let before = edan_test_support::allocations();
     for _ in 0..100 {
         let (_, o) = safety.filter([3.0, 0.0], [0.0, 0.0], [0.8, -0.3], [-0.2, 0.0], false, 1e-3);
         assert_eq!(o, FilterOutcome::Modified);
     }
-    assert_eq!(ALLOCS.load(Ordering::SeqCst) - before, 0, "box-limited commands allocate nothing");
+    assert_eq!(edan_test_support::allocations() - before, 0, "box-limited commands allocate nothing");
     // The user-distance barrier binding (hand held 0.4 m from the user, chair driving at
     // it): clarabel solves. Known gap: clarabel 0.11's solve() re-creates its timer map
     // (info.reset), one heap allocation per solve. Counted so that a change is noticed.
     safety.filter([0.5, 0.0], [0.12, 0.0], [0.2, 0.0], [-0.2, 0.0], true, 1e-3);
-    let before = ALLOCS.load(Ordering::SeqCst);
+    let before = edan_test_support::allocations();
     for _ in 0..100 {
         let (eta, o) = safety.filter([0.5, 0.0], [0.12, 0.0], [0.2, 0.0], [-0.2, 0.0], true, 1e-3);
         assert_eq!(o, FilterOutcome::Modified);
         assert!((eta[0] - 0.12).abs() < 1e-6, "{eta:?}");
     }
-    let n = ALLOCS.load(Ordering::SeqCst) - before;
+    let n = edan_test_support::allocations() - before;
     assert!(n <= 100, "{n} allocations in 100 barrier-active solves");
 }

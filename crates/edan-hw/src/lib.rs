@@ -22,4 +22,4 @@ pub use error::{HwError, Result};
 pub use lifecycle::{Lifecycle, LifecycleMachine, LifecycleState};
 pub use messages::*;
 pub use traits::*;
-pub use units::{AnalogPortConfig, AnalogStatus, EncoderConfig, EncoderDecoder};
+pub use units::{AnalogPortConfig, AnalogStatus, ChairInputMap, EncoderConfig, EncoderDecoder};

@@ -311,6 +311,44 @@ pub struct CommandFrame {
     pub hand: HandCommand,
 }
 
+/// What an independent measurement knows of the world and the robot in it: the simulator's
+/// state, or on the real robot an external system such as motion capture. Recorded for the
+/// run's metrics and for plots; the controller never reads it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("edan::GroundTruth")]
+#[repr(C)]
+pub struct GroundTruth {
+    /// Stamp.
+    pub stamp: Stamp,
+    /// Pose of C in the floor frame: x, y (m), θ (rad).
+    pub chair: [f64; 3],
+    /// Chair forward velocity (m/s) and yaw rate (rad/s).
+    pub chair_eta: [f64; 2],
+    /// Caster swivel angles β3, β4, rad.
+    pub beta: [f64; 2],
+    /// End-effector (tcp) position in the floor frame, m.
+    pub ee: [f64; 3],
+    /// Door opening angle, rad (0 closed).
+    pub door_angle: f64,
+    /// Handle lever angle, rad (0 at rest).
+    pub handle_angle: f64,
+    /// Sum of contact force magnitudes between the robot and the world (walls, door), N.
+    pub contact_force: f64,
+    /// The part of it between the robot and the door leaf, N.
+    pub door_contact_force: f64,
+    /// The part of that between the hand (the last arm body: flange and hand) and the leaf, N.
+    pub hand_door_contact_force: f64,
+    /// Force the hand transmits to the handle through the grasp, N (0 when not holding).
+    pub hand_force: f64,
+    /// Signed distance of C beyond the closed door's plane in the push direction, m (0
+    /// without a door).
+    pub chair_past_door: f64,
+    /// Latch engaged (1) or not (0).
+    pub latched: u8,
+    /// Padding (zero).
+    pub reserved: [u8; 7],
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -150,6 +150,90 @@ impl AnalogPortConfig {
     }
 }
 
+/// The chair's static input map: what its power module makes of a normalized joystick
+/// command (deadband, shaping exponent, full-scale speeds, turn reduction with speed).
+/// The simulated power module applies it forward ([`Self::shape`]); the controller inverts
+/// it ([`Self::to_normalized`]) as the velocity feed-forward that makes a command mean
+/// "this velocity" to the open-loop chair. On the real chair its numbers are the power
+/// module's programmed settings; the controller reads them from its own configuration.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChairInputMap {
+    /// Deadband of the chair's input, normalized (≈ 0.08).
+    pub deadband: f64,
+    /// Input shaping exponent: shaped = x^exponent after the deadband (1 = linear).
+    pub shaping_exponent: f64,
+    /// Forward speed at full deflection, m/s.
+    pub max_forward: f64,
+    /// Reverse speed at full deflection, m/s.
+    pub max_reverse: f64,
+    /// Yaw rate at full deflection, standing still, rad/s.
+    pub max_turn: f64,
+    /// Fraction of `max_turn` left at full forward speed (turn reduction with speed).
+    pub turn_at_max_speed: f64,
+}
+
+impl Default for ChairInputMap {
+    fn default() -> Self {
+        ChairInputMap { deadband: 0.08, shaping_exponent: 1.5, max_forward: 1.0, max_reverse: 0.5, max_turn: 1.2, turn_at_max_speed: 0.5 }
+    }
+}
+
+impl ChairInputMap {
+    /// The chair's curve on one normalized axis: zero inside the deadband, then
+    /// `((|x| − db)/(1 − db))^exponent` with the sign of `x`, at most 1.
+    pub fn shape(&self, x: f64) -> f64 {
+        let db = self.deadband;
+        let a = x.abs();
+        if a <= db {
+            return 0.0;
+        }
+        x.signum() * ((a - db) / (1.0 - db)).min(1.0).powf(self.shaping_exponent)
+    }
+
+    /// The factor the yaw rate at full deflection is scaled by at forward speed `v`.
+    pub fn turn_scale(&self, v: f64) -> f64 {
+        1.0 - (1.0 - self.turn_at_max_speed) * (v.abs() / self.max_forward).min(1.0)
+    }
+
+    fn inv(&self, frac: f64) -> f64 {
+        let a = frac.abs().min(1.0);
+        if a < 1e-9 {
+            return 0.0;
+        }
+        frac.signum() * (self.deadband + (1.0 - self.deadband) * a.powf(1.0 / self.shaping_exponent))
+    }
+
+    /// Normalized command (forward, turn) in [−1, 1] for the velocity command `u` (m/s,
+    /// rad/s) at the current forward speed `v`: the inverse of the chair's map.
+    pub fn to_normalized(&self, u: [f64; 2], v: f64) -> [f64; 2] {
+        let fwd = if u[0] >= 0.0 { u[0] / self.max_forward } else { u[0] / self.max_reverse };
+        [self.inv(fwd), self.inv(u[1] / (self.max_turn * self.turn_scale(v)))]
+    }
+
+    /// Check the numbers; the error names the field.
+    pub fn validate(&self) -> crate::Result<()> {
+        let bad = |key, value, expected| Err(crate::HwError::Config { device: "chair input map", key, value, expected });
+        if !(self.deadband >= 0.0 && self.deadband < 0.5) {
+            return bad("deadband", self.deadband, "a fraction in [0, 0.5)");
+        }
+        if !(self.turn_at_max_speed > 0.0 && self.turn_at_max_speed <= 1.0) {
+            return bad("turn_at_max_speed", self.turn_at_max_speed, "a fraction in (0, 1]");
+        }
+        for (k, v) in [
+            ("shaping_exponent", self.shaping_exponent),
+            ("max_forward", self.max_forward),
+            ("max_reverse", self.max_reverse),
+            ("max_turn", self.max_turn),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(k, v, "a positive number");
+            }
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -200,5 +284,27 @@ mod tests {
         assert_eq!(s, [AnalogStatus::Fault, AnalogStatus::Clamped]);
         let bad = AnalogPortConfig { fault_volts: 1.0, ..p };
         assert!(bad.validate().unwrap_err().to_string().contains("fault_volts"));
+    }
+
+    #[test]
+    fn chair_input_map_inverts_deadband_and_shaping() {
+        let m = ChairInputMap {
+            deadband: 0.08,
+            shaping_exponent: 1.5,
+            max_forward: 1.0,
+            max_reverse: 0.5,
+            max_turn: 1.2,
+            turn_at_max_speed: 0.5,
+        };
+        let n = m.to_normalized([0.5, 0.0], 0.0);
+        // Forward through the chair's curve: ((n − db)/(1 − db))^1.5 · 1.0 = 0.5.
+        let back = ((n[0] - 0.08) / 0.92).powf(1.5);
+        assert!((back - 0.5).abs() < 1e-12 && n[1] == 0.0);
+        assert!((m.shape(n[0]) - 0.5).abs() < 1e-12, "shape is the inverse's inverse");
+        assert!((m.to_normalized([-0.5, 0.0], 0.0)[0] + 1.0).abs() < 1e-12);
+        // At full speed half the yaw rate is left: the same ω needs twice the deflection's share.
+        let w = m.to_normalized([1.0, 0.3], 1.0)[1];
+        assert!((m.shape(w) * 1.2 * 0.5 - 0.3).abs() < 1e-12);
+        assert!(ChairInputMap { deadband: 0.7, ..m }.validate().unwrap_err().to_string().contains("deadband"));
     }
 }

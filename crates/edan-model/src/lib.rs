@@ -40,4 +40,4 @@ pub use kinematics::{
 };
 pub use model::{Frame, FrameIndex, FrameKind, Joint, JointIndex, JointKind, LoadOptions, Model, RootJoint};
 pub use rnea::{gravity, nonlinear_effects, rnea};
-pub use spatial::{Inertia, Se3};
+pub use spatial::{Inertia, Se3, rot_z, wrap_angle};

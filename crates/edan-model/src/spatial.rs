@@ -23,6 +23,17 @@ impl Default for Se3 {
     }
 }
 
+/// The rotation by `th` (rad) about z.
+pub fn rot_z(th: f64) -> Matrix3<f64> {
+    let (s, c) = th.sin_cos();
+    Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+}
+
+/// An angle wrapped to [−π, π).
+pub fn wrap_angle(a: f64) -> f64 {
+    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}
+
 impl Se3 {
     /// The identity transform.
     pub fn identity() -> Self {
@@ -32,6 +43,12 @@ impl Se3 {
     /// From a rotation and a translation.
     pub fn new(rot: Matrix3<f64>, trans: Vector3<f64>) -> Self {
         Se3 { rot, trans }
+    }
+
+    /// The planar pose `xi = (x, y, θ)` on the floor: a rotation `θ` about z and a
+    /// translation in the floor plane (the chair's pose C in F from odometry or ground truth).
+    pub fn planar(xi: [f64; 3]) -> Self {
+        Se3 { rot: rot_z(xi[2]), trans: Vector3::new(xi[0], xi[1], 0.0) }
     }
 
     /// URDF `<origin xyz rpy>`: `R = Rz(yaw)·Ry(pitch)·Rx(roll)`.

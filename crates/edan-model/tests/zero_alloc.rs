@@ -5,31 +5,14 @@ use edan_model::platform::Odometry;
 use edan_model::whole_body::{NR, NY, WholeBody, WholeBodyJacobian, whole_body_jacobian};
 use edan_model::*;
 use nalgebra::{Matrix2, Matrix6xX};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.realloc(p, l, n) }
-    }
-}
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: edan_test_support::CountingAllocator = edan_test_support::CountingAllocator;
 
 #[test]
 fn no_allocation_in_any_per_tick_call() {
+    edan_test_support::assert_counter_works();
+    edan_test_support::counting(true);
     let arm = Model::from_urdf_file_with(edan::default_urdf_path(), &edan::arm_options()).unwrap();
     let wb = WholeBody::from_urdf_file(edan::default_urdf_path()).unwrap();
     let mut data = Data::new(&arm);
@@ -48,7 +31,7 @@ fn no_allocation_in_any_per_tick_call() {
     let mut y = [0.0; NY];
     let mut nu = [0.0; NR];
 
-    let before = ALLOCS.load(Ordering::SeqCst);
+    let before = edan_test_support::allocations();
     let mut check = 0.0;
     for k in 0..5000 {
         let t = k as f64 * 1e-3;
@@ -81,7 +64,7 @@ fn no_allocation_in_any_per_tick_call() {
         wb.admittance_shaped(&mut wd, &m_adm, &d_adm);
         check += data.m[(0, 0)] + tw[0] + wd.mbar[(0, 0)] + jwb[(0, 0)];
     }
-    let after = ALLOCS.load(Ordering::SeqCst);
+    let after = edan_test_support::allocations();
     assert!(check.is_finite());
     assert_eq!(after - before, 0, "{} allocations in 5000 ticks", after - before);
 }

@@ -3,11 +3,12 @@
 //! checked: wrong shapes, dtypes, unknown frames or keys raise `ValueError` with what and
 //! where, never a crash.
 
+use edan_hw::GroundTruth;
 use edan_model::platform::{Odometry, PlatformParams};
 use edan_model::{Data, FrameIndex, Model as RModel, ReferenceFrame, edan};
-use edan_runtime::cdr::{self, Fields, GroundTruthMsg, Visitor};
-use edan_runtime::scenario::{self, LoadedScenario};
+use edan_runtime::cdr::{self, Fields, Visitor};
 use edan_runtime::{EventFrame, LoopStats, RobotState};
+use edan_scenario::scenario::{self, LoadedScenario};
 use nalgebra::Matrix6xX;
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
@@ -17,8 +18,8 @@ use pyo3::types::PyDict;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-fn verr(msg: impl Into<String>) -> PyErr {
-    PyValueError::new_err(msg.into())
+fn verr(msg: impl std::fmt::Display) -> PyErr {
+    PyValueError::new_err(msg.to_string())
 }
 
 /// The EDAN model (or any URDF): arm model with its root at the chair frame C by default.
@@ -418,22 +419,22 @@ fn channel_fields(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("/input", pairs(cdr::columns::<edan_hw::InputFrame>()))?;
     d.set_item("/command", pairs(cdr::columns::<edan_hw::CommandFrame>()))?;
     d.set_item("/state", pairs(cdr::columns::<RobotState>()))?;
-    d.set_item("/ground_truth", pairs(cdr::columns::<GroundTruthMsg>()))?;
+    d.set_item("/ground_truth", pairs(cdr::columns::<GroundTruth>()))?;
     d.set_item("/loop", pairs(cdr::columns::<LoopStats>()))?;
     d.set_item("/events", pairs(cdr::columns::<EventFrame>()))?;
     Ok(d)
 }
 
 /// Set a dotted key in TOML text; the key must exist.
-fn set_key(text: &str, key: &str, value: toml::Value, file: &str) -> Result<String, String> {
-    let mut doc: toml::Table = toml::from_str(text).map_err(|e| format!("{file}: {e}"))?;
+fn set_key(text: &str, key: &str, value: toml::Value, file: &str) -> PyResult<String> {
+    let mut doc: toml::Table = toml::from_str(text).map_err(|e| verr(format!("{file}: {e}")))?;
     let parts: Vec<&str> = key.split('.').collect();
     let mut t = &mut doc;
     for (i, p) in parts.iter().enumerate() {
         if i + 1 == parts.len() {
-            let old = t.get(*p).ok_or_else(|| format!("override {key:?}: no key `{p}` in {file}"))?;
+            let old = t.get(*p).ok_or_else(|| verr(format!("override {key:?}: no key `{p}` in {file}")))?;
             if old.is_table() {
-                return Err(format!("override {key:?}: `{p}` is a table, not a value"));
+                return Err(verr(format!("override {key:?}: `{p}` is a table, not a value")));
             }
             t.insert(p.to_string(), value);
             break;
@@ -441,9 +442,9 @@ fn set_key(text: &str, key: &str, value: toml::Value, file: &str) -> Result<Stri
         t = t
             .get_mut(*p)
             .and_then(|v| v.as_table_mut())
-            .ok_or_else(|| format!("override {key:?}: no table `{}` in {file}", parts[..=i].join(".")))?;
+            .ok_or_else(|| verr(format!("override {key:?}: no table `{}` in {file}", parts[..=i].join("."))))?;
     }
-    toml::to_string(&doc).map_err(|e| e.to_string())
+    toml::to_string(&doc).map_err(verr)
 }
 
 fn py_to_toml(v: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
@@ -489,17 +490,19 @@ fn run_scenario<'py>(
             let key: String = k.extract().map_err(|_| verr("override keys must be strings"))?;
             let val = py_to_toml(&v, &key)?;
             if let Some(rest) = key.strip_prefix("scenario.") {
-                sc_text = set_key(&sc_text, rest, val, &path.display().to_string()).map_err(verr)?;
-            } else if key.starts_with("control.") || key.starts_with("daemon.") {
-                cfg_text = set_key(&cfg_text, &key, val, "the configuration").map_err(verr)?;
+                sc_text = set_key(&sc_text, rest, val, &path.display().to_string())?;
+            } else if key.starts_with("control.") || key.starts_with("daemon.") || key.starts_with("hardware.") {
+                cfg_text = set_key(&cfg_text, &key, val, "the configuration")?;
             } else {
-                return Err(verr(format!("override {key:?}: keys start with control., daemon. or scenario.")));
+                return Err(verr(format!("override {key:?}: keys start with control., daemon., hardware. or scenario.")));
             }
         }
-        let dir = sc.config.dir.clone();
+        let (dir, cfg_path, tasks) = (sc.config.dir.clone(), sc.config.path.clone(), sc.config.task_texts.clone());
         sc = LoadedScenario::parse(&sc_text, &path).map_err(verr)?;
-        sc.config = edan_runtime::EdanConfig::parse(&cfg_text, "the configuration with overrides").map_err(|e| verr(e.to_string()))?;
+        sc.config = edan_runtime::EdanConfig::parse(&cfg_text, "the configuration with overrides").map_err(verr)?;
         sc.config.dir = dir;
+        sc.config.path = cfg_path;
+        sc.config.set_tasks(tasks, "the configuration with overrides").map_err(verr)?;
     }
     let out = py.detach(|| scenario::run(&sc, seed, record.as_deref(), &mut |_| {})).map_err(verr)?;
     let d = PyDict::new(py);

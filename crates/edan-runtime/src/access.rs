@@ -26,19 +26,23 @@ fn now_ns() -> u64 {
 }
 
 /// A fresh secret from the kernel's generator.
-fn fresh_secret() -> Result<[u8; KEY_LEN], String> {
+fn denied(path: impl AsRef<Path>, what: impl std::fmt::Display) -> crate::Error {
+    crate::Error::Access { path: path.as_ref().display().to_string(), what: what.to_string() }
+}
+
+fn fresh_secret() -> crate::Result<[u8; KEY_LEN]> {
     use std::io::Read;
     let mut k = [0u8; KEY_LEN];
-    std::fs::File::open("/dev/urandom").and_then(|mut f| f.read_exact(&mut k)).map_err(|e| format!("/dev/urandom: {e}"))?;
+    std::fs::File::open("/dev/urandom").and_then(|mut f| f.read_exact(&mut k)).map_err(|e| denied("/dev/urandom", e))?;
     Ok(k)
 }
 
-fn group_id(name: &str) -> Result<u32, String> {
-    let c = std::ffi::CString::new(name).map_err(|_| format!("daemon.access_group = {name:?}: not a group name"))?;
+fn group_id(name: &str) -> crate::Result<u32> {
+    let c = std::ffi::CString::new(name).map_err(|_| denied("daemon.access_group", format!("{name:?}: not a group name")))?;
     // SAFETY: getgrnam reads a NUL-terminated name; the result is read before any other call.
     let g = unsafe { libc::getgrnam(c.as_ptr()) };
     if g.is_null() {
-        return Err(format!("daemon.access_group = {name:?}: no such group"));
+        return Err(denied("daemon.access_group", format!("{name:?}: no such group")));
     }
     // SAFETY: non-null pointer from getgrnam.
     Ok(unsafe { (*g).gr_gid })
@@ -46,52 +50,50 @@ fn group_id(name: &str) -> Result<u32, String> {
 
 /// Create the daemon's key file for `ns` (mode 0600, or 0640 with `group`), replacing an
 /// older one of this user; refuse a directory or file another user controls.
-pub fn create_key(ns: &str, group: Option<&str>) -> Result<(PathBuf, [u8; KEY_LEN]), String> {
+pub fn create_key(ns: &str, group: Option<&str>) -> crate::Result<(PathBuf, [u8; KEY_LEN])> {
     use std::os::unix::fs::{MetadataExt, OpenOptionsExt, PermissionsExt};
     let path = key_path(ns);
     let dir = path.parent().unwrap_or(Path::new("/tmp"));
     let uid = unsafe { libc::geteuid() };
     if !dir.exists() {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-        std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o755)).map_err(|e| format!("{}: {e}", dir.display()))?;
+        std::fs::create_dir_all(dir).map_err(|e| denied(dir, e))?;
+        std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o755)).map_err(|e| denied(dir, e))?;
     }
-    let md = std::fs::metadata(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let md = std::fs::metadata(dir).map_err(|e| denied(dir, e))?;
     if (md.uid() != uid && md.uid() != 0) || md.mode() & 0o022 != 0 && md.mode() & 0o1000 == 0 {
-        return Err(format!(
-            "{}: owned by uid {} or writable by others: the key directory must be this user's (set EDAN_RUNTIME_DIR)",
-            dir.display(),
-            md.uid()
+        return Err(denied(
+            dir,
+            format!("owned by uid {} or writable by others: the key directory must be this user's (set EDAN_RUNTIME_DIR)", md.uid()),
         ));
     }
     if let Ok(old) = std::fs::symlink_metadata(&path) {
         if old.uid() != uid {
-            return Err(format!("{}: owned by uid {}, not this user: remove it", path.display(), old.uid()));
+            return Err(denied(&path, format!("owned by uid {}, not this user: remove it", old.uid())));
         }
-        std::fs::remove_file(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        std::fs::remove_file(&path).map_err(|e| denied(&path, e))?;
     }
     let key = fresh_secret()?;
-    let mut f =
-        std::fs::OpenOptions::new().write(true).create_new(true).mode(0o600).open(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut f = std::fs::OpenOptions::new().write(true).create_new(true).mode(0o600).open(&path).map_err(|e| denied(&path, e))?;
     if let Some(g) = group {
         let gid = group_id(g)?;
-        let c = std::ffi::CString::new(path.as_os_str().as_encoded_bytes()).map_err(|_| "key path".to_string())?;
+        let c = std::ffi::CString::new(path.as_os_str().as_encoded_bytes()).map_err(|_| denied(&path, "a NUL byte in the path"))?;
         // SAFETY: a NUL-terminated path; -1 keeps the owner.
         if unsafe { libc::chown(c.as_ptr(), u32::MAX, gid) } != 0 {
-            return Err(format!("{}: chgrp {g}: {}", path.display(), std::io::Error::last_os_error()));
+            return Err(denied(&path, format!("chgrp {g}: {}", std::io::Error::last_os_error())));
         }
-        f.set_permissions(std::fs::Permissions::from_mode(0o640)).map_err(|e| format!("{}: {e}", path.display()))?;
+        f.set_permissions(std::fs::Permissions::from_mode(0o640)).map_err(|e| denied(&path, e))?;
     }
-    f.write_all(&key).map_err(|e| format!("{}: {e}", path.display()))?;
+    f.write_all(&key).map_err(|e| denied(&path, e))?;
     Ok((path, key))
 }
 
 /// Read the key of the daemon on `ns` (a client).
-pub fn read_key(ns: &str) -> Result<[u8; KEY_LEN], String> {
+pub fn read_key(ns: &str) -> crate::Result<[u8; KEY_LEN]> {
     let path = key_path(ns);
     let b = std::fs::read(&path).map_err(|e| {
-        format!("cannot read the daemon's key {}: {e} (commanding this robot needs the daemon's user or its access group)", path.display())
+        denied(&path, format!("cannot read the daemon's key: {e} (commanding this robot needs the daemon's user or its access group)"))
     })?;
-    b.try_into().map_err(|_| format!("{}: not a key file ({KEY_LEN} bytes expected)", path.display()))
+    b.try_into().map_err(|_| denied(&path, format!("not a key file ({KEY_LEN} bytes expected)")))
 }
 
 /// The MAC of `bytes` with `nonce` under `key`.

@@ -5,7 +5,6 @@
 
 use crate::messages::*;
 use edan_hw::{CommandFrame, InputFrame, SensorFrame, Stamp};
-use iceoryx2::prelude::ZeroCopySend;
 
 /// A visitor over a message's fields, in wire order.
 pub trait Visitor {
@@ -368,43 +367,7 @@ impl Fields for LoopStats {
     }
 }
 
-/// The simulator's ground truth at a tick (recorded for metrics; the controller never
-/// reads it).
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
-#[type_name("edan::GroundTruth")]
-#[repr(C)]
-pub struct GroundTruthMsg {
-    /// Stamp.
-    pub stamp: Stamp,
-    /// Pose of C in the floor frame: x, y, θ.
-    pub chair: [f64; 3],
-    /// Chair velocity (m/s, rad/s).
-    pub chair_eta: [f64; 2],
-    /// Caster angles, rad.
-    pub beta: [f64; 2],
-    /// End-effector position in the floor frame, m.
-    pub ee: [f64; 3],
-    /// Door angle, rad.
-    pub door_angle: f64,
-    /// Handle angle, rad.
-    pub handle_angle: f64,
-    /// Contact force robot–world, N.
-    pub contact_force: f64,
-    /// Contact force robot–door leaf (part of `contact_force`), N.
-    pub door_contact_force: f64,
-    /// Contact force hand–door leaf (part of `door_contact_force`), N.
-    pub hand_door_contact_force: f64,
-    /// Force through the grasp, hand–handle, N.
-    pub hand_force: f64,
-    /// C's distance past the closed door's plane in the push direction, m.
-    pub chair_past_door: f64,
-    /// Latch engaged.
-    pub latched: u8,
-    /// Padding (zero).
-    pub reserved: [u8; 7],
-}
-
-impl Fields for GroundTruthMsg {
+impl Fields for edan_hw::GroundTruth {
     const TYPE: &'static str = "edan_msgs/msg/GroundTruth";
     fn visit(&mut self, v: &mut dyn Visitor) {
         stamp!(v, "", &mut self.stamp);

@@ -25,8 +25,6 @@ pub struct DaemonConfig {
     pub period_ns: u64,
     /// iceoryx2 service prefix (`edan/<namespace>/...`).
     pub namespace: String,
-    /// Scene of the simulated backend, relative to the config file.
-    pub scene: String,
     /// Teleop deadman, ms.
     pub deadman_ms: u64,
     /// Head-switch debounce, ticks.
@@ -48,17 +46,42 @@ pub struct DaemonConfig {
     pub realtime: RealtimeConfig,
 }
 
+/// The `[hardware]` table: what the controller knows of the robot beyond the URDF (which
+/// gives the wheel radius, the track, the arm's kinematics and dynamics): the devices'
+/// data-sheet numbers. Never taken from a simulator's scene.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HardwareConfig {
+    /// The robot's URDF, relative to the configuration file.
+    pub urdf: String,
+    /// Wheel encoders.
+    pub encoders: edan_hw::EncoderConfig,
+    /// The wheelchair's analog port.
+    pub analog_port: edan_hw::AnalogPortConfig,
+    /// The chair's static input map (its power module's programmed settings).
+    pub chair_map: edan_hw::ChairInputMap,
+}
+
 /// The whole file.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EdanConfig {
     /// Daemon settings.
     pub daemon: DaemonConfig,
+    /// The hardware as the controller knows it.
+    pub hardware: HardwareConfig,
     /// Control laws.
     pub control: ControlConfig,
+    /// Settings of the backends, one table each (`[backend.sim]`), read by whoever builds
+    /// that backend; the runtime does not look inside.
+    #[serde(default)]
+    pub backend: toml::Table,
     /// Directory of the file (for relative paths).
     #[serde(skip)]
     pub dir: PathBuf,
+    /// The file (empty for text).
+    #[serde(skip)]
+    pub path: PathBuf,
     /// The file's text, as read (recorded with every run so replay uses the same gains).
     #[serde(skip)]
     pub text: String,
@@ -99,6 +122,30 @@ pub enum ConfigError {
     },
 }
 
+/// Read a task file, with the base it `extends` resolved into it (a derived task is
+/// recorded resolved, so replay needs no other file). The error names the file and key.
+pub fn read_task(path: &Path) -> Result<String, ConfigError> {
+    let origin = path.display().to_string();
+    let invalid = |e: edan_control::Error| ConfigError::Invalid { path: origin.clone(), what: e.to_string() };
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: origin.clone(), source })?;
+    let Some(base) = edan_control::task::extends_of(&text, &origin).map_err(invalid)? else {
+        return Ok(text);
+    };
+    let bp = path.parent().unwrap_or(Path::new(".")).join(&base);
+    let base_origin = bp.display().to_string();
+    let base_text = std::fs::read_to_string(&bp)
+        .map_err(|e| ConfigError::Invalid { path: origin.clone(), what: format!("extends = {base:?}: {base_origin}: {e}") })?;
+    edan_control::task::resolve_extends(&text, &origin, &base_text, &base_origin).map_err(invalid)
+}
+
+/// Read and check a task file (resolving `extends`); errors name the file and the key.
+pub fn load_task(path: impl AsRef<Path>) -> Result<TaskSpec, ConfigError> {
+    let path = path.as_ref();
+    let p = path.display().to_string();
+    let text = read_task(path)?;
+    TaskSpec::parse(&text, &p).map_err(|e| ConfigError::Invalid { path: p, what: e.to_string() })
+}
+
 /// The packaged default configuration file.
 pub fn default_config_path() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/edan.toml")
@@ -117,14 +164,11 @@ impl EdanConfig {
         let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: p.clone(), source })?;
         let mut c = Self::parse(&text, &p)?;
         c.dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        c.path = path.to_path_buf();
         let mut texts = Vec::new();
         for (i, t) in c.daemon.tasks.iter().enumerate() {
-            let tp = c.dir.join(t);
-            let text = std::fs::read_to_string(&tp)
-                .map_err(|e| ConfigError::Invalid { path: p.clone(), what: format!("daemon.tasks[{i}] = {t:?}: {}: {e}", tp.display()) })?;
-            // A derived task is recorded resolved, so replay needs no other file.
-            let text = edan_control::task::resolve_extends(&text, &tp)
-                .map_err(|what| ConfigError::Invalid { path: p.clone(), what: format!("daemon.tasks[{i}]: {what}") })?;
+            let text = read_task(&c.dir.join(t))
+                .map_err(|e| ConfigError::Invalid { path: p.clone(), what: format!("daemon.tasks[{i}] = {t:?}: {e}") })?;
             texts.push(text);
         }
         c.set_tasks(texts, &p)?;
@@ -152,6 +196,7 @@ impl EdanConfig {
         let text = toml::to_string(&t).map_err(|e| ConfigError::Parse { path: name.into(), what: e.to_string() })?;
         let mut c = Self::parse(&text, name)?;
         c.dir = self.dir.clone();
+        c.path = self.path.clone();
         c.set_tasks(self.task_texts.clone(), name)?;
         Ok(c)
     }
@@ -162,7 +207,7 @@ impl EdanConfig {
         for (i, text) in texts.iter().enumerate() {
             let origin = self.daemon.tasks.get(i).cloned().unwrap_or_else(|| format!("task {i}"));
             let spec = TaskSpec::parse(text, &origin)
-                .map_err(|what| ConfigError::Invalid { path: name.into(), what: format!("daemon.tasks[{i}]: {what}") })?;
+                .map_err(|e| ConfigError::Invalid { path: name.into(), what: format!("daemon.tasks[{i}]: {e}") })?;
             if specs.iter().any(|s: &TaskSpec| s.name == spec.name) {
                 return Err(ConfigError::Invalid {
                     path: name.into(),
@@ -181,9 +226,29 @@ impl EdanConfig {
 
     /// Parse and validate text; `name` is used in errors.
     pub fn parse(text: &str, name: &str) -> Result<EdanConfig, ConfigError> {
-        let mut c: EdanConfig = toml::from_str(text).map_err(|e| ConfigError::Parse { path: name.into(), what: e.to_string() })?;
+        let mut c: EdanConfig = toml::from_str(text).map_err(|e| {
+            let what = e.to_string();
+            let moved = what.contains("unknown field `scene`");
+            ConfigError::Parse {
+                path: name.into(),
+                what: if moved {
+                    format!("{what}\ndaemon.scene moved to [backend.sim] scene (the simulator's setting, not the daemon's)")
+                } else {
+                    what
+                },
+            }
+        })?;
         c.text = text.to_string();
         let bad = |what: String| Err(ConfigError::Invalid { path: name.into(), what });
+        let h = &c.hardware;
+        if h.urdf.is_empty() {
+            return bad("hardware.urdf = \"\": expected the robot's URDF file".into());
+        }
+        h.analog_port.validate().map_err(|e| ConfigError::Invalid { path: name.into(), what: format!("hardware.analog_port: {e}") })?;
+        h.chair_map.validate().map_err(|e| ConfigError::Invalid { path: name.into(), what: format!("hardware.chair_map: {e}") })?;
+        if h.encoders.counts_per_rev == 0 || h.encoders.sign.iter().any(|s| *s != 1 && *s != -1) {
+            return bad(format!("hardware.encoders = {:?}: expected counts_per_rev > 0 and each sign +1 or -1", h.encoders));
+        }
         c.control.validate().map_err(|e| ConfigError::Invalid { path: name.into(), what: e.to_string() })?;
         let d = &c.daemon;
         if !(100_000..=100_000_000).contains(&d.period_ns) {
@@ -216,9 +281,29 @@ impl EdanConfig {
         Ok(c)
     }
 
-    /// The scene path, resolved against the file's directory.
-    pub fn scene_path(&self) -> PathBuf {
-        self.dir.join(&self.daemon.scene)
+    /// The URDF path, resolved against the file's directory.
+    pub fn urdf_path(&self) -> PathBuf {
+        self.dir.join(&self.hardware.urdf)
+    }
+
+    /// The URDF's text (`hardware.urdf`); the error names the key and the file.
+    pub fn read_urdf(&self) -> Result<(String, PathBuf), ConfigError> {
+        let path = self.urdf_path();
+        let text = std::fs::read_to_string(&path).map_err(|e| ConfigError::Invalid {
+            path: self.name(),
+            what: format!("hardware.urdf = {:?}: {}: {e}", self.hardware.urdf, path.display()),
+        })?;
+        Ok((text, path))
+    }
+
+    /// The file's name for messages (its path, or "configuration" for text).
+    pub fn name(&self) -> String {
+        if self.path.as_os_str().is_empty() { "configuration".into() } else { self.path.display().to_string() }
+    }
+
+    /// The settings table of backend `name` (`[backend.<name>]`), if the file has one.
+    pub fn backend_table(&self, name: &str) -> Option<&toml::Table> {
+        self.backend.get(name).and_then(|v| v.as_table())
     }
 
     /// Control period, s.

@@ -5,9 +5,10 @@
 //! waits for room (nothing is dropped, the run stays deterministic); in wall-clock mode it
 //! never waits: a full queue drops the tick's record and the drop is counted in `/loop`.
 
-use crate::cdr::{self, Fields, GroundTruthMsg};
+use crate::cdr::{self, Fields};
 use crate::messages::*;
-use edan_hw::{CommandFrame, DepthImage, InputFrame, SensorFrame};
+use crate::viz::WorldView;
+use edan_hw::{CommandFrame, DepthImage, GroundTruth, InputFrame, SensorFrame};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::path::{Path, PathBuf};
@@ -40,7 +41,7 @@ pub struct TickRecord {
     /// State after it.
     pub state: RobotState,
     /// Ground truth (simulated backends).
-    pub truth: Option<GroundTruthMsg>,
+    pub truth: Option<GroundTruth>,
     /// Loop statistics (written at 10 Hz).
     pub stats: Option<LoopStats>,
     /// A door detection the tick took.
@@ -54,9 +55,14 @@ pub struct RunInfo {
     pub clock: String,
     /// The configuration file's text.
     pub config_toml: String,
-    /// The scene file's text (simulated backends).
+    /// The robot's URDF (its text), what replay builds the model from.
+    pub urdf: String,
+    /// Where that URDF was read from (for messages).
+    pub urdf_path: String,
+    /// The simulated world's scene text (simulated backends; empty on hardware). The
+    /// robot program never reads it; plots and the simulator's tools do.
     pub scene_toml: String,
-    /// The scene file's path (for its relative URDF path).
+    /// The scene file's path.
     pub scene_path: String,
     /// The scenario's text, when a scenario ran.
     pub scenario_toml: String,
@@ -74,6 +80,8 @@ impl RunInfo {
         m.insert("version".into(), env!("CARGO_PKG_VERSION").into());
         m.insert("clock".into(), self.clock.clone());
         m.insert("config_toml".into(), self.config_toml.clone());
+        m.insert("urdf".into(), self.urdf.clone());
+        m.insert("urdf_path".into(), self.urdf_path.clone());
         m.insert("scene_toml".into(), self.scene_toml.clone());
         m.insert("scene_path".into(), self.scene_path.clone());
         m.insert("scenario_toml".into(), self.scenario_toml.clone());
@@ -90,6 +98,8 @@ impl RunInfo {
         RunInfo {
             clock: g("clock"),
             config_toml: g("config_toml"),
+            urdf: g("urdf"),
+            urdf_path: g("urdf_path"),
             scene_toml: g("scene_toml"),
             scene_path: g("scene_path"),
             scenario_toml: g("scenario_toml"),
@@ -118,26 +128,58 @@ pub struct Recorder {
     pool_ret: SyncSender<Box<DepthImage>>,
     /// Depth images not recorded because no buffer was free (wall-clock mode only).
     pub depth_drops: u64,
-    thread: Option<JoinHandle<Result<RecordSummary, String>>>,
+    thread: Option<JoinHandle<Result<RecordSummary, RecordError>>>,
     /// Records dropped because the queue was full (wall-clock mode only).
     pub drops: u64,
     blocking: bool,
 }
 
 /// An error of the recorder.
-pub type RecordError = String;
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// The file could not be created.
+    #[error("cannot create recording {path}: {source}")]
+    Create {
+        /// File.
+        path: String,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// Writing failed (disk full, file gone).
+    #[error("{path}: {what}")]
+    Write {
+        /// File.
+        path: String,
+        /// mcap's message.
+        what: String,
+    },
+    /// The recorder thread could not start.
+    #[error("cannot start the recorder thread: {0}")]
+    Thread(std::io::Error),
+    /// The recorder thread panicked; the file ends at its last complete chunk.
+    #[error("the recorder thread panicked")]
+    Panicked,
+}
 
 impl Recorder {
     /// Start a recorder writing `path`; `queue` ticks of buffer (allocated here, once);
     /// `blocking` waits for room (lockstep) instead of dropping (wall clock). `viz_rate_hz`
-    /// is the rate of the Foxglove `/tf` topic.
-    pub fn start(path: &Path, info: &RunInfo, queue: usize, blocking: bool, viz_rate_hz: f64) -> Result<Recorder, RecordError> {
-        let file = File::create(path).map_err(|e| format!("cannot create recording {}: {e}", path.display()))?;
+    /// is the rate of the Foxglove `/tf` and `/scene` topics; `world` draws what the robot
+    /// is in (the simulator's room), if the caller knows it.
+    pub fn start(
+        path: &Path,
+        info: &RunInfo,
+        queue: usize,
+        blocking: bool,
+        viz_rate_hz: f64,
+        world: Option<Box<dyn WorldView>>,
+    ) -> Result<Recorder, RecordError> {
+        let file = File::create(path).map_err(|source| RecordError::Create { path: path.display().to_string(), source })?;
         let (tx, rx) = sync_channel::<Item>(queue);
         // Depth-image buffers, allocated once, cycling control thread → recorder → pool.
         let (pool_tx, pool) = sync_channel::<Box<DepthImage>>(DEPTH_POOL);
         for _ in 0..DEPTH_POOL {
-            pool_tx.send(DepthImage::boxed()).map_err(|_| "depth pool".to_string())?;
+            let _ = pool_tx.send(DepthImage::boxed()); // capacity DEPTH_POOL: never full here
         }
         let pool_ret = pool_tx.clone();
         let info = info.clone();
@@ -145,8 +187,8 @@ impl Recorder {
         let viz_period_ns = (1e9 / viz_rate_hz.clamp(0.1, 100.0)) as u64;
         let thread = std::thread::Builder::new()
             .name("edan-recorder".into())
-            .spawn(move || write_loop(file, p, info, rx, pool_tx, viz_period_ns))
-            .map_err(|e| format!("cannot start the recorder thread: {e}"))?;
+            .spawn(move || write_loop(file, p, info, rx, pool_tx, viz_period_ns, world))
+            .map_err(RecordError::Thread)?;
         Ok(Recorder { tx: Some(tx), pool, pool_ret, depth_drops: 0, thread: Some(thread), drops: 0, blocking })
     }
 
@@ -194,8 +236,8 @@ impl Recorder {
     pub fn finish(mut self) -> Result<RecordSummary, RecordError> {
         self.tx.take();
         match self.thread.take() {
-            Some(t) => t.join().map_err(|_| "the recorder thread panicked".to_string())?,
-            None => Err("recorder already finished".into()),
+            Some(t) => t.join().map_err(|_| RecordError::Panicked)?,
+            None => Err(RecordError::Panicked), // `finish` consumes the recorder: never twice
         }
     }
 }
@@ -272,8 +314,9 @@ fn write_loop(
     rx: Receiver<Item>,
     pool: SyncSender<Box<DepthImage>>,
     viz_period_ns: u64,
-) -> Result<RecordSummary, String> {
-    let e = |x: mcap::McapError| format!("{}: {x}", path.display());
+    world: Option<Box<dyn WorldView>>,
+) -> Result<RecordSummary, RecordError> {
+    let e = |x: mcap::McapError| RecordError::Write { path: path.display().to_string(), what: x.to_string() };
     let opts = mcap::WriteOptions::new()
         .compression(Some(mcap::Compression::Lz4))
         .chunk_size(Some(256 * 1024))
@@ -282,7 +325,7 @@ fn write_loop(
     let mut w = opts.create(file).map_err(e)?;
     w.write_metadata(&mcap::records::Metadata { name: "edan".into(), metadata: info.to_map() }).map_err(e)?;
     let meta = BTreeMap::new();
-    let chan = |w: &mut mcap::Writer<File>, topic: &str, name: &str, schema: &str| -> Result<u16, String> {
+    let chan = |w: &mut mcap::Writer<File>, topic: &str, name: &str, schema: &str| -> Result<u16, RecordError> {
         let sid = w.add_schema(name, "ros2msg", schema.as_bytes()).map_err(e)?;
         w.add_channel(sid, topic, "cdr", &meta).map_err(e)
     };
@@ -291,7 +334,7 @@ fn write_loop(
     let c_events = chan(&mut w, "/events", <EventFrame as Fields>::TYPE, &cdr::schema::<EventFrame>())?;
     let c_command = chan(&mut w, "/command", <CommandFrame as Fields>::TYPE, &cdr::schema::<CommandFrame>())?;
     let c_state = chan(&mut w, "/state", <RobotState as Fields>::TYPE, &cdr::schema::<RobotState>())?;
-    let c_truth = chan(&mut w, "/ground_truth", <GroundTruthMsg as Fields>::TYPE, &cdr::schema::<GroundTruthMsg>())?;
+    let c_truth = chan(&mut w, "/ground_truth", <GroundTruth as Fields>::TYPE, &cdr::schema::<GroundTruth>())?;
     let c_loop = chan(&mut w, "/loop", <LoopStats as Fields>::TYPE, &cdr::schema::<LoopStats>())?;
     let sid = w.add_schema("foxglove.FrameTransforms", "jsonschema", FRAME_TRANSFORMS_SCHEMA.as_bytes()).map_err(e)?;
     let c_tf = w.add_channel(sid, "/tf", "json", &meta).map_err(e)?;
@@ -299,11 +342,11 @@ fn write_loop(
     let c_scene = w.add_channel(sid, "/scene", "json", &meta).map_err(e)?;
     let c_depth = chan(&mut w, "/depth", "edan_msgs/msg/DepthImage", DEPTH_SCHEMA)?;
     let c_door = chan(&mut w, "/door", <DoorMsg as Fields>::TYPE, &cdr::schema::<DoorMsg>())?;
-    let mut viz = crate::viz::Viz::new(&info);
+    let mut viz = crate::viz::Viz::new(&info, world);
     let mut seq = [0u32; 11];
     let mut summary = RecordSummary { path: path.clone(), ..Default::default() };
     let mut buf = Vec::with_capacity(1024);
-    let put = |w: &mut mcap::Writer<File>, ch: u16, idx: usize, t: u64, data: &[u8], seq: &mut [u32; 11]| -> Result<(), String> {
+    let put = |w: &mut mcap::Writer<File>, ch: u16, idx: usize, t: u64, data: &[u8], seq: &mut [u32; 11]| -> Result<(), RecordError> {
         seq[idx] = seq[idx].wrapping_add(1);
         w.write_to_known_channel(&mcap::records::MessageHeader { channel_id: ch, sequence: seq[idx], log_time: t, publish_time: t }, data)
             .map_err(e)

@@ -1,18 +1,18 @@
 //! Reading recordings back: every channel decoded into per-tick arrays; `verify` feeds the
 //! recorded sensor frames, inputs and events through a fresh controller built from the
-//! recorded configuration and compares every command and state bit for bit; `report`
-//! recomputes the run's metrics.
+//! recorded configuration, hardware description and URDF, and compares every command and
+//! state bit for bit. Nothing here needs the backend the run had: a recording from the
+//! real robot verifies like a simulated one.
 
-use crate::cdr::{self, Fields, GroundTruthMsg, Visitor};
+use crate::cdr::{self, Fields, Visitor};
 use crate::config::EdanConfig;
-use crate::controller::{Controller, HardwareInfo};
+use crate::controller::Controller;
+use crate::error::{Error, Result};
 use crate::messages::*;
-use crate::metrics::Metrics;
 use crate::record::RunInfo;
-use edan_hw::{CommandFrame, InputFrame, SensorFrame};
-use edan_sim::scene::Scene;
+use edan_hw::{CommandFrame, GroundTruth, InputFrame, SensorFrame};
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// A recording, decoded.
 #[derive(Clone, Debug, Default)]
@@ -28,7 +28,7 @@ pub struct Recording {
     /// States.
     pub state: Vec<RobotState>,
     /// Ground truth (simulation).
-    pub truth: Vec<GroundTruthMsg>,
+    pub truth: Vec<GroundTruth>,
     /// Loop statistics (10 Hz).
     pub stats: Vec<LoopStats>,
     /// Events by tick.
@@ -43,8 +43,12 @@ pub struct Recording {
     pub finished: bool,
 }
 
-fn decode_into<T: Fields>(v: &mut Vec<T>, data: &[u8], topic: &str, seq: u32) -> Result<(), String> {
-    v.push(cdr::decode::<T>(data).map_err(|e| format!("{topic} message {seq}: {e}"))?);
+fn bad(path: &str, what: String) -> Error {
+    Error::Recording { path: path.into(), what }
+}
+
+fn decode_into<T: Fields>(v: &mut Vec<T>, data: &[u8], p: &str, topic: &str, seq: u32) -> Result<()> {
+    v.push(cdr::decode::<T>(data).map_err(|e| bad(p, format!("{topic} message {seq}: {e}")))?);
     Ok(())
 }
 
@@ -54,16 +58,16 @@ const RECORD_MAX: usize = 64 << 20;
 
 /// Read a recording. A file cut short (the daemon killed) reads up to its last complete
 /// chunk, with `truncated` saying so; a file that is not MCAP at all is an error.
-pub fn read(path: &Path) -> Result<Recording, String> {
+pub fn read(path: &Path) -> Result<Recording> {
     let p = path.display().to_string();
-    let buf = std::fs::read(path).map_err(|e| format!("{p}: {e}"))?;
+    let buf = std::fs::read(path).map_err(|source| Error::Io { path: p.clone(), source })?;
     read_bytes(&buf, &p)
 }
 
 /// [`read`] on the bytes of a file called `p` (for messages).
-pub fn read_bytes(buf: &[u8], p: &str) -> Result<Recording, String> {
+pub fn read_bytes(buf: &[u8], p: &str) -> Result<Recording> {
     if buf.len() < 8 || &buf[..8] != mcap::MAGIC {
-        return Err(format!("{p}: not an MCAP file (bad magic)"));
+        return Err(bad(p, "not an MCAP file (bad magic)".into()));
     }
     let mut rec = Recording { finished: mcap::read::footer(buf).is_ok(), ..Default::default() };
     // One linear pass with mcap's sans-io reader, told not to trust the file: records and
@@ -122,18 +126,18 @@ pub fn read_bytes(buf: &[u8], p: &str) -> Result<Recording, String> {
         }
         let (d, s) = (&d[..], seq);
         match topic {
-            "/sensor" => decode_into(&mut rec.sensor, d, topic, s)?,
-            "/input" => decode_into(&mut rec.input, d, topic, s)?,
-            "/command" => decode_into(&mut rec.command, d, topic, s)?,
-            "/state" => decode_into(&mut rec.state, d, topic, s)?,
-            "/ground_truth" => decode_into(&mut rec.truth, d, topic, s)?,
-            "/loop" => decode_into(&mut rec.stats, d, topic, s)?,
+            "/sensor" => decode_into(&mut rec.sensor, d, p, topic, s)?,
+            "/input" => decode_into(&mut rec.input, d, p, topic, s)?,
+            "/command" => decode_into(&mut rec.command, d, p, topic, s)?,
+            "/state" => decode_into(&mut rec.state, d, p, topic, s)?,
+            "/ground_truth" => decode_into(&mut rec.truth, d, p, topic, s)?,
+            "/loop" => decode_into(&mut rec.stats, d, p, topic, s)?,
             "/events" => {
-                let e = cdr::decode::<EventFrame>(d).map_err(|e| format!("{topic} message {s}: {e}"))?;
+                let e = cdr::decode::<EventFrame>(d).map_err(|e| bad(p, format!("{topic} message {s}: {e}")))?;
                 rec.events.insert(e.stamp.tick, e);
             }
             "/door" => {
-                let e = cdr::decode::<DoorMsg>(d).map_err(|e| format!("{topic} message {s}: {e}"))?;
+                let e = cdr::decode::<DoorMsg>(d).map_err(|e| bad(p, format!("{topic} message {s}: {e}")))?;
                 rec.door.insert(e.stamp.tick, e);
             }
             _ => {}
@@ -215,23 +219,34 @@ pub struct VerifyReport {
     pub truncated: Option<String>,
 }
 
-/// Rebuild the controller a recording ran with.
-pub fn controller_for(info: &RunInfo) -> Result<Controller, String> {
-    if info.config_toml.is_empty() || info.scene_toml.is_empty() {
-        return Err("the recording has no `edan` metadata (configuration and scene): cannot rebuild its controller".into());
+/// Rebuild the controller a recording ran with, from its metadata alone: the recorded
+/// configuration (laws, hardware description, tasks) and URDF. A recording made before the
+/// URDF was recorded (edan before issue 16) is refused with [`Error::Recording`] saying
+/// so; `edan replay` converts such a file's metadata first (edan-scenario's `legacy`).
+pub fn controller_for(info: &RunInfo) -> Result<Controller> {
+    let name = "recorded metadata";
+    if info.config_toml.is_empty() {
+        return Err(bad(name, "the recording has no `edan` metadata (configuration): cannot rebuild its controller".into()));
     }
-    let mut cfg = EdanConfig::parse(&info.config_toml, "recorded configuration").map_err(|e| e.to_string())?;
-    cfg.set_tasks(info.tasks_toml.clone(), "recorded tasks").map_err(|e| e.to_string())?;
-    let mut scene = Scene::parse(&info.scene_toml, "recorded scene").map_err(|e| e.to_string())?;
-    scene.dir = PathBuf::from(&info.scene_path).parent().map(Path::to_path_buf).unwrap_or_default();
-    let model = crate::scenario::arm_model(&scene)?;
-    Ok(Controller::new(model, cfg.control, HardwareInfo::from_scene(&scene), cfg.daemon.head_switch_debounce_ticks)?
-        .with_tasks(&cfg.task_specs))
+    if info.urdf.is_empty() {
+        return Err(bad(
+            name,
+            "the recording carries no URDF (made before recordings carried the robot's description): convert it with `edan replay`, which upgrades such files".into(),
+        ));
+    }
+    let mut cfg = EdanConfig::parse(&info.config_toml, "recorded configuration")?;
+    cfg.set_tasks(info.tasks_toml.clone(), "recorded tasks")?;
+    let urdf_name = if info.urdf_path.is_empty() { "recorded URDF".to_string() } else { format!("recorded URDF ({})", info.urdf_path) };
+    Controller::from_config(&cfg, &info.urdf, &urdf_name)
 }
 
 /// Replay a recording through the same controller and compare every command and state.
-pub fn verify(rec: &Recording) -> Result<VerifyReport, String> {
-    let mut ctl = controller_for(&rec.info)?;
+pub fn verify(rec: &Recording) -> Result<VerifyReport> {
+    verify_with(rec, controller_for(&rec.info)?)
+}
+
+/// [`verify`] with a controller built by the caller (a converted old recording's).
+pub fn verify_with(rec: &Recording, mut ctl: Controller) -> Result<VerifyReport> {
     let n = rec.sensor.len().min(rec.input.len()).min(rec.command.len()).min(rec.state.len());
     for i in 0..n {
         let s = &rec.sensor[i];
@@ -252,29 +267,4 @@ pub fn verify(rec: &Recording) -> Result<VerifyReport, String> {
         }
     }
     Ok(VerifyReport { ticks: n as u64, divergence: None, truncated: rec.truncated.clone() })
-}
-
-/// The run's metrics from a recording, plus its loop statistics.
-pub fn report(rec: &Recording) -> BTreeMap<String, f64> {
-    let mut m = Metrics::new();
-    let dt = match (rec.sensor.first(), rec.sensor.get(1)) {
-        (Some(a), Some(b)) => (b.stamp.time_ns - a.stamp.time_ns) as f64 * 1e-9,
-        _ => 1e-3,
-    };
-    // What the recorded scenario says about measuring (as `edan sim run` used it).
-    if let Ok(sc) = toml::from_str::<crate::scenario::Scenario>(&rec.info.scenario_toml) {
-        m.tracking_from = (sc.measure_from / dt).round() as u64;
-        m.injected_at = edan_sim::faults::Faults::new(&sc.fault, dt).ok().and_then(|f| f.first_tick());
-    }
-    for (i, s) in rec.state.iter().enumerate() {
-        m.update(s, rec.truth.get(i), dt);
-    }
-    let mut out = m.finish();
-    let last = rec.stats.last().copied().unwrap_or_default();
-    out.insert("deadline_misses".into(), last.deadline_misses as f64);
-    out.insert("record_drops".into(), last.record_drops as f64);
-    out.insert("tick_max_us".into(), last.max_ns as f64 * 1e-3);
-    out.insert("ticks".into(), rec.state.len() as f64);
-    out.insert("events".into(), rec.events.values().map(|e| e.count as f64).sum());
-    out
 }

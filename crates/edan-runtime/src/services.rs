@@ -3,7 +3,6 @@
 //! test runs) never cross. One daemon per namespace: a second one finds the first alive and
 //! refuses; a killed daemon's stale resources are removed by the next start.
 
-use crate::cdr::GroundTruthMsg;
 use crate::messages::*;
 use edan_hw::{CommandFrame, InputFrame, SensorFrame};
 use iceoryx2::node::NodeView;
@@ -41,13 +40,13 @@ pub mod topic {
 }
 
 /// An error talking to iceoryx2, with what was being done.
-pub fn err(what: &str, e: impl Debug) -> String {
-    format!("iceoryx2: {what}: {e:?}")
+pub fn err(what: &str, e: impl Debug) -> crate::Error {
+    crate::Error::Ipc { what: format!("iceoryx2: {what}"), cause: format!("{e:?}") }
 }
 
 /// The iceoryx2 configuration of namespace `ns`: iceoryx2's defaults (no config file is
 /// searched) with the namespace's file prefix.
-pub fn config(ns: &str) -> Result<Config, String> {
+pub fn config(ns: &str) -> crate::Result<Config> {
     set_log_level(LogLevel::Error);
     let mut c = Config::default();
     c.global.prefix = FileName::new(format!("edan_{ns}_").as_bytes()).map_err(|e| err(&format!("namespace {ns:?}"), e))?;
@@ -55,12 +54,12 @@ pub fn config(ns: &str) -> Result<Config, String> {
 }
 
 /// `edan/<ns>/<topic>`.
-pub fn service_name(ns: &str, topic: &str) -> Result<ServiceName, String> {
+pub fn service_name(ns: &str, topic: &str) -> crate::Result<ServiceName> {
     ServiceName::new(&format!("edan/{ns}/{topic}")).map_err(|e| err("service name", e))
 }
 
 /// A node named `name` on namespace `ns` (signals are handled by the caller).
-pub fn node(ns: &str, name: &str) -> Result<Node<ipc::Service>, String> {
+pub fn node(ns: &str, name: &str) -> crate::Result<Node<ipc::Service>> {
     NodeBuilder::new()
         .name(&NodeName::new(name).map_err(|e| err("node name", e))?)
         .config(&config(ns)?)
@@ -70,16 +69,16 @@ pub fn node(ns: &str, name: &str) -> Result<Node<ipc::Service>, String> {
 }
 
 /// Alive nodes named `name` on `ns`: their process ids.
-pub fn alive(ns: &str, name: &str) -> Result<Vec<u32>, String> {
+pub fn alive(ns: &str, name: &str) -> crate::Result<Vec<u32>> {
     alive_matching(ns, &|n| n == name)
 }
 
 /// Alive nodes whose name starts with `prefix`.
-pub fn alive_prefix(ns: &str, prefix: &str) -> Result<Vec<u32>, String> {
+pub fn alive_prefix(ns: &str, prefix: &str) -> crate::Result<Vec<u32>> {
     alive_matching(ns, &|n| n.starts_with(prefix))
 }
 
-fn alive_matching(ns: &str, matches: &dyn Fn(&str) -> bool) -> Result<Vec<u32>, String> {
+fn alive_matching(ns: &str, matches: &dyn Fn(&str) -> bool) -> crate::Result<Vec<u32>> {
     let cfg = config(ns)?;
     let mut pids = Vec::new();
     Node::<ipc::Service>::list(&cfg, |state| {
@@ -97,7 +96,7 @@ fn alive_matching(ns: &str, matches: &dyn Fn(&str) -> bool) -> Result<Vec<u32>, 
 }
 
 /// Remove what dead nodes of `ns` left behind; returns how many were cleaned.
-pub fn cleanup_dead(ns: &str) -> Result<usize, String> {
+pub fn cleanup_dead(ns: &str) -> crate::Result<usize> {
     let cfg = config(ns)?;
     let mut dead = Vec::new();
     Node::<ipc::Service>::list(&cfg, |state| {
@@ -117,7 +116,7 @@ pub fn cleanup_dead(ns: &str) -> Result<usize, String> {
 /// After the last node of `ns` is gone: remove dead nodes' leftovers and the namespace's
 /// shared-memory files (iceoryx2 keeps a management segment per prefix). Does nothing while
 /// any node of `ns` is alive.
-pub fn cleanup_namespace(ns: &str) -> Result<(), String> {
+pub fn cleanup_namespace(ns: &str) -> crate::Result<()> {
     cleanup_dead(ns)?;
     if !alive_matching(ns, &|_| true)?.is_empty() {
         return Ok(());
@@ -138,7 +137,7 @@ pub fn pubsub<T: ZeroCopySend + Debug + 'static>(
     node: &Node<ipc::Service>,
     ns: &str,
     t: &str,
-) -> Result<PubSubFactory<ipc::Service, T, ()>, String> {
+) -> crate::Result<PubSubFactory<ipc::Service, T, ()>> {
     node.service_builder(&service_name(ns, t)?)
         .publish_subscribe::<T>()
         .history_size(1)
@@ -157,7 +156,7 @@ pub fn publisher<T: ZeroCopySend + Debug + Copy + 'static>(
     node: &Node<ipc::Service>,
     ns: &str,
     t: &str,
-) -> Result<Publisher<ipc::Service, T, ()>, String> {
+) -> crate::Result<Publisher<ipc::Service, T, ()>> {
     pubsub::<T>(node, ns, t)?.publisher_builder().create().map_err(|e| err(&format!("publisher {t}"), e))
 }
 
@@ -166,13 +165,13 @@ pub fn subscriber<T: ZeroCopySend + Debug + Copy + 'static>(
     node: &Node<ipc::Service>,
     ns: &str,
     t: &str,
-) -> Result<Subscriber<ipc::Service, T, ()>, String> {
+) -> crate::Result<Subscriber<ipc::Service, T, ()>> {
     pubsub::<T>(node, ns, t)?.subscriber_builder().create().map_err(|e| err(&format!("subscriber {t}"), e))
 }
 
 /// The depth-image service: 1.2 MB samples, so a short buffer (the latest image is what
 /// perception wants).
-pub fn depth_service(node: &Node<ipc::Service>, ns: &str) -> Result<PubSubFactory<ipc::Service, edan_hw::DepthImage, ()>, String> {
+pub fn depth_service(node: &Node<ipc::Service>, ns: &str) -> crate::Result<PubSubFactory<ipc::Service, edan_hw::DepthImage, ()>> {
     node.service_builder(&service_name(ns, topic::DEPTH)?)
         .publish_subscribe::<edan_hw::DepthImage>()
         .history_size(1)
@@ -190,7 +189,7 @@ pub fn depth_service(node: &Node<ipc::Service>, ns: &str) -> Result<PubSubFactor
 pub fn control_service(
     node: &Node<ipc::Service>,
     ns: &str,
-) -> Result<iceoryx2::service::port_factory::request_response::PortFactory<ipc::Service, ControlRequest, (), ControlReply, ()>, String> {
+) -> crate::Result<iceoryx2::service::port_factory::request_response::PortFactory<ipc::Service, ControlRequest, (), ControlReply, ()>> {
     node.service_builder(&service_name(ns, topic::CONTROL)?)
         .request_response::<ControlRequest, ControlReply>()
         .max_servers(1)
@@ -202,10 +201,7 @@ pub fn control_service(
 }
 
 /// The lockstep handshake event service.
-pub fn tick_event(
-    node: &Node<ipc::Service>,
-    ns: &str,
-) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, String> {
+pub fn tick_event(node: &Node<ipc::Service>, ns: &str) -> crate::Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>> {
     node.service_builder(&service_name(ns, topic::TICK)?)
         .event()
         .max_notifiers(4)
@@ -224,7 +220,7 @@ pub fn payload_sizes() -> [(&'static str, usize); 8] {
         ("InputFrame", size_of::<InputFrame>()),
         ("RobotState", size_of::<RobotState>()),
         ("LoopStats", size_of::<LoopStats>()),
-        ("GroundTruth", size_of::<GroundTruthMsg>()),
+        ("GroundTruth", size_of::<edan_hw::GroundTruth>()),
         ("ControlRequest", size_of::<ControlRequest>()),
         ("ControlReply", size_of::<ControlReply>()),
     ]

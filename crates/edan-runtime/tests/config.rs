@@ -15,7 +15,8 @@ fn the_packaged_configuration_loads() {
     let c = EdanConfig::load(default_config_path()).unwrap();
     assert_eq!(c.daemon.period_ns, 1_000_000);
     assert_eq!(c.daemon.namespace, "edan");
-    assert!(c.scene_path().exists(), "{}", c.scene_path().display());
+    assert!(c.urdf_path().exists(), "{}", c.urdf_path().display());
+    assert!(c.backend_table("sim").is_some_and(|t| t.contains_key("scene")), "the simulator's settings are its own table");
     assert_eq!(c.control.boundaries.r_x, 0.8);
 }
 
@@ -32,6 +33,11 @@ fn bad_values_name_the_file_and_key() {
         ("deadman_ms = 200", "deadman_ms = 200\ndeadmen_ms = 3", "deadmen_ms"),
         ("deadman_ms = 200", "deadman_ms = \"long\"", "deadman_ms"),
         ("k_rot = 60.0", "k_rot = 0.0", "control.impedance.k_rot"),
+        ("deadband = 0.08 ", "deadband = 0.7 ", "hardware.chair_map"),
+        ("swing_volts = 1.2 ", "swing_volts = 4.0 ", "hardware.analog_port"),
+        ("counts_per_rev = 4096", "counts_per_rev = 0", "hardware.encoders"),
+        ("urdf = \"edan.urdf\"", "urdf = \"\"", "hardware.urdf"),
+        ("[hardware.chair_map]", "[hardware.chair_mapp]", "chair_mapp"),
     ] {
         assert!(t.contains(from), "{from}");
         let e = err(&t.replace(from, to));
@@ -39,6 +45,14 @@ fn bad_values_name_the_file_and_key() {
     }
     let e = err(&t.replace("[daemon.realtime]", "[daemon.rt]"));
     assert!(e.contains("rt") || e.contains("realtime"), "{e}");
+    // The old key says where it went.
+    let e = err(&t.replace("[daemon]\n", "[daemon]\nscene = \"scenes/door.toml\"\n"));
+    assert!(e.contains("backend.sim"), "{e}");
+    // A missing URDF names the key and the file.
+    let mut c = EdanConfig::parse(&t.replace("urdf = \"edan.urdf\"", "urdf = \"nope.urdf\""), "edan.toml").unwrap();
+    c.path = "edan.toml".into();
+    let e = c.read_urdf().unwrap_err().to_string();
+    assert!(e.contains("hardware.urdf") && e.contains("nope.urdf"), "{e}");
     let e = EdanConfig::load("/nonexistent/edan.toml").unwrap_err().to_string();
     assert!(e.contains("/nonexistent/edan.toml"), "{e}");
 }

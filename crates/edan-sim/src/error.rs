@@ -44,6 +44,25 @@ pub enum SimError {
         /// What is wrong.
         what: String,
     },
+    /// An injected fault's specification out of range: `key` is `fault[i].<field>` once the
+    /// list it came from is known, `path` the file once that is known.
+    #[error("{path}{sep}{key} = {what}", sep = if path.is_empty() { "" } else { ": " })]
+    Fault {
+        /// The file (empty for text).
+        path: String,
+        /// The field.
+        key: String,
+        /// The value and what was expected.
+        what: String,
+    },
+    /// A fault file is not valid TOML or does not match the schema.
+    #[error("{path}: {what}")]
+    FaultFile {
+        /// The file.
+        path: String,
+        /// What toml or the file system said.
+        what: String,
+    },
     /// A hardware-level error (lifecycle, command rejected).
     #[error(transparent)]
     Hw(#[from] edan_hw::HwError),

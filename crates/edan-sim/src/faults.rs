@@ -90,21 +90,22 @@ pub struct FaultSpec {
 
 impl FaultSpec {
     /// Check the fields; the error names the field.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> crate::Result<()> {
+        let bad = |key: &str, what: String| Err(crate::SimError::Fault { path: String::new(), key: key.into(), what });
         if !(self.at.is_finite() && self.at >= 0.0) {
-            return Err(format!("at = {}: expected a time ≥ 0 s", self.at));
+            return bad("at", format!("{}: expected a time ≥ 0 s", self.at));
         }
         if let Some(u) = self.until {
             if !(u.is_finite() && u > self.at) {
-                return Err(format!("until = {u}: expected a time after at = {}", self.at));
+                return bad("until", format!("{u}: expected a time after at = {}", self.at));
             }
         }
         let n = self.kind.indices();
         if n == 0 && self.index != 0 {
-            return Err(format!("index = {}: {} names no device", self.index, self.kind.name()));
+            return bad("index", format!("{}: {} names no device", self.index, self.kind.name()));
         }
         if n > 0 && self.index >= n {
-            return Err(format!("index = {}: {} has devices 0..{}", self.index, self.kind.name(), n - 1));
+            return bad("index", format!("{}: {} has devices 0..{}", self.index, self.kind.name(), n - 1));
         }
         if let Some(v) = self.value {
             let ok = match self.kind {
@@ -115,7 +116,7 @@ impl FaultSpec {
                 _ => false,
             };
             if !ok {
-                return Err(format!("value = {v}: out of range for {} (or it takes no value)", self.kind.name()));
+                return bad("value", format!("{v}: out of range for {} (or it takes no value)", self.kind.name()));
             }
         }
         Ok(())
@@ -138,11 +139,15 @@ pub struct FaultFile {
 
 impl FaultFile {
     /// Read and check a fault file; errors name the file and `fault[i].<field>`.
-    pub fn load(path: &std::path::Path, dt: f64) -> Result<Faults, String> {
-        let p = path.display();
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{p}: {e}"))?;
-        let f: FaultFile = toml::from_str(&text).map_err(|e| format!("{p}: {e}"))?;
-        Faults::new(&f.fault, dt).map_err(|e| format!("{p}: {e}"))
+    pub fn load(path: &std::path::Path, dt: f64) -> crate::Result<Faults> {
+        let p = path.display().to_string();
+        let file = |what: String| crate::SimError::FaultFile { path: p.clone(), what };
+        let text = std::fs::read_to_string(path).map_err(|e| file(e.to_string()))?;
+        let f: FaultFile = toml::from_str(&text).map_err(|e| file(e.to_string()))?;
+        Faults::new(&f.fault, dt).map_err(|e| match e {
+            crate::SimError::Fault { key, what, .. } => crate::SimError::Fault { path: p.clone(), key, what },
+            e => e,
+        })
     }
 }
 
@@ -178,10 +183,13 @@ pub struct FrozenFrames {
 
 impl Faults {
     /// The faults of `specs` at control period `dt` (validated: errors name `fault[i]`).
-    pub fn new(specs: &[FaultSpec], dt: f64) -> Result<Faults, String> {
+    pub fn new(specs: &[FaultSpec], dt: f64) -> crate::Result<Faults> {
         let mut out = Faults::default();
         for (i, s) in specs.iter().enumerate() {
-            s.validate().map_err(|e| format!("fault[{i}].{e}"))?;
+            s.validate().map_err(|e| match e {
+                crate::SimError::Fault { path, key, what } => crate::SimError::Fault { path, key: format!("fault[{i}].{key}"), what },
+                e => e,
+            })?;
             let (a, b) = s.ticks(dt);
             out.specs.push((*s, a, b));
         }

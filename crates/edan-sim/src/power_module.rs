@@ -52,14 +52,9 @@ impl PowerModule {
         }
     }
 
-    /// Deadband and shaping of one normalized axis.
+    /// Deadband and shaping of one normalized axis (the chair's input map).
     pub fn shape(&self, x: f64) -> f64 {
-        let db = self.cfg.deadband;
-        let a = x.abs();
-        if a <= db {
-            return 0.0;
-        }
-        x.signum() * ((a - db) / (1.0 - db)).min(1.0).powf(self.cfg.shaping_exponent)
+        self.cfg.input_map.shape(x)
     }
 
     /// One update: read the port volts, produce the wheel motor torques (right, left) from
@@ -75,11 +70,10 @@ impl PowerModule {
         let (v_target, w_target) = if stop {
             (0.0, 0.0)
         } else {
-            let sv = self.shape(u[0]);
-            let v = if sv >= 0.0 { sv * c.max_forward } else { sv * c.max_reverse };
-            let speed_frac = (self.v_ref.abs() / c.max_forward).min(1.0);
-            let turn_scale = 1.0 - (1.0 - c.turn_at_max_speed) * speed_frac;
-            (v, self.shape(u[1]) * c.max_turn * turn_scale)
+            let m = &c.input_map;
+            let sv = m.shape(u[0]);
+            let v = if sv >= 0.0 { sv * m.max_forward } else { sv * m.max_reverse };
+            (v, m.shape(u[1]) * m.max_turn * m.turn_scale(self.v_ref))
         };
         let ramp = |r: f64, t: f64, up: f64, down: f64| -> f64 {
             // Speeding up (same sign, growing) uses the acceleration ramp, all else decelerates.
@@ -94,7 +88,7 @@ impl PowerModule {
         let (r, l) = (self.wheel_radius, self.track);
         let refs = [(self.v_ref + 0.5 * l * self.w_ref) / r, (self.v_ref - 0.5 * l * self.w_ref) / r];
         let v_meas = 0.5 * r * (wheel_rates[0] + wheel_rates[1]);
-        let frac = (v_meas.abs() / c.max_forward).min(1.0);
+        let frac = (v_meas.abs() / c.input_map.max_forward).min(1.0);
         let gain = c.gain_low + (c.gain_high - c.gain_low) * frac;
         self.saturated = false;
         for k in 0..2 {

@@ -138,18 +138,10 @@ impl Default for TyreConfig {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PowerModuleConfig {
-    /// Deadband on the normalized input (≈ 0.08).
-    pub deadband: f64,
-    /// Input shaping exponent: shaped = x^exponent after the deadband (1 = linear).
-    pub shaping_exponent: f64,
-    /// Forward speed at full deflection, m/s.
-    pub max_forward: f64,
-    /// Reverse speed at full deflection, m/s.
-    pub max_reverse: f64,
-    /// Yaw rate at full deflection, standing still, rad/s.
-    pub max_turn: f64,
-    /// Fraction of `max_turn` left at full forward speed (turn reduction with speed).
-    pub turn_at_max_speed: f64,
+    /// The static input map (deadband, shaping, full-scale speeds, turn reduction),
+    /// `[power_module.input_map]`; a key not given keeps its default.
+    #[serde(deserialize_with = "input_map_with_defaults")]
+    pub input_map: edan_hw::ChairInputMap,
     /// Forward acceleration ramp, m/s².
     pub accel: f64,
     /// Forward deceleration ramp, m/s².
@@ -168,15 +160,33 @@ pub struct PowerModuleConfig {
     pub fault_decel: f64,
 }
 
+fn input_map_with_defaults<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<edan_hw::ChairInputMap, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Partial {
+        deadband: Option<f64>,
+        shaping_exponent: Option<f64>,
+        max_forward: Option<f64>,
+        max_reverse: Option<f64>,
+        max_turn: Option<f64>,
+        turn_at_max_speed: Option<f64>,
+    }
+    let p = Partial::deserialize(d)?;
+    let z = edan_hw::ChairInputMap::default();
+    Ok(edan_hw::ChairInputMap {
+        deadband: p.deadband.unwrap_or(z.deadband),
+        shaping_exponent: p.shaping_exponent.unwrap_or(z.shaping_exponent),
+        max_forward: p.max_forward.unwrap_or(z.max_forward),
+        max_reverse: p.max_reverse.unwrap_or(z.max_reverse),
+        max_turn: p.max_turn.unwrap_or(z.max_turn),
+        turn_at_max_speed: p.turn_at_max_speed.unwrap_or(z.turn_at_max_speed),
+    })
+}
+
 impl Default for PowerModuleConfig {
     fn default() -> Self {
         PowerModuleConfig {
-            deadband: 0.08,
-            shaping_exponent: 1.5,
-            max_forward: 1.0,
-            max_reverse: 0.5,
-            max_turn: 1.2,
-            turn_at_max_speed: 0.5,
+            input_map: edan_hw::ChairInputMap::default(),
             accel: 0.8,
             decel: 1.2,
             turn_accel: 2.0,
@@ -368,17 +378,10 @@ impl Scene {
             return err("tyres.rolling_radius_scale", self.tyres.rolling_radius_scale, "a ratio in (0.9, 1.1]");
         }
         let pm = &self.power_module;
-        if !(pm.deadband >= 0.0 && pm.deadband < 0.5) {
-            return err("power_module.deadband", pm.deadband, "a fraction in [0, 0.5)");
-        }
-        if !(pm.turn_at_max_speed > 0.0 && pm.turn_at_max_speed <= 1.0) {
-            return err("power_module.turn_at_max_speed", pm.turn_at_max_speed, "a fraction in (0, 1]");
+        if let Err(edan_hw::HwError::Config { key, value, expected, .. }) = pm.input_map.validate() {
+            return err(&format!("power_module.input_map.{key}"), value, expected);
         }
         for (k, v) in [
-            ("power_module.shaping_exponent", pm.shaping_exponent),
-            ("power_module.max_forward", pm.max_forward),
-            ("power_module.max_reverse", pm.max_reverse),
-            ("power_module.max_turn", pm.max_turn),
             ("power_module.accel", pm.accel),
             ("power_module.decel", pm.decel),
             ("power_module.turn_accel", pm.turn_accel),

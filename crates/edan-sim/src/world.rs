@@ -11,44 +11,12 @@ use crate::rng::SimRng;
 use crate::robot::{RobotBodies, RobotSpec, build_robot, groups};
 use crate::scene::Scene;
 use crate::tyre::{TyreParams, Tyres};
-use edan_hw::GraspState;
+use edan_hw::{GraspState, GroundTruth};
 use edan_model::{Model, Se3, edan};
 use rapier3d_f64::prelude::*;
 
 /// Armature on the caster swivel and spin DoFs, kg·m² (see [`crate::tyre`]).
 pub const CASTER_ARMATURE: f64 = 0.02;
-
-/// Ground truth, for validation and metrics only: the controller never reads it.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct GroundTruth {
-    /// Simulated time, s.
-    pub time: f64,
-    /// Pose of C on the floor: x, y, θ.
-    pub chair: [f64; 3],
-    /// Chair forward velocity (m/s) and yaw rate (rad/s).
-    pub chair_eta: [f64; 2],
-    /// Caster swivel angles β3, β4, rad.
-    pub beta: [f64; 2],
-    /// End-effector (tcp) position in the floor frame, m.
-    pub ee: [f64; 3],
-    /// Door opening angle, rad (0 closed).
-    pub door_angle: f64,
-    /// Handle lever angle, rad (0 at rest).
-    pub handle_angle: f64,
-    /// Latch engaged.
-    pub latched: bool,
-    /// Sum of contact force magnitudes between the robot and the world (walls, door), N.
-    pub contact_force: f64,
-    /// The part of it between the robot and the door leaf, N.
-    pub door_contact_force: f64,
-    /// The part of that between the hand (the last arm body: flange and hand) and the leaf, N.
-    pub hand_door_contact_force: f64,
-    /// Force the hand transmits to the handle through the grasp, N (0 when not holding).
-    pub hand_force: f64,
-    /// Signed distance of C beyond the closed door's plane in the push direction, m (0
-    /// without a door).
-    pub chair_past_door: f64,
-}
 
 /// Indices of EDAN's joints in the simulation's body structure.
 #[derive(Clone, Copy, Debug)]
@@ -356,19 +324,20 @@ impl SimWorld {
             None => 0.0,
         };
         GroundTruth {
-            time: self.time(),
+            stamp: edan_hw::Stamp::at_tick(self.steps, (self.scene.sim.dt * 1e9).round() as u64),
             chair: xi,
             chair_eta: [xid[0] * theta.cos() + xid[1] * theta.sin(), xid[2]],
             beta: [self.joint(self.map.swivels[0]).0, self.joint(self.map.swivels[1]).0],
             ee: [x_ee.trans.x, x_ee.trans.y, x_ee.trans.z],
             door_angle,
             handle_angle,
-            latched,
+            latched: latched as u8,
             contact_force,
             door_contact_force,
             hand_door_contact_force,
             hand_force,
             chair_past_door: past,
+            reserved: [0; 7],
         }
     }
 

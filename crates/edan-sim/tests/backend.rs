@@ -198,7 +198,7 @@ fn the_hand_grasps_the_handle_only_when_closed_on_it_and_lets_go_when_opened() {
     r.sim.external_forces.clear();
     let gt = r.sim.ground_truth();
     println!("lever pressed to {:.1}°, latched {}", lever_max.to_degrees(), gt.latched);
-    assert!(lever_max.to_degrees() > 31.0 && !gt.latched, "the lever reached only {:.1}°", lever_max.to_degrees());
+    assert!(lever_max.to_degrees() > 31.0 && gt.latched == 0, "the lever reached only {:.1}°", lever_max.to_degrees());
     let joints_held = r.sim.world.impulse_joints.iter().count();
     r.write_hand(&HandCommand { stamp: Stamp::default(), grasp: GraspCommand::Open as u8, reserved: [0; 7] }).unwrap();
     assert_eq!(GraspState::from_u8(r.read_hand().unwrap().state), Some(GraspState::Open));

@@ -109,7 +109,7 @@ fn power_module_deadband_ramps_and_speed_dependent_response() {
     // (the power module's wheel loops soften with speed).
     let rise_time = |v0: f64, v1: f64| -> f64 {
         let mut w = SimWorld::from_scene_file(scene_path("open_floor.toml")).unwrap();
-        let pm = w.scene.power_module.clone();
+        let pm = w.scene.power_module.input_map;
         // Invert deadband and shaping: v/v_max = ((u − db)/(1 − db))^γ.
         let u_of = |v: f64| pm.deadband + (1.0 - pm.deadband) * (v / pm.max_forward).powf(1.0 / pm.shaping_exponent);
         w.analog_volts = w.scene.analog_port.command_to_volts([u_of(v0), 0.0]).0;

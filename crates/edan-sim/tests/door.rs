@@ -29,7 +29,7 @@ fn run(push: f64, press: f64, secs: f64) -> (f64, f64, bool) {
         max_lever = max_lever.max(w.ground_truth().handle_angle);
     }
     let gt = w.ground_truth();
-    (gt.door_angle, max_lever, gt.latched)
+    (gt.door_angle, max_lever, gt.latched != 0)
 }
 
 #[test]
@@ -97,5 +97,5 @@ fn a_closer_closes_the_released_door_in_seconds_not_with_a_slam() {
     println!("closer: closed after {t_closed:?} s, fastest swing {w_max:.2} rad/s, latched {}", g.latched);
     let t = t_closed.expect("the closer closes the door");
     assert!(t > 2.0 && w_max < 0.8, "a damped closer: {t} s, {w_max} rad/s");
-    assert!(g.latched, "closed with the lever up, the latch holds it");
+    assert!(g.latched != 0, "closed with the lever up, the latch holds it");
 }

@@ -33,7 +33,7 @@ fn unknown_keys_wrong_types_and_bad_values_are_named() {
     has(&err("[robot]\narm_q = [0.0, 1.0]\n"), &["bad.toml", "arm_q"]);
     has(&err("[robot]\ntorque_noise_std = -1.0\n"), &["robot.torque_noise_std", "-1"]);
     has(&err("[tyres]\nrolling_radius_scale = 2.0\n"), &["tyres.rolling_radius_scale"]);
-    has(&err("[power_module]\ndeadband = 0.9\n"), &["power_module.deadband"]);
+    has(&err("[power_module.input_map]\ndeadband = 0.9\n"), &["power_module.input_map.deadband"]);
     has(&err("[analog_port]\nreference_volts = 6.0\nswing_volts = 1.2\nfault_volts = 1.0\n"), &["analog_port", "fault_volts"]);
     has(&err("[encoders]\ncounts_per_rev = 4096\nsign = [1, 2]\n"), &["encoders.sign[1]"]);
     has(&err("[[walls]]\ncenter = [0.0, 0.0, 1.0]\nsize = [1.0, -1.0, 1.0]\n"), &["walls[0].size[1]"]);

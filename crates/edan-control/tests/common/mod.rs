@@ -32,6 +32,24 @@ pub fn packaged() -> ControlConfig {
     toml::from_str::<File>(&std::fs::read_to_string(path).unwrap()).unwrap().control
 }
 
+/// The `[hardware]` table of the packaged configuration: what the controller knows of the
+/// chair's devices (its encoders, analog port and input map).
+#[derive(serde::Deserialize)]
+pub struct Hardware {
+    pub encoders: EncoderConfig,
+    pub analog_port: AnalogPortConfig,
+    pub chair_map: ChairInputMap,
+}
+
+pub fn packaged_hardware() -> Hardware {
+    #[derive(serde::Deserialize)]
+    struct File {
+        hardware: Hardware,
+    }
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/edan.toml");
+    toml::from_str::<File>(&std::fs::read_to_string(path).unwrap()).unwrap().hardware
+}
+
 /// The gain schedule tuned on the simulated chair (assets/edan.toml `[control.velocity]`).
 pub fn scheduled() -> VelocityControlConfig {
     packaged().velocity
@@ -43,27 +61,21 @@ pub struct Platform {
     pub vel: VelocityController,
     pub est: WheelVelocity,
     pub dec: EncoderDecoder,
-    pub map: AnalogMap,
+    pub map: ChairInputMap,
     pub port: AnalogPortConfig,
 }
 
 impl Platform {
     /// For the robot `r` with velocity controller `cfg` and a 20-tick velocity window.
     pub fn new(r: &SimRobot, cfg: VelocityControlConfig) -> Platform {
-        let pm = &r.sim.scene.power_module;
+        // What the controller knows of the chair comes from its own configuration, not the scene.
+        let hw = packaged_hardware();
         Platform {
             vel: VelocityController::new(cfg),
             est: WheelVelocity::new(PlatformParams::from_model(&r.sim.robot.model).unwrap(), 20),
-            dec: EncoderDecoder::new(r.sim.scene.encoders),
-            map: AnalogMap {
-                deadband: pm.deadband,
-                shaping_exponent: pm.shaping_exponent,
-                max_forward: pm.max_forward,
-                max_reverse: pm.max_reverse,
-                max_turn: pm.max_turn,
-                turn_at_max_speed: pm.turn_at_max_speed,
-            },
-            port: r.sim.scene.analog_port,
+            dec: EncoderDecoder::new(hw.encoders),
+            map: hw.chair_map,
+            port: hw.analog_port,
         }
     }
 

@@ -3,55 +3,27 @@
 //! Only the controller's tick is counted: the simulator and the test harness allocate.
 
 use edan_hw::{InputFrame, SensorFrame};
-use edan_runtime::backend::{Backend, SimBackend};
-use edan_runtime::scenario::{LoadedScenario, arm_model};
+use edan_runtime::backend::Backend;
+use edan_runtime::perception::Perception;
 use edan_runtime::*;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
-struct Counting;
-// Per thread: the tests of this file run in parallel, and each counts only its own ticks.
-thread_local! {
-    static COUNT: Cell<bool> = const { Cell::new(false) };
-    static ALLOCS: Cell<usize> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if COUNT.with(|c| c.get()) {
-            ALLOCS.with(|a| a.set(a.get() + 1));
-        }
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        if COUNT.with(|c| c.get()) {
-            ALLOCS.with(|a| a.set(a.get() + 1));
-        }
-        unsafe { System.realloc(p, l, n) }
-    }
-}
+use edan_scenario::{LoadedScenario, SimBackend};
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: edan_test_support::CountingAllocator = edan_test_support::CountingAllocator;
 
-/// The counter sees an allocation made while counting (so a zero below means something).
-fn counter_works() {
-    COUNT.with(|c| c.set(true));
-    let v = std::hint::black_box(vec![1u8; 3]);
-    COUNT.with(|c| c.set(false));
-    drop(v);
-    assert_eq!(ALLOCS.with(|a| a.replace(0)), 1, "the counting allocator counts");
+/// The counter sees an allocation made while counting (so a zero below means something);
+/// the count so far.
+fn counter_works() -> usize {
+    edan_test_support::assert_counter_works();
+    edan_test_support::allocations()
 }
 
 #[test]
 fn the_controller_tick_allocates_nothing() {
-    counter_works();
+    let base = counter_works();
     let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenarios/manual_drive.toml");
     let sc = LoadedScenario::load(p).unwrap();
-    let mut ctl = Controller::new(arm_model(&sc.scene).unwrap(), sc.config.control, HardwareInfo::from_scene(&sc.scene), 20).unwrap();
+    let mut ctl = sc.controller().unwrap();
     let mut be = SimBackend::new(sc.scene.clone(), 1).unwrap();
     let (mut s, mut i) = (SensorFrame::default(), InputFrame::default());
     let plan: [(u64, Option<Event>); 8] = [
@@ -65,7 +37,7 @@ fn the_controller_tick_allocates_nothing() {
         (4700, Some(Event::new(EventKind::SetMode, Mode::ManualBase as u8))),
     ];
     let mut counted_ticks = 0;
-    let mut last = 0;
+    let mut last = base;
     let mut modes = std::collections::BTreeSet::new();
     for k in 0..5500u64 {
         be.robot.set_input(if k < 4400 { [0.8, 0.3, 0.2] } else { [0.5, -0.5, 0.0] });
@@ -78,19 +50,24 @@ fn the_controller_tick_allocates_nothing() {
                 ev.push(e.unwrap());
             }
         }
-        COUNT.with(|c| c.set(k > 5)); // the first ticks latch the start pose
+        edan_test_support::counting(k > 5); // the first ticks latch the start pose
         let cmd = *ctl.tick(&s, &i, &ev);
-        COUNT.with(|c| c.set(false));
-        if std::env::var("EDAN_DEBUG_ALLOC").is_ok() && ALLOCS.with(|a| a.get()) != last {
-            println!("tick {k}: {} allocations, mode {} safety {}", ALLOCS.with(|a| a.get()) - last, ctl.state.mode, ctl.state.safety);
-            last = ALLOCS.with(|a| a.get());
+        edan_test_support::counting(false);
+        if std::env::var("EDAN_DEBUG_ALLOC").is_ok() && edan_test_support::allocations() != last {
+            println!(
+                "tick {k}: {} allocations, mode {} safety {}",
+                edan_test_support::allocations() - last,
+                ctl.state.mode,
+                ctl.state.safety
+            );
+            last = edan_test_support::allocations();
         }
         counted_ticks += (k > 5) as u64;
         modes.insert(ctl.state.mode);
         be.write(&cmd).unwrap();
         be.step();
     }
-    let n = ALLOCS.with(|a| a.get());
+    let n = edan_test_support::allocations() - base;
     println!("{n} allocations in {counted_ticks} ticks through modes {modes:?}");
     assert_eq!(modes.len(), 5, "every mode was exercised: {modes:?}");
     assert_eq!(n, 0, "the controller's tick allocated");
@@ -98,16 +75,14 @@ fn the_controller_tick_allocates_nothing() {
 
 #[test]
 fn the_door_task_allocates_nothing_in_any_of_its_states() {
-    counter_works();
+    let base = counter_works();
     // Perception runs beside the tick (the executor's job) and is not counted; every task
     // state's tick and every transition is.
     let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenarios/door.toml");
     let sc = LoadedScenario::load(p).unwrap();
-    let ctl = Controller::new(arm_model(&sc.scene).unwrap(), sc.config.control, HardwareInfo::from_scene(&sc.scene), 20)
-        .unwrap()
-        .with_tasks(&sc.config.task_specs);
-    let be = SimBackend::new(sc.scene.clone(), 1).unwrap();
-    let mut ex = edan_runtime::executor::Executor::new(ctl, Box::new(be), None);
+    let mut ctl = sc.controller().unwrap();
+    let mut be = SimBackend::new(sc.scene.clone(), 1).unwrap();
+    let mut perception = Perception::inline(Default::default());
     let spec = &sc.config.task_specs[0];
     let axes_in = |state: &str| match state {
         "reach" => [-0.3, 0.9, 0.3],
@@ -118,39 +93,37 @@ fn the_door_task_allocates_nothing_in_any_of_its_states() {
     let mut states = std::collections::BTreeSet::new();
     let (mut s, mut i) = (SensorFrame::default(), InputFrame::default());
     for k in 0..150_000u64 {
-        let st = ex.ctl.state;
+        let st = ctl.state;
         let name = if st.task_state > 0 { spec.state[st.task_state as usize - 1].name.as_str() } else { "" };
         states.insert(name.to_string());
-        let be = ex.backend.as_sim().unwrap();
         be.robot.set_input(axes_in(name));
-        ex.backend.read(&mut s, &mut i).unwrap();
+        be.read(&mut s, &mut i).unwrap();
         let mut ev = EventFrame { stamp: s.stamp, ..Default::default() };
         if k == 500 {
             ev.push(Event::new(EventKind::TaskStart, 1));
         }
-        COUNT.with(|c| c.set(k > 5));
-        let cmd = *ex.ctl.tick(&s, &i, &ev);
-        COUNT.with(|c| c.set(false));
-        ex.backend.write(&cmd).unwrap();
-        ex.backend.step();
+        edan_test_support::counting(k > 5);
+        let cmd = *ctl.tick(&s, &i, &ev);
+        edan_test_support::counting(false);
+        be.write(&cmd).unwrap();
+        be.step();
         // The executor's perception path (allocating, not counted).
-        if ex.ctl.wants_door() && ex.backend.depth_due() {
+        if perception.wants_image(&ctl) && be.depth_ready() {
             let mut img = edan_hw::DepthImage::boxed();
-            if ex.backend.read_depth(&mut img).unwrap() {
-                ex.offer_depth(&img);
-                let pending = ex.take_door_detection();
-                if let Some(d) = pending {
-                    ex.ctl.set_door(&d);
+            if be.read_depth(&mut img).unwrap() {
+                perception.offer(&ctl, &img);
+                if let Some(d) = perception.take() {
+                    ctl.set_door(&d);
                 }
             }
         }
-        if ex.ctl.state.task_outcome != 0 {
-            let end = ex.ctl.state.task_state as usize;
+        if ctl.state.task_outcome != 0 {
+            let end = ctl.state.task_state as usize;
             states.insert(spec.state[end - 1].name.clone());
             break;
         }
     }
-    let n = ALLOCS.with(|a| a.get());
+    let n = edan_test_support::allocations() - base;
     println!("{n} allocations through task states {states:?}");
     for must in
         ["detect", "align", "reach", "grasp", "press", "open", "pass", "onward", "point", "behind", "close", "press_shut", "leave", "done"]

@@ -4,7 +4,7 @@
 //! bit for bit and finds a planted divergence; bad scenario files name the key.
 
 use edan_runtime::replay;
-use edan_runtime::scenario::{self, LoadedScenario};
+use edan_scenario::scenario::{self, LoadedScenario};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -93,10 +93,10 @@ fn a_truncated_recording_reads_to_its_last_complete_chunk() {
     assert!(n > 3000 && n < 9000, "{n} ticks survive");
     let r = replay::verify(&rec).unwrap();
     assert!(r.divergence.is_none() && r.ticks as usize >= n - 1);
-    let e = replay::read(&tmp("nope.mcap")).unwrap_err();
+    let e = replay::read(&tmp("nope.mcap")).unwrap_err().to_string();
     assert!(e.contains("nope.mcap"), "{e}");
     std::fs::write(tmp("garbage.mcap"), b"this is not a recording").unwrap();
-    let e = replay::read(&tmp("garbage.mcap")).unwrap_err();
+    let e = replay::read(&tmp("garbage.mcap")).unwrap_err().to_string();
     assert!(e.contains("not an MCAP file"), "{e}");
     for n in ["t.mcap", "cut.mcap", "garbage.mcap"] {
         std::fs::remove_file(tmp(n)).ok();
@@ -107,7 +107,7 @@ fn a_truncated_recording_reads_to_its_last_complete_chunk() {
 fn bad_scenarios_name_the_key() {
     let base = std::fs::read_to_string(asset("scenarios/manual_drive.toml")).unwrap();
     let path = asset("scenarios/x.toml");
-    let err = |text: &str| LoadedScenario::parse(text, &path).unwrap_err();
+    let err = |text: &str| LoadedScenario::parse(text, &path).unwrap_err().to_string();
     let e = err(&base.replace("mode = \"manual-base\"", "mode = \"turbo\""));
     assert!(e.contains("script[0].mode") && e.contains("turbo"), "{e}");
     let e = err(&base.replace("axes = [0.6, 0.0, 0.0]", "axes = [nan, 0.0, 0.0]"));
@@ -159,7 +159,7 @@ fn the_door_task_succeeds_is_deterministic_and_replays_bit_exact() {
 
 #[test]
 fn the_door_task_succeeds_at_opposite_corners_of_the_sweep_ranges() {
-    use edan_runtime::sweep::Variation;
+    use edan_scenario::sweep::Variation;
     let sc = LoadedScenario::load(asset("scenarios/door.toml")).unwrap();
     let deg = 10f64.to_radians();
     let corners = [
@@ -236,7 +236,7 @@ max = 0
 fn a_one_minute_soak_cycles_every_mode_without_faults_or_drops() {
     // The hour-long soak is `edan soak --minutes 60` (RELIABILITY.md); one cycle here.
     let rec = tmp("soak.mcap");
-    let (rows, out) = edan_runtime::soak::run(1, None, Some(&rec), &mut |_| {}).unwrap();
+    let (rows, out) = edan_scenario::soak::run(1, None, Some(&rec), &mut |_| {}).unwrap();
     assert_eq!(rows.len(), 1);
     assert_eq!((rows[0].ticks, rows[0].record_drops, rows[0].fault), (60_000, 0, 0));
     assert!(out.passed && out.record.as_ref().unwrap().ticks == 60_000);

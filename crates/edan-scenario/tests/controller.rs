@@ -4,14 +4,15 @@
 //! produces a non-finite command.
 
 use edan_hw::{InputFrame, SensorFrame};
-use edan_runtime::backend::{Backend, SimBackend};
-use edan_runtime::scenario::{LoadedScenario, arm_model};
+use edan_runtime::backend::Backend;
 use edan_runtime::*;
+use edan_scenario::SimBackend;
+use edan_scenario::scenario::LoadedScenario;
 
 fn setup() -> (Controller, SimBackend) {
     let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenarios/manual_drive.toml");
     let sc = LoadedScenario::load(p).unwrap();
-    let ctl = Controller::new(arm_model(&sc.scene).unwrap(), sc.config.control, HardwareInfo::from_scene(&sc.scene), 20).unwrap();
+    let ctl = sc.controller().unwrap();
     (ctl, SimBackend::new(sc.scene.clone(), 1).unwrap())
 }
 

@@ -4,7 +4,7 @@
 
 use edan_runtime::config::EdanConfig;
 use edan_runtime::replay;
-use edan_runtime::scenario::{self, LoadedScenario};
+use edan_scenario::scenario::{self, LoadedScenario};
 use edan_sim::scene::Scene;
 use proptest::prelude::*;
 use std::path::{Path, PathBuf};
@@ -156,7 +156,7 @@ proptest! {
             b[k] ^= x | 1;
         }
         if let Ok(rec) = replay::read_bytes(&b, "damaged.mcap") {
-            let _ = replay::report(&rec);
+            let _ = edan_scenario::report::report(&rec);
             if rec.sensor.len() % 7 == 0 {
                 let _ = replay::verify(&rec);
             }
@@ -173,8 +173,8 @@ fn deep_nesting_and_huge_files_are_errors() {
     let inline = format!("a = {}1{}", "{b = ".repeat(50_000), "}".repeat(50_000));
     assert!(Scene::parse(&inline, "deep.toml").is_err());
     // Not MCAP, empty, only the magic.
-    assert!(replay::read_bytes(b"", "e.mcap").unwrap_err().contains("not an MCAP file"));
-    assert!(replay::read_bytes(b"PK\x03\x04 zip", "z.mcap").unwrap_err().contains("not an MCAP file"));
+    assert!(replay::read_bytes(b"", "e.mcap").unwrap_err().to_string().contains("not an MCAP file"));
+    assert!(replay::read_bytes(b"PK\x03\x04 zip", "z.mcap").unwrap_err().to_string().contains("not an MCAP file"));
     let _ = replay::read_bytes(&recording()[..8], "magic.mcap");
 }
 
@@ -196,14 +196,11 @@ proptest! {
     fn hostile_sensor_streams_never_reach_the_actuators(
         frames in prop::collection::vec((prop::collection::vec(value(3.0), 24), prop::collection::vec(value(1.5), 3), any::<[u32; 2]>(), any::<u8>(), (0u8..14, any::<u8>(), any::<u8>())), 20..120)
     ) {
-        use edan_runtime::controller::{Controller, HardwareInfo};
         use edan_runtime::messages::*;
         static SC: OnceLock<LoadedScenario> = OnceLock::new();
         let sc = SC.get_or_init(|| LoadedScenario::load(asset("scenarios/manual_drive.toml")).unwrap());
         let cfg = &sc.config;
-        let mut ctl = Controller::new(scenario::arm_model(&sc.scene).unwrap(), cfg.control, HardwareInfo::from_scene(&sc.scene), cfg.daemon.head_switch_debounce_ticks)
-            .unwrap()
-            .with_tasks(&cfg.task_specs);
+        let mut ctl = sc.controller().unwrap();
         let limits = cfg.control.supervisor.tau_max;
         for (k, (arm, axes, counts, level, ev)) in frames.into_iter().enumerate() {
             let stamp = edan_hw::Stamp::at_tick(k as u64, 1_000_000);

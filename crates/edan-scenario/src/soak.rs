@@ -89,17 +89,17 @@ pub fn run(
     seed: Option<u64>,
     record: Option<&Path>,
     progress: &mut dyn FnMut(f64),
-) -> Result<(Vec<SoakMinute>, scenario::RunOutcome), String> {
+) -> crate::Result<(Vec<SoakMinute>, scenario::RunOutcome)> {
     if !(1..=60).contains(&minutes) {
-        return Err(format!("--minutes {minutes}: expected 1 to 60"));
+        return Err(crate::Error::Scenario { path: "soak".into(), what: format!("--minutes {minutes}: expected 1 to 60") });
     }
-    let dir = crate::config::default_config_path().parent().map(|p| p.join("scenarios/soak.toml")).unwrap_or_default();
+    let dir = edan_runtime::config::default_config_path().parent().map(|p| p.join("scenarios/soak.toml")).unwrap_or_default();
     let sc = LoadedScenario::parse(&scenario_text(minutes), &dir)?;
     let per_min = (60.0 / sc.config.dt()).round() as u64;
     let mut out = Vec::new();
     let mut cur = SoakMinute::default();
     let mut sum_ns = 0u64;
-    let mut observe = |k: u64, ex: &crate::executor::Executor| {
+    let mut observe = |k: u64, ex: &edan_runtime::executor::Executor<scenario::SimHost>| {
         sum_ns += ex.stats.last_ns;
         cur.tick_max_us = cur.tick_max_us.max(ex.stats.last_ns as f64 * 1e-3);
         cur.ticks += 1;

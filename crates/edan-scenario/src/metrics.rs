@@ -1,8 +1,9 @@
 //! A run's metrics, computed tick by tick from the robot state and (in simulation) the
 //! ground truth: the same code for `edan sim run` and for `edan report` on a recording.
 
-use crate::cdr::GroundTruthMsg;
-use crate::messages::RobotState;
+use edan_hw::GroundTruth;
+use edan_model::wrap_angle;
+use edan_runtime::RobotState;
 use std::collections::BTreeMap;
 
 /// Accumulators.
@@ -13,7 +14,7 @@ pub struct Metrics {
     start: Option<[f64; 3]>,
     start_ee: Option<[f64; 3]>,
     start_ee_c: Option<[f64; 3]>,
-    last: Option<GroundTruthMsg>,
+    last: Option<GroundTruth>,
     path: f64,
     sq_v: f64,
     sq_w: f64,
@@ -49,10 +50,6 @@ pub struct Metrics {
 /// 1 kHz, what a force sensor of 100 Hz bandwidth reads): the contact solver resolves an
 /// impact in one or two ticks as a short, high force whose impulse the raw peak overstates.
 const DOOR_WINDOW: usize = 10;
-
-fn wrap(a: f64) -> f64 {
-    (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI
-}
 
 impl Metrics {
     /// Every metric's name (what scenarios' `expect` may name).
@@ -100,16 +97,16 @@ impl Metrics {
     }
 
     /// Odometry error in the start frame: (position error, heading error).
-    fn odo_error(&self, s: &RobotState, g: &GroundTruthMsg) -> (f64, f64) {
+    fn odo_error(&self, s: &RobotState, g: &GroundTruth) -> (f64, f64) {
         let x0 = self.start.unwrap_or(g.chair);
         let (sn, cs) = x0[2].sin_cos();
         let (dx, dy) = (g.chair[0] - x0[0], g.chair[1] - x0[1]);
         let (tx, ty) = (cs * dx + sn * dy, -sn * dx + cs * dy);
-        ((s.chair_pose[0] - tx).hypot(s.chair_pose[1] - ty), wrap(s.chair_pose[2] - (g.chair[2] - x0[2])).abs())
+        ((s.chair_pose[0] - tx).hypot(s.chair_pose[1] - ty), wrap_angle(s.chair_pose[2] - (g.chair[2] - x0[2])).abs())
     }
 
     /// One tick.
-    pub fn update(&mut self, s: &RobotState, g: Option<&GroundTruthMsg>, dt: f64) {
+    pub fn update(&mut self, s: &RobotState, g: Option<&GroundTruth>, dt: f64) {
         self.ticks += 1;
         self.dt = dt;
         self.state = *s;

@@ -86,8 +86,8 @@ impl Variation {
     }
 
     /// Apply to a scene: walls and door moved rigidly about the opening's centre.
-    pub fn apply(&self, scene: &mut Scene) -> Result<(), String> {
-        let d = scene.door.as_mut().ok_or("the scene has no door to vary")?;
+    pub fn apply(&self, scene: &mut Scene) -> crate::Result<()> {
+        let d = scene.door.as_mut().ok_or(crate::Error::Sweep { what: "the scene has no door to vary".into() })?;
         let n = d.along[0].hypot(d.along[1]);
         let c = [d.hinge[0] + d.along[0] / n * 0.5 * d.width, d.hinge[1] + d.along[1] / n * 0.5 * d.width];
         let (s, co) = self.yaw.sin_cos();
@@ -112,12 +112,12 @@ impl Variation {
 }
 
 /// One run of a sweep.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct SweepRun {
     /// The variation.
     pub variation: Variation,
     /// Its outcome, or why it could not run.
-    pub outcome: Result<RunOutcome, String>,
+    pub outcome: crate::Result<RunOutcome>,
 }
 
 /// Run `runs` variations of `sc` on `jobs` threads; `progress(done, runs)` after each.

@@ -5,11 +5,11 @@
 //! faster than it must, and nothing depends on either side's speed, so a run with the
 //! simulator in its own process records exactly what the in-process run records.
 
-use crate::backend::{Backend, SimBackend};
-use crate::cdr::GroundTruthMsg;
 use crate::scenario::{LoadedScenario, ScriptedUser};
-use crate::services::{self, topic};
-use edan_hw::{CommandFrame, InputFrame, SensorFrame};
+use crate::sim_backend::SimBackend;
+use edan_hw::{CommandFrame, GroundTruth, InputFrame, SensorFrame};
+use edan_runtime::backend::{Backend, BackendError, CameraInfo};
+use edan_runtime::services::{self, topic};
 use edan_sim::scene::Scene;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -33,7 +33,7 @@ fn event_ports(
     ns: &str,
     notify: &str,
     listen: &str,
-) -> Result<(Notifier<ipc::Service>, Listener<ipc::Service>), String> {
+) -> edan_runtime::Result<(Notifier<ipc::Service>, Listener<ipc::Service>)> {
     let f = |t: &str| {
         node.service_builder(&services::service_name(ns, t)?)
             .event()
@@ -48,6 +48,27 @@ fn event_ports(
     Ok((n, l))
 }
 
+/// Why a wait for the other side's sample of a tick ended without it.
+#[derive(Debug)]
+enum Wait {
+    /// The other side is ahead (it was restarted, or this side was).
+    Ahead { tick: u64, at: u64 },
+    /// Nothing within the timeout.
+    Timeout { tick: u64, secs: f64 },
+    /// `give_up` said so.
+    Stopped,
+}
+
+impl std::fmt::Display for Wait {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Wait::Ahead { tick, at } => write!(f, "expected tick {tick}, the other side is at tick {at}: restart it"),
+            Wait::Timeout { tick, secs } => write!(f, "nothing for tick {tick} within {secs:.1} s"),
+            Wait::Stopped => write!(f, "stopped"),
+        }
+    }
+}
+
 /// Wait for a sample of `sub` with `tick`, waking on `listener`; `timeout` without one is an
 /// error; samples of older ticks are skipped.
 fn wait_tick<T: Copy + std::fmt::Debug + ZeroCopySend + 'static>(
@@ -58,7 +79,7 @@ fn wait_tick<T: Copy + std::fmt::Debug + ZeroCopySend + 'static>(
     timeout: Duration,
     give_up: &dyn Fn() -> bool,
     idle: &dyn Fn(),
-) -> Result<T, String> {
+) -> Result<T, Wait> {
     let t0 = Instant::now();
     let mut spins = 0u32;
     loop {
@@ -69,14 +90,14 @@ fn wait_tick<T: Copy + std::fmt::Debug + ZeroCopySend + 'static>(
                 return Ok(v);
             }
             if k > tick {
-                return Err(format!("expected tick {tick}, the other side is at tick {k}: restart it"));
+                return Err(Wait::Ahead { tick, at: k });
             }
         }
         if t0.elapsed() > timeout {
-            return Err(format!("nothing for tick {tick} within {:.1} s", timeout.as_secs_f64()));
+            return Err(Wait::Timeout { tick, secs: timeout.as_secs_f64() });
         }
         if give_up() {
-            return Err("stopped".into());
+            return Err(Wait::Stopped);
         }
         // The other side usually answers within microseconds: poll briefly, then sleep on
         // the event until it notifies.
@@ -99,12 +120,12 @@ pub struct SimProcessBackend {
     _node: Node<ipc::Service>,
     sensor: Subscriber<ipc::Service, SensorFrame, ()>,
     input: Subscriber<ipc::Service, InputFrame, ()>,
-    truth_sub: Subscriber<ipc::Service, GroundTruthMsg, ()>,
+    truth_sub: Subscriber<ipc::Service, GroundTruth, ()>,
     command: Publisher<ipc::Service, CommandFrame, ()>,
     notifier: Notifier<ipc::Service>,
     listener: Listener<ipc::Service>,
     tick: u64,
-    truth: Option<GroundTruthMsg>,
+    truth: Option<GroundTruth>,
     /// How long to wait for the simulator's frame of a tick before giving up.
     pub timeout: Duration,
     /// How long to wait for its first frame (the simulator process starting).
@@ -112,19 +133,20 @@ pub struct SimProcessBackend {
     child: Option<std::process::Child>,
     /// Why the simulator process is taken for dead (its reads fail at once from then on).
     dead: Option<String>,
+    camera: Option<CameraInfo>,
 }
 
 impl SimProcessBackend {
     /// Connect to the simulator process of namespace `ns` (started by `child`, if the
     /// daemon started it).
-    pub fn connect(ns: &str, child: Option<std::process::Child>) -> Result<SimProcessBackend, String> {
+    pub fn connect(ns: &str, child: Option<std::process::Child>) -> crate::Result<SimProcessBackend> {
         let node = services::node(ns, &format!("{CLIENT_PREFIX}{}", std::process::id()))?;
         let (notifier, listener) = event_ports(&node, ns, TICK_COMMAND, TICK_SENSOR)?;
         Ok(SimProcessBackend {
             ns: ns.into(),
             sensor: services::subscriber::<SensorFrame>(&node, ns, topic::SENSOR)?,
             input: services::subscriber::<InputFrame>(&node, ns, DEVICE_INPUT)?,
-            truth_sub: services::subscriber::<GroundTruthMsg>(&node, ns, topic::TRUTH)?,
+            truth_sub: services::subscriber::<GroundTruth>(&node, ns, topic::TRUTH)?,
             command: services::publisher::<CommandFrame>(&node, ns, topic::COMMAND)?,
             notifier,
             listener,
@@ -135,6 +157,7 @@ impl SimProcessBackend {
             startup_timeout: Duration::from_secs(60),
             child,
             dead: None,
+            camera: None,
         })
     }
 
@@ -145,15 +168,18 @@ impl SimProcessBackend {
         scene: &std::path::Path,
         seed: u64,
         scenario: Option<&std::path::Path>,
-    ) -> Result<SimProcessBackend, String> {
+    ) -> crate::Result<SimProcessBackend> {
         let mut cmd = std::process::Command::new(exe);
         cmd.args(["sim", "serve", "--namespace", ns, "--seed", &seed.to_string(), "--scene"]).arg(scene);
         if let Some(s) = scenario {
             cmd.arg("--scenario").arg(s);
         }
         cmd.stdin(std::process::Stdio::null());
-        let child = cmd.spawn().map_err(|e| format!("cannot start the simulator process {}: {e}", exe.display()))?;
-        Self::connect(ns, Some(child))
+        let child = cmd.spawn().map_err(|source| edan_runtime::Error::Io { path: exe.display().to_string(), source })?;
+        let mut b = Self::connect(ns, Some(child))?;
+        // The process's camera is its scene's (it publishes its images itself).
+        b.camera = Scene::load(scene).ok().filter(|s| s.camera.enabled).map(|s| CameraInfo { rate_hz: s.camera.rate_hz });
+        Ok(b)
     }
 }
 
@@ -175,23 +201,22 @@ impl Drop for SimProcessBackend {
 }
 
 impl Backend for SimProcessBackend {
-    fn read(&mut self, s: &mut SensorFrame, input: &mut InputFrame) -> Result<(), String> {
+    fn read(&mut self, s: &mut SensorFrame, input: &mut InputFrame) -> Result<(), BackendError> {
         if let Some(why) = &self.dead {
-            return Err(why.clone());
+            return Err(BackendError::Gone { peer: self.peer(), what: why.clone() });
         }
-        let r = self.read_tick(s, input);
-        if let Err(e) = &r {
-            // Gone for good (its node is dead), or only late?
-            let alive = services::alive(&self.ns, services::SIM_NODE).map(|v| !v.is_empty()).unwrap_or(false);
-            if !alive {
-                self.dead = Some(format!("{e} (the simulator process is gone)"));
-            }
+        let Err(e) = self.read_tick(s, input) else { return Ok(()) };
+        // Gone for good (its node is dead), or only late?
+        let alive = services::alive(&self.ns, services::SIM_NODE).map(|v| !v.is_empty()).unwrap_or(false);
+        if !alive {
+            self.dead = Some(e.to_string());
+            return Err(BackendError::Gone { peer: self.peer(), what: e.to_string() });
         }
-        r
+        Err(BackendError::Link { peer: self.peer(), what: e.to_string() })
     }
 
-    fn write(&mut self, cmd: &CommandFrame) -> Result<(), String> {
-        self.command.send_copy(*cmd).map_err(|e| services::err("send command", e))?;
+    fn write(&mut self, cmd: &CommandFrame) -> Result<(), BackendError> {
+        self.command.send_copy(*cmd).map_err(|e| BackendError::Link { peer: self.peer(), what: format!("send command: {e:?}") })?;
         let _ = self.notifier.notify();
         Ok(())
     }
@@ -200,23 +225,34 @@ impl Backend for SimProcessBackend {
         self.tick += 1;
     }
 
-    fn ground_truth(&self) -> Option<GroundTruthMsg> {
-        self.truth
+    fn camera(&self) -> Option<CameraInfo> {
+        self.camera
+    }
+
+    fn publishes_frames(&self) -> bool {
+        true
     }
 }
 
 impl SimProcessBackend {
-    fn read_tick(&mut self, s: &mut SensorFrame, input: &mut InputFrame) -> Result<(), String> {
-        let ns = self.ns.clone();
-        let what = |e: String| format!("simulator process on namespace '{ns}': {e}");
+    fn peer(&self) -> String {
+        format!("simulator process on namespace '{}'", self.ns)
+    }
+
+    /// The ground truth the simulator process published with this tick's frames.
+    pub fn ground_truth(&self) -> Option<GroundTruth> {
+        self.truth
+    }
+
+    fn read_tick(&mut self, s: &mut SensorFrame, input: &mut InputFrame) -> Result<(), Wait> {
         let never = || false;
         let nothing = || {};
         // The first frame waits for the simulator to start (building its world takes a
         // while on a loaded machine); later frames are due within `timeout`.
         let t = if self.tick == 0 { self.startup_timeout } else { self.timeout };
-        *s = wait_tick(&self.sensor, &self.listener, self.tick, |f| f.stamp.tick, t, &never, &nothing).map_err(what)?;
-        *input = wait_tick(&self.input, &self.listener, self.tick, |f| f.stamp.tick, t, &never, &nothing).map_err(what)?;
-        self.truth = Some(wait_tick(&self.truth_sub, &self.listener, self.tick, |f| f.stamp.tick, t, &never, &nothing).map_err(what)?);
+        *s = wait_tick(&self.sensor, &self.listener, self.tick, |f| f.stamp.tick, t, &never, &nothing)?;
+        *input = wait_tick(&self.input, &self.listener, self.tick, |f| f.stamp.tick, t, &never, &nothing)?;
+        self.truth = Some(wait_tick(&self.truth_sub, &self.listener, self.tick, |f| f.stamp.tick, t, &never, &nothing)?);
         Ok(())
     }
 }
@@ -224,22 +260,25 @@ impl SimProcessBackend {
 /// `edan sim serve`: run the simulated world of `scene` (and the scripted user of
 /// `scenario`, if given) for the daemon of namespace `ns`, until the daemon goes away or
 /// `stop` is set.
-pub fn serve(ns: &str, scene: Scene, seed: u64, scenario: Option<&LoadedScenario>, stop: &AtomicBool) -> Result<u64, String> {
+pub fn serve(ns: &str, scene: Scene, seed: u64, scenario: Option<&LoadedScenario>, stop: &AtomicBool) -> crate::Result<u64> {
     services::cleanup_dead(ns)?;
     if let Some(pid) = services::alive(ns, services::SIM_NODE)?.first() {
-        return Err(format!("a simulator process already serves namespace '{ns}' (pid {pid})"));
+        return Err(crate::Error::Runtime(edan_runtime::Error::Ipc {
+            what: format!("namespace '{ns}'"),
+            cause: format!("a simulator process already serves it (pid {pid})"),
+        }));
     }
     let node = services::node(ns, services::SIM_NODE)?;
     let sensor = services::publisher::<SensorFrame>(&node, ns, topic::SENSOR)?;
     let input = services::publisher::<InputFrame>(&node, ns, DEVICE_INPUT)?;
-    let truth = services::publisher::<GroundTruthMsg>(&node, ns, topic::TRUTH)?;
+    let truth = services::publisher::<GroundTruth>(&node, ns, topic::TRUTH)?;
     let command = services::subscriber::<CommandFrame>(&node, ns, topic::COMMAND)?;
     let (notifier, listener) = event_ports(&node, ns, TICK_SENSOR, TICK_COMMAND)?;
     let dt = scene.sim.dt;
     let scene_neutral = scene.analog_port.reference_volts;
-    let mut be: Box<dyn Backend> = match scenario {
-        Some(sc) => Box::new(SimBackend { robot: sc.sim_backend(seed)?.robot, hand_force: [0.0; 3] }),
-        None => Box::new(SimBackend::new(scene, seed)?),
+    let mut be = match scenario {
+        Some(sc) => sc.sim_backend(seed)?,
+        None => SimBackend::new(scene, seed)?,
     };
     let mut user = ScriptedUser::default();
     let mut step_i = 0;
@@ -253,7 +292,7 @@ pub fn serve(ns: &str, scene: Scene, seed: u64, scenario: Option<&LoadedScenario
     let mut daemon_seen = false;
     loop {
         if let Some(sc) = scenario {
-            user.act(&sc.scenario, k, dt, &mut step_i, &mut be);
+            user.act(&sc.scenario, k, dt, &mut step_i, Some(&mut be));
         }
         be.read(&mut s, &mut i)?;
         let g = be.ground_truth().unwrap_or_default();

@@ -5,7 +5,7 @@
 //! (camera, door, grasp) end the task in a safe failure state instead.
 
 use edan_runtime::messages::fault_code;
-use edan_runtime::scenario::{self, LoadedScenario, RunOutcome};
+use edan_scenario::scenario::{self, LoadedScenario, RunOutcome};
 use std::path::{Path, PathBuf};
 
 fn asset(rel: &str) -> PathBuf {

@@ -3,13 +3,15 @@
 //! the 3D input on `input`, as `edan teleop` does, and watches `state` for the first tick
 //! whose command reflects it. Reports the latency in ticks (command tick minus
 //! the last tick published before the input was sent) and in wall time.
-//! `cargo run --release -p edan-runtime --example teleop_latency [-- TRIALS]`
+//! `cargo run --release -p edan-scenario --example teleop_latency [-- TRIALS]`
 
 use edan_hw::InputFrame;
 use edan_runtime::config::{EdanConfig, default_config_path};
-use edan_runtime::daemon::{self, BackendKind, DaemonOptions};
+use edan_runtime::daemon::{self, DaemonOptions};
+use edan_runtime::record::RunInfo;
 use edan_runtime::services::{self, topic};
 use edan_runtime::*;
+use edan_scenario::SimBackend;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
@@ -22,17 +24,15 @@ fn main() {
     static STOP: AtomicBool = AtomicBool::new(false);
     let opts = DaemonOptions {
         config: cfg,
-        scene: Some(scene),
-        backend: BackendKind::Sim,
         record: None,
         realtime: false,
         pace: 1.0,
         max_ticks: None,
-        seed: None,
-        sim_exe: None,
-        faults: None,
+        run_info: RunInfo { backend: "sim".into(), ..Default::default() },
     };
-    let d = std::thread::spawn(move || daemon::run(opts, &STOP));
+    let scene = edan_sim::scene::Scene::load(scene).unwrap();
+    let be = SimBackend::new(scene, 1).unwrap();
+    let d = std::thread::spawn(move || daemon::run(opts, be, Some(SimBackend::ground_truth), None, &STOP));
     std::thread::sleep(Duration::from_millis(1500));
     let node = services::node(&ns, "latency").unwrap();
     let input = services::publisher::<TeleopFrame>(&node, &ns, topic::INPUT).unwrap();

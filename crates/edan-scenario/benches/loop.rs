@@ -1,34 +1,30 @@
 //! The daemon's loop costs: iceoryx2 publish+receive of the loop's own payloads, a CLI
 //! request round trip, the composed controller's tick, and the daemon's tick (executor +
 //! services) on a backend that returns a fixed frame, whose difference is the daemon's
-//! overhead beyond the control law. `cargo bench -p edan-runtime --bench loop`.
+//! overhead beyond the control law. `cargo bench -p edan-scenario --bench loop` (it lives
+//! here because its realistic frame comes from a simulated warm-up).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use edan_hw::{CommandFrame, InputFrame, SensorFrame};
-use edan_runtime::backend::{Backend, SimBackend};
-use edan_runtime::cdr::GroundTruthMsg;
+use edan_runtime::backend::{Backend, BackendError};
 use edan_runtime::executor::Executor;
-use edan_runtime::scenario::{LoadedScenario, arm_model};
 use edan_runtime::services::{self, topic};
 use edan_runtime::*;
+use edan_scenario::{LoadedScenario, SimBackend};
 use iceoryx2::prelude::*;
 use std::hint::black_box;
 
 /// A backend that returns one recorded frame forever (the simulator's cost excluded).
 struct Fixed(SensorFrame, InputFrame);
 impl Backend for Fixed {
-    fn read(&mut self, s: &mut SensorFrame, i: &mut InputFrame) -> Result<(), String> {
+    fn read(&mut self, s: &mut SensorFrame, i: &mut InputFrame) -> std::result::Result<(), BackendError> {
         self.0.stamp.tick += 1;
         *s = self.0;
         *i = InputFrame { stamp: s.stamp, ..self.1 };
         Ok(())
     }
-    fn write(&mut self, _: &CommandFrame) -> Result<(), String> {
+    fn write(&mut self, _: &CommandFrame) -> std::result::Result<(), BackendError> {
         Ok(())
-    }
-    fn step(&mut self) {}
-    fn ground_truth(&self) -> Option<GroundTruthMsg> {
-        None
     }
 }
 
@@ -75,7 +71,7 @@ fn bench(c: &mut Criterion) {
     // 2 s of whole-body motion).
     let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenarios/whole_body_reach.toml");
     let sc = LoadedScenario::load(p).unwrap();
-    let mk = || Controller::new(arm_model(&sc.scene).unwrap(), sc.config.control, HardwareInfo::from_scene(&sc.scene), 20).unwrap();
+    let mk = || sc.controller().unwrap();
     // Whole-body mode for 2 s from the start pose: returns the controller and the last frames.
     let warm = || {
         let mut be = SimBackend::new(sc.scene.clone(), 1).unwrap();
@@ -109,7 +105,7 @@ fn bench(c: &mut Criterion) {
             black_box(ctl.tick(black_box(&s2), &i2, &ev));
         })
     });
-    let mut ex = Executor::new(ctl2, Box::new(Fixed(frame, input)), None);
+    let mut ex = Executor::new(ctl2, Fixed(frame, input), None);
     let state_pub = services::publisher::<RobotState>(&node, &ns, topic::STATE).unwrap();
     let sensor_pub = services::publisher::<SensorFrame>(&node, &ns, topic::SENSOR).unwrap();
     let command_pub = services::publisher::<CommandFrame>(&node, &ns, topic::COMMAND).unwrap();
@@ -123,7 +119,7 @@ fn bench(c: &mut Criterion) {
             while let Ok(Some(x)) = input_sub.receive() {
                 black_box(*x.payload());
             }
-            ex.tick(&mut events, None).unwrap();
+            ex.tick(&mut events, None);
             state_pub.send_copy(ex.ctl.state).unwrap();
             sensor_pub.send_copy(ex.sensor).unwrap();
             command_pub.send_copy(ex.command).unwrap();

@@ -3,14 +3,17 @@
 //! hand, and expectations on the run's metrics. Run in lockstep as fast as possible; the
 //! same scenario and seed give the same recording, bit for bit.
 
-use crate::backend::{Backend, SimBackend};
-use crate::config::EdanConfig;
-use crate::controller::{Controller, HardwareInfo};
-use crate::executor::Executor;
-use crate::messages::*;
+use crate::error::{Error, Result};
 use crate::metrics::Metrics;
-use crate::record::{RecordSummary, Recorder, RunInfo};
-use edan_model::{Model, edan};
+use crate::sim_backend::SimBackend;
+use crate::sim_process::SimProcessBackend;
+use edan_hw::{CommandFrame, DepthImage, GroundTruth, InputFrame, SensorFrame};
+use edan_runtime::backend::{Backend, BackendError, CameraInfo};
+use edan_runtime::config::{EdanConfig, default_config_path};
+use edan_runtime::controller::Controller;
+use edan_runtime::executor::Executor;
+use edan_runtime::messages::*;
+use edan_runtime::record::{RecordSummary, Recorder, RunInfo};
 use edan_sim::scene::Scene;
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -162,59 +165,62 @@ fn event_named(name: &str) -> Option<Event> {
 
 impl LoadedScenario {
     /// Read and check a scenario, its scene and configuration; errors name the file and key.
-    pub fn load(path: impl AsRef<Path>) -> Result<LoadedScenario, String> {
+    pub fn load(path: impl AsRef<Path>) -> Result<LoadedScenario> {
         let path = path.as_ref();
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{p}: {e}"))?;
+        let text = std::fs::read_to_string(path).map_err(|e| bad(&p, format!("{e}")))?;
         Self::parse(&text, path)
     }
 
     /// Parse scenario text as if read from `path` (relative paths resolve against it).
-    pub fn parse(text: &str, path: &Path) -> Result<LoadedScenario, String> {
+    pub fn parse(text: &str, path: &Path) -> Result<LoadedScenario> {
         let p = path.display().to_string();
-        let sc: Scenario = toml::from_str(text).map_err(|e| format!("{p}: {e}"))?;
+        let sc: Scenario = toml::from_str(text).map_err(|e| bad(&p, format!("{e}")))?;
         let dir = path.parent().unwrap_or(Path::new("."));
         if !(sc.duration.is_finite() && sc.duration > 0.0 && sc.duration <= 3600.0) {
-            return Err(format!("{p}: duration = {}: expected a time in (0, 3600] s", sc.duration));
+            return Err(bad(&p, format!("duration = {}: expected a time in (0, 3600] s", sc.duration)));
         }
         let config = match &sc.config {
             Some(c) => EdanConfig::load(dir.join(c)),
-            None => EdanConfig::load(crate::config::default_config_path()),
-        }
-        .map_err(|e| e.to_string())?;
+            None => EdanConfig::load(default_config_path()),
+        }?;
         let config = match &sc.control {
-            Some(over) => config.with_control(over, &format!("{p}: [control]")).map_err(|e| e.to_string())?,
+            Some(over) => config.with_control(over, &format!("{p}: [control]"))?,
             None => config,
         };
         let scene_path = dir.join(&sc.scene);
-        let scene_text = std::fs::read_to_string(&scene_path).map_err(|e| format!("{p}: scene = {:?}: {e}", sc.scene))?;
-        let scene = Scene::load(&scene_path).map_err(|e| e.to_string())?;
+        let scene_text = std::fs::read_to_string(&scene_path).map_err(|e| bad(&p, format!("scene = {:?}: {e}", sc.scene)))?;
+        let scene = Scene::load(&scene_path)?;
         if (scene.sim.dt * 1e9).round() as u64 != config.daemon.period_ns {
-            return Err(format!(
-                "{p}: the scene's sim.dt ({} s) differs from the configuration's daemon.period_ns ({} ns)",
-                scene.sim.dt, config.daemon.period_ns
+            return Err(bad(
+                &p,
+                format!(
+                    "the scene's sim.dt ({} s) differs from the configuration's daemon.period_ns ({} ns)",
+                    scene.sim.dt, config.daemon.period_ns
+                ),
             ));
         }
         let dt = config.dt();
         let mut events = Vec::new();
         for (i, s) in sc.script.iter().enumerate() {
-            let key = |k: &str| format!("{p}: script[{i}].{k}");
+            let key = |k: &str| format!("script[{i}].{k}");
             if !(s.at.is_finite() && s.at >= 0.0 && s.at <= sc.duration) {
-                return Err(format!("{} = {}: expected a time in [0, duration]", key("at"), s.at));
+                return Err(bad(&p, format!("{} = {}: expected a time in [0, duration]", key("at"), s.at)));
             }
             if i > 0 && s.at < sc.script[i - 1].at {
-                return Err(format!("{} = {}: steps must be in time order", key("at"), s.at));
+                return Err(bad(&p, format!("{} = {}: steps must be in time order", key("at"), s.at)));
             }
             let tick = (s.at / dt).round() as u64;
             if let Some(m) = &s.mode {
                 let mode = Mode::from_name(m).ok_or_else(|| {
-                    format!("{} = {m:?}: expected one of {}", key("mode"), Mode::ALL.iter().map(|(_, n)| *n).collect::<Vec<_>>().join(", "))
+                    let names: Vec<&str> = Mode::ALL.iter().map(|(_, n)| *n).collect();
+                    bad(&p, format!("{} = {m:?}: expected one of {}", key("mode"), names.join(", ")))
                 })?;
                 events.push((tick, Event::new(EventKind::SetMode, mode as u8)));
             }
             if let Some(a) = &s.axes {
                 if !a.iter().all(|x| x.is_finite() && x.abs() <= 1.0) {
-                    return Err(format!("{} = {a:?}: expected three normalized values in [-1, 1]", key("axes")));
+                    return Err(bad(&p, format!("{} = {a:?}: expected three normalized values in [-1, 1]", key("axes"))));
                 }
             }
             if let Some(e) = &s.event {
@@ -223,10 +229,13 @@ impl LoadedScenario {
                     Some(i) if e != "task-cancel" => Event::new(EventKind::TaskStart, i as u8 + 1),
                     _ => event_named(e).ok_or_else(|| {
                         let names: Vec<String> = config.task_specs.iter().map(|t| format!("task-{}", t.name)).collect();
-                        format!(
-                            "{} = {e:?}: expected estop, reset, grasp, release, task-cancel or one of {}",
-                            key("event"),
-                            names.join(", ")
+                        bad(
+                            &p,
+                            format!(
+                                "{} = {e:?}: expected estop, reset, grasp, release, task-cancel or one of {}",
+                                key("event"),
+                                names.join(", ")
+                            ),
                         )
                     })?,
                 };
@@ -236,17 +245,17 @@ impl LoadedScenario {
         let mut reactions = Vec::new();
         for (i, r) in sc.react.iter().enumerate() {
             if !r.axes.iter().all(|x| x.is_finite() && x.abs() <= 1.0) {
-                return Err(format!("{p}: react[{i}].axes = {:?}: expected three normalized values in [-1, 1]", r.axes));
+                return Err(bad(&p, format!("react[{i}].axes = {:?}: expected three normalized values in [-1, 1]", r.axes)));
             }
             if !config.task_specs.iter().any(|spec| spec.state_index(&r.state).is_some()) {
-                return Err(format!("{p}: react[{i}].state = {:?}: no configured task has such a state", r.state));
+                return Err(bad(&p, format!("react[{i}].state = {:?}: no configured task has such a state", r.state)));
             }
             reactions.push((r.state.clone(), r.axes));
         }
         for (i, pu) in sc.push.iter().enumerate() {
             if !(pu.from.is_finite() && pu.to.is_finite() && pu.from < pu.to && pu.force.iter().all(|f| f.is_finite() && f.abs() <= 500.0))
             {
-                return Err(format!("{p}: push[{i}]: expected from < to and forces within ±500 N"));
+                return Err(bad(&p, format!("push[{i}]: expected from < to and forces within ±500 N")));
             }
         }
         for (i, w) in sc.sine.iter().enumerate() {
@@ -256,24 +265,24 @@ impl LoadedScenario {
                 && w.period > 0.0
                 && (0..3).all(|k| w.offset[k].is_finite() && w.amplitude[k].is_finite() && w.offset[k].abs() + w.amplitude[k].abs() <= 1.0);
             if !ok {
-                return Err(format!("{p}: sine[{i}]: expected from < to, period > 0 and |offset| + |amplitude| ≤ 1 on every axis"));
+                return Err(bad(&p, format!("sine[{i}]: expected from < to, period > 0 and |offset| + |amplitude| ≤ 1 on every axis")));
             }
         }
         if !(sc.measure_from.is_finite() && sc.measure_from >= 0.0 && sc.measure_from < sc.duration) {
-            return Err(format!("{p}: measure_from = {}: expected a time in [0, duration)", sc.measure_from));
+            return Err(bad(&p, format!("measure_from = {}: expected a time in [0, duration)", sc.measure_from)));
         }
         for (i, f) in sc.fault.iter().enumerate() {
-            f.validate().map_err(|e| format!("{p}: fault[{i}].{e}"))?;
+            f.validate().map_err(|e| bad(&p, format!("fault[{i}].{e}")))?;
             if f.at > sc.duration {
-                return Err(format!("{p}: fault[{i}].at = {}: after the scenario's end ({} s)", f.at, sc.duration));
+                return Err(bad(&p, format!("fault[{i}].at = {}: after the scenario's end ({} s)", f.at, sc.duration)));
             }
         }
         for (i, e) in sc.expect.iter().enumerate() {
             if !Metrics::NAMES.contains(&e.metric.as_str()) {
-                return Err(format!("{p}: expect[{i}].metric = {:?}: unknown; known metrics: {}", e.metric, Metrics::NAMES.join(", ")));
+                return Err(bad(&p, format!("expect[{i}].metric = {:?}: unknown; known metrics: {}", e.metric, Metrics::NAMES.join(", "))));
             }
             if e.min.is_none() && e.max.is_none() {
-                return Err(format!("{p}: expect[{i}]: give min, max or both"));
+                return Err(bad(&p, format!("expect[{i}]: give min, max or both")));
             }
         }
         Ok(LoadedScenario {
@@ -295,11 +304,39 @@ impl LoadedScenario {
     }
 
     /// The simulated EDAN of this scenario with `seed`: its scene, its injected faults.
-    pub fn sim_backend(&self, seed: u64) -> Result<SimBackend, String> {
+    pub fn sim_backend(&self, seed: u64) -> Result<SimBackend> {
         let mut be = SimBackend::new(self.scene.clone(), seed)?;
         be.robot.faults = edan_sim::faults::Faults::new(&self.scenario.fault, self.config.dt())?;
         Ok(be)
     }
+
+    /// The controller of this scenario's configuration, on the configuration's URDF
+    /// (`hardware.urdf`; the scene's robot is the simulator's own).
+    pub fn controller(&self) -> Result<Controller> {
+        let (urdf, path) = self.config.read_urdf()?;
+        Ok(Controller::from_config(&self.config, &urdf, &path.display().to_string())?)
+    }
+
+    /// What a recording of this scenario says about itself, with `seed` and the backend.
+    pub fn run_info(&self, seed: u64, backend: &str) -> Result<RunInfo> {
+        let (urdf, path) = self.config.read_urdf()?;
+        Ok(RunInfo {
+            clock: "lockstep".into(),
+            config_toml: self.config.text.clone(),
+            urdf,
+            urdf_path: path.display().to_string(),
+            scene_toml: self.scene_text.clone(),
+            scene_path: self.scene_path.display().to_string(),
+            scenario_toml: self.text.clone(),
+            seed,
+            backend: backend.into(),
+            tasks_toml: self.config.task_texts.clone(),
+        })
+    }
+}
+
+fn bad(path: &str, what: String) -> Error {
+    Error::Scenario { path: path.into(), what }
 }
 
 /// One expectation's verdict.
@@ -342,11 +379,6 @@ pub struct RunOutcome {
     pub perception_failures: (u64, String),
 }
 
-/// Build the arm model for a configuration and scene.
-pub fn arm_model(scene: &Scene) -> Result<Model, String> {
-    Model::from_urdf_file_with(scene.urdf_path(), &edan::arm_options()).map_err(|e| e.to_string())
-}
-
 /// Where a scenario's simulator runs.
 #[derive(Clone, Debug, Default)]
 pub enum SimLocation {
@@ -362,9 +394,77 @@ pub enum SimLocation {
     },
 }
 
+/// The simulated robot of a scenario run, wherever it runs.
+pub enum SimHost {
+    /// In this process (the scripted user's hands on its devices).
+    InProcess(SimBackend),
+    /// In its own process (which runs the scripted user itself).
+    Process(SimProcessBackend),
+}
+
+impl SimHost {
+    /// The in-process simulator, for the scripted user's hands on its devices.
+    pub fn sim(&mut self) -> Option<&mut SimBackend> {
+        match self {
+            SimHost::InProcess(b) => Some(b),
+            SimHost::Process(_) => None,
+        }
+    }
+
+    /// The world's ground truth (for the recording and the metrics).
+    pub fn ground_truth(&self) -> Option<GroundTruth> {
+        match self {
+            SimHost::InProcess(b) => b.ground_truth(),
+            SimHost::Process(b) => b.ground_truth(),
+        }
+    }
+}
+
+impl Backend for SimHost {
+    fn read(&mut self, s: &mut SensorFrame, i: &mut InputFrame) -> std::result::Result<(), BackendError> {
+        match self {
+            SimHost::InProcess(b) => b.read(s, i),
+            SimHost::Process(b) => b.read(s, i),
+        }
+    }
+    fn write(&mut self, c: &CommandFrame) -> std::result::Result<(), BackendError> {
+        match self {
+            SimHost::InProcess(b) => b.write(c),
+            SimHost::Process(b) => b.write(c),
+        }
+    }
+    fn step(&mut self) {
+        match self {
+            SimHost::InProcess(b) => b.step(),
+            SimHost::Process(b) => b.step(),
+        }
+    }
+    fn camera(&self) -> Option<CameraInfo> {
+        match self {
+            SimHost::InProcess(b) => b.camera(),
+            SimHost::Process(b) => b.camera(),
+        }
+    }
+    fn depth_ready(&self) -> bool {
+        match self {
+            SimHost::InProcess(b) => b.depth_ready(),
+            SimHost::Process(b) => b.depth_ready(),
+        }
+    }
+    fn read_depth(&mut self, out: &mut DepthImage) -> std::result::Result<bool, BackendError> {
+        match self {
+            SimHost::InProcess(b) => b.read_depth(out),
+            SimHost::Process(b) => b.read_depth(out),
+        }
+    }
+    fn publishes_frames(&self) -> bool {
+        matches!(self, SimHost::Process(_))
+    }
+}
+
 /// Run `sc` with `seed`, recording to `record` if given; `progress` is called with the
 /// fraction done about a hundred times.
-pub fn run(sc: &LoadedScenario, seed: Option<u64>, record: Option<&Path>, progress: &mut dyn FnMut(f64)) -> Result<RunOutcome, String> {
+pub fn run(sc: &LoadedScenario, seed: Option<u64>, record: Option<&Path>, progress: &mut dyn FnMut(f64)) -> Result<RunOutcome> {
     run_with(sc, seed, record, &SimLocation::InProcess, progress)
 }
 
@@ -375,7 +475,7 @@ pub fn run_with(
     record: Option<&Path>,
     at: &SimLocation,
     progress: &mut dyn FnMut(f64),
-) -> Result<RunOutcome, String> {
+) -> Result<RunOutcome> {
     run_observed(sc, seed, record, at, progress, &mut |_, _| {})
 }
 
@@ -386,38 +486,36 @@ pub fn run_observed(
     record: Option<&Path>,
     at: &SimLocation,
     progress: &mut dyn FnMut(f64),
-    observe: &mut dyn FnMut(u64, &Executor),
-) -> Result<RunOutcome, String> {
+    observe: &mut dyn FnMut(u64, &Executor<SimHost>),
+) -> Result<RunOutcome> {
     let t0 = std::time::Instant::now();
     let seed = sc.seed(seed);
     let cfg = &sc.config;
-    let hw = HardwareInfo::from_scene(&sc.scene);
-    let ctl = Controller::new(arm_model(&sc.scene)?, cfg.control, hw, cfg.daemon.head_switch_debounce_ticks)?.with_tasks(&cfg.task_specs);
-    let info = RunInfo {
-        clock: "lockstep".into(),
-        config_toml: cfg.text.clone(),
-        scene_toml: sc.scene_text.clone(),
-        scene_path: sc.scene_path.display().to_string(),
-        scenario_toml: sc.text.clone(),
+    let ctl = sc.controller()?;
+    let info = sc.run_info(
         seed,
-        backend: match at {
+        match at {
             SimLocation::InProcess => "sim",
             SimLocation::Process { .. } => "sim-process",
-        }
-        .into(),
-        tasks_toml: cfg.task_texts.clone(),
-    };
-    let backend: Box<dyn Backend> = match at {
-        SimLocation::InProcess => Box::new(sc.sim_backend(seed)?),
-        SimLocation::Process { exe, ns } => {
-            Box::new(crate::sim_process::SimProcessBackend::spawn(exe, ns, &sc.scene_path, seed, Some(&sc.path))?)
-        }
+        },
+    )?;
+    let backend = match at {
+        SimLocation::InProcess => SimHost::InProcess(sc.sim_backend(seed)?),
+        SimLocation::Process { exe, ns } => SimHost::Process(SimProcessBackend::spawn(exe, ns, &sc.scene_path, seed, Some(&sc.path))?),
     };
     let rec = match record {
-        Some(p) => Some(Recorder::start(p, &info, cfg.daemon.record_queue, true, cfg.daemon.viz_rate_hz)?),
+        Some(p) => Some(Recorder::start(
+            p,
+            &info,
+            cfg.daemon.record_queue,
+            true,
+            cfg.daemon.viz_rate_hz,
+            Some(Box::new(crate::world_view::SceneView::new(&sc.scene))),
+        )?),
         None => None,
     };
     let mut ex = Executor::new(ctl, backend, rec);
+    ex.truth = Some(SimHost::ground_truth);
     let dt = cfg.dt();
     let n = (sc.scenario.duration / dt).round() as u64;
     let mut metrics = Metrics::new();
@@ -430,8 +528,8 @@ pub fn run_observed(
     let mut last_phase = (0u8, 0u8);
     for k in 0..n {
         // The scripted user acts on the devices at this tick.
-        user.act(&sc.scenario, k, dt, &mut step_i, &mut ex.backend);
-        user.react(&sc.reactions, ex.ctl.task(), &mut ex.backend);
+        user.act(&sc.scenario, k, dt, &mut step_i, ex.backend.sim());
+        user.react(&sc.reactions, ex.ctl.task(), ex.backend.sim());
         let mut events = EventFrame::default();
         while next_event < sc.events.len() && sc.events[next_event].0 <= k {
             let e = sc.events[next_event].1;
@@ -441,7 +539,7 @@ pub fn run_observed(
             }
             next_event += 1;
         }
-        ex.tick(&mut events, None)?;
+        ex.tick(&mut events, None);
         observe(k, &ex);
         metrics.update(&ex.ctl.state, ex.last.truth.as_ref(), dt);
         let st = &ex.ctl.state;
@@ -461,7 +559,7 @@ pub fn run_observed(
         None => None,
     };
     if ex.backend_errors.0 > 0 {
-        return Err(format!("the simulator failed {} times during the run; the last: {}", ex.backend_errors.0, ex.backend_errors.1));
+        return Err(Error::Backend { count: ex.backend_errors.0, last: ex.backend_errors.1.clone() });
     }
     let metrics = metrics.finish();
     let mut checks = Vec::new();
@@ -480,7 +578,7 @@ pub fn run_observed(
         record,
         wall_secs: t0.elapsed().as_secs_f64(),
         phases,
-        perception_failures: ex.perception_failures.clone(),
+        perception_failures: ex.perception.failures.clone(),
     })
 }
 
@@ -493,8 +591,9 @@ pub struct ScriptedUser {
 }
 
 impl ScriptedUser {
-    /// Apply the script's device actions due at tick `k` to `backend` (a [`SimBackend`]).
-    pub fn act(&mut self, sc: &Scenario, k: u64, dt: f64, step_i: &mut usize, backend: &mut Box<dyn Backend>) {
+    /// Apply the script's device actions due at tick `k` to the simulator `sim` (none when
+    /// the simulator runs in its own process, whose own scripted user acts there).
+    pub fn act(&mut self, sc: &Scenario, k: u64, dt: f64, step_i: &mut usize, sim: Option<&mut SimBackend>) {
         while *step_i < sc.script.len() && (sc.script[*step_i].at / dt).round() as u64 <= k {
             let s = &sc.script[*step_i];
             if let Some(a) = s.axes {
@@ -505,7 +604,7 @@ impl ScriptedUser {
             }
             *step_i += 1;
         }
-        let Some(be) = backend.as_sim() else { return };
+        let Some(be) = sim else { return };
         let t = k as f64 * dt;
         let mut axes = self.axes;
         for w in &sc.sine {
@@ -528,12 +627,12 @@ impl ScriptedUser {
 
     /// While the running task is in a state the scenario reacts to, the 3D input follows the
     /// reaction (applied after [`Self::act`]).
-    pub fn react(&mut self, reactions: &[(String, [f64; 3])], task: Option<&edan_control::TaskRun>, backend: &mut Box<dyn Backend>) {
+    pub fn react(&mut self, reactions: &[(String, [f64; 3])], task: Option<&edan_control::TaskRun>, sim: Option<&mut SimBackend>) {
         let Some(task) = task.filter(|t| t.outcome.is_none()) else {
             return;
         };
         if let Some((_, axes)) = reactions.iter().find(|(name, _)| name == task.state_name()) {
-            if let Some(be) = backend.as_sim() {
+            if let Some(be) = sim {
                 be.robot.set_input(*axes);
             }
         }

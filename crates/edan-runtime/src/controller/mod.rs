@@ -1,0 +1,263 @@
+//! The composed whole-body controller: one tick from a sensor frame, the user's input and
+//! the events taken at the tick boundary to a command frame and the robot state. A plain
+//! struct: no I/O, no clock (time is the tick), no allocation after construction, so the
+//! daemon, the scenario runner and replay all run the same code.
+//!
+//! [`Controller::tick`] calls its stages in the fixed order of DESIGN.md, one file each,
+//! every stage's inputs and outputs a named struct:
+//!
+//! 1. [`estimate`]: encoders → odometry (Eq. (6)) and η; the arm's kinematics → [`Estimate`];
+//! 2. [`events`]: head switch, the tick's events, the user's input → [`UserCommand`];
+//! 3. [`targets`]: the mode's end-effector target (and a task's platform command and
+//!    boundaries) → [`TargetOutput`];
+//! 4. [`arm`]: the whole-body impedance torque, Eq. (18)-(20), and the momentum observer;
+//! 5. [`platform`]: the platform reference through the admittance, Eq. (9), (23), (24) →
+//!    [`PlatformReference`];
+//! 6. [`actuation`]: the safety filter, the supervisor, the velocity PI of Eq. (8) through
+//!    the chair's inverted input map to volts, torque saturation → the [`CommandFrame`];
+//! 7. [`state`]: the published [`RobotState`].
+
+mod actuation;
+mod arm;
+mod estimate;
+mod events;
+mod platform;
+mod state;
+mod targets;
+
+pub use estimate::Estimate;
+pub use events::UserCommand;
+pub use platform::PlatformReference;
+pub use targets::TargetOutput;
+
+use crate::config::EdanConfig;
+use crate::error::{Error, Result};
+use crate::messages::*;
+use edan_control::*;
+use edan_hw::*;
+use edan_model::platform::{Odometry, PlatformParams};
+use edan_model::{Data, FrameIndex, Model, Se3, edan, forward_kinematics, update_frame_placement};
+use nalgebra::Vector3;
+
+/// What the controller must know about the hardware behind the frames, from its own
+/// configuration (`[hardware]` of `assets/edan.toml`) — never from a simulator's scene.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HardwareInfo {
+    /// Wheel encoders.
+    pub encoders: EncoderConfig,
+    /// Analog port voltages.
+    pub analog_port: AnalogPortConfig,
+    /// The chair's static input map (inverted for the velocity feed-forward).
+    pub chair_map: ChairInputMap,
+    /// Control period, s.
+    pub dt: f64,
+}
+
+impl HardwareInfo {
+    /// The hardware `cfg` describes (its `[hardware]` table and `daemon.period_ns`).
+    pub fn from_config(cfg: &EdanConfig) -> HardwareInfo {
+        let h = &cfg.hardware;
+        HardwareInfo { encoders: h.encoders, analog_port: h.analog_port, chair_map: h.chair_map, dt: cfg.dt() }
+    }
+}
+
+/// Why an event was refused.
+pub type Rejection = &'static str;
+
+/// The largest distance the end-effector target may lead the measured hand, m: a held or
+/// blocked hand does not wind up a target the arm would later jump to.
+pub const TARGET_LEAD_MAX: f64 = 0.08;
+
+/// Ticks of the wheel-velocity estimator's window.
+pub const VELOCITY_WINDOW: usize = 20;
+
+/// The whole-body controller of EDAN.
+pub struct Controller {
+    /// Configuration of the laws.
+    pub cfg: ControlConfig,
+    /// Hardware description.
+    pub hw: HardwareInfo,
+    model: Model,
+    data: Data,
+    ee: FrameIndex,
+    elbow: FrameIndex,
+    /// The arm mount W in C (the boundaries of Eq. (21)-(23) are in W).
+    x_mount_in_chair: Se3,
+    /// The seated user's reference point in C (the safety filter's distance barrier).
+    p_user_in_chair: Vector3<f64>,
+    encoders: EncoderDecoder,
+    wheel_velocity: WheelVelocity,
+    odometry: Odometry,
+    impedance: WholeBodyImpedance,
+    observer: MomentumObserver,
+    following: FollowingMap,
+    admittance: Admittance,
+    velocity_pi: VelocityController,
+    safety: SafetyFilter,
+    supervisor: Supervisor,
+    manual: ManualMode,
+    head_switch: Debouncer,
+    mode: Mode,
+    estop: bool,
+    /// Whether a finite arm state has been seen (the first one sets the hold target).
+    started: bool,
+    /// The end-effector and elbow targets in C.
+    target: ImpedanceTarget,
+    /// The end-effector target in the floor frame F (whole-body and task modes).
+    target_in_floor: Se3,
+    last_input_tick: u64,
+    grasp_cmd: u8,
+    last_finite_tau: [f64; ARM_DOF],
+    /// Last tick's wheel angles and counts (the supervisor's encoder checks).
+    wheels_prev: Option<([f64; 2], [u32; 2])>,
+    head_switch_presses: u32,
+    /// One run per configured task, built once (starting a task allocates nothing).
+    tasks: Vec<TaskRun>,
+    active_task: Option<usize>,
+    pending_door: Option<DoorDetection>,
+    door_in_floor: Option<DoorFrames>,
+    /// The command of the last tick.
+    pub command: CommandFrame,
+    /// The state after the last tick.
+    pub state: RobotState,
+}
+
+fn pose6(x: &Se3) -> [f64; 6] {
+    let r = edan_control::impedance::rotation_vector(&x.rot);
+    [x.trans.x, x.trans.y, x.trans.z, r.x, r.y, r.z]
+}
+
+impl Controller {
+    /// A controller for the arm `model` (root at C, see `edan::arm_options`), the laws'
+    /// configuration and the hardware behind the frames. `head_debounce_ticks` filters the
+    /// raw head switch.
+    pub fn new(model: Model, cfg: ControlConfig, hw: HardwareInfo, head_debounce_ticks: u32) -> Result<Controller> {
+        cfg.validate().map_err(|e| Error::Control(e.into()))?;
+        let robot = |what: String| Error::Robot { file: "the arm model".into(), what };
+        let frame = |name: &str| model.frame_id(name).map_err(|e| robot(format!("the URDF has no frame `{name}`: {e}")));
+        let (ee, elbow, w, user) =
+            (frame(edan::FRAME_EE)?, frame(edan::FRAME_ELBOW)?, frame(edan::FRAME_ARM_BASE)?, frame(edan::FRAME_USER)?);
+        if model.nv() != ARM_DOF {
+            return Err(robot(format!("the arm model has {} joints, the frames carry {ARM_DOF}", model.nv())));
+        }
+        let mut data = Data::new(&model);
+        forward_kinematics(&model, &mut data, &[0.0; ARM_DOF]);
+        let x_mount_in_chair = update_frame_placement(&model, &mut data, w);
+        let p_user_in_chair = update_frame_placement(&model, &mut data, user).trans;
+        let params = PlatformParams::from_model(&model).map_err(|e| robot(e.to_string()))?;
+        let impedance = WholeBodyImpedance::new(&model, cfg.impedance, ee, elbow);
+        let observer = MomentumObserver::new(&model, cfg.following.observer_gain);
+        let mut following = FollowingMap::new(&model, ee, cfg.following.pinv_damping);
+        following.deadband = cfg.following.deadband;
+        let safety = SafetyFilter::new(cfg.safety).map_err(|e| Error::Control(e.into()))?;
+        Ok(Controller {
+            cfg,
+            hw,
+            data,
+            ee,
+            elbow,
+            x_mount_in_chair,
+            p_user_in_chair,
+            encoders: EncoderDecoder::new(hw.encoders),
+            wheel_velocity: WheelVelocity::new(params, VELOCITY_WINDOW),
+            odometry: Odometry::new(params, [0.0; 3], [0.0; 2]),
+            impedance,
+            observer,
+            following,
+            admittance: Admittance::new(cfg.admittance),
+            velocity_pi: VelocityController::new(cfg.velocity),
+            safety,
+            supervisor: Supervisor::new(cfg.supervisor),
+            manual: ManualMode::new(cfg.manual),
+            head_switch: Debouncer::new(head_debounce_ticks.max(1)),
+            mode: Mode::Hold,
+            estop: false,
+            started: false,
+            target: ImpedanceTarget { x_ee_d: Se3::identity(), p_elbow_d: Vector3::zeros() },
+            target_in_floor: Se3::identity(),
+            last_input_tick: 0,
+            grasp_cmd: GraspCommand::Open as u8,
+            last_finite_tau: [0.0; ARM_DOF],
+            wheels_prev: None,
+            head_switch_presses: 0,
+            tasks: Vec::new(),
+            active_task: None,
+            pending_door: None,
+            door_in_floor: None,
+            command: CommandFrame::default(),
+            state: RobotState::default(),
+            model,
+        })
+    }
+
+    /// The controller a configuration describes, on the robot of `urdf` (the URDF's text;
+    /// `urdf_name` names it in errors): its laws, its hardware, its head-switch debounce
+    /// and its tasks. The one way the daemon, scenarios and replay build it.
+    pub fn from_config(cfg: &EdanConfig, urdf: &str, urdf_name: &str) -> Result<Controller> {
+        let model =
+            Model::from_urdf_str_with(urdf, &edan::arm_options()).map_err(|source| Error::Model { file: urdf_name.into(), source })?;
+        let ctl = Controller::new(model, cfg.control, HardwareInfo::from_config(cfg), cfg.daemon.head_switch_debounce_ticks).map_err(
+            |e| match e {
+                Error::Robot { what, .. } => Error::Robot { file: urdf_name.into(), what },
+                e => e,
+            },
+        )?;
+        Ok(ctl.with_tasks(&cfg.task_specs))
+    }
+
+    /// The shared-control tasks this controller can run (`TaskStart` with code i + 1 starts
+    /// `tasks[i]`).
+    pub fn with_tasks(mut self, tasks: &[TaskSpec]) -> Controller {
+        self.tasks = tasks.iter().map(|t| TaskRun::new(t.clone(), Vector3::zeros())).collect();
+        self
+    }
+
+    /// Names of the configured tasks, in code order.
+    pub fn task_names(&self) -> impl Iterator<Item = &str> {
+        self.tasks.iter().map(|r| r.spec.name.as_str())
+    }
+
+    /// The running task, if any.
+    pub fn task(&self) -> Option<&TaskRun> {
+        self.active_task.map(|i| &self.tasks[i])
+    }
+
+    /// Whether the running task waits for a door detection (perception then runs on the
+    /// next depth image and hands the result over with [`Self::set_door`]).
+    pub fn wants_door(&self) -> bool {
+        self.mode == Mode::Task && self.active_task.is_some() && self.door_in_floor.is_none() && self.pending_door.is_none()
+    }
+
+    /// A door detection in C, taken at the coming tick: the tick expresses it in F with the
+    /// odometry pose and the task's door model.
+    pub fn set_door(&mut self, det: &DoorDetection) {
+        self.pending_door = Some(*det);
+    }
+
+    /// The arm model.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// The platform parameters (from the URDF: wheel radius, track, casters).
+    pub fn platform_params(&self) -> PlatformParams {
+        self.odometry.params
+    }
+
+    /// The current mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// One control tick. Returns the command to write.
+    pub fn tick(&mut self, s: &SensorFrame, input: &InputFrame, events: &EventFrame) -> &CommandFrame {
+        let est = self.estimate(s);
+        let user = self.take_inputs(s, input, events, est.arm_ok);
+        let targets = self.arm_target(s, &est, &user);
+        let mut tau = self.arm_torque(s, &est);
+        let platform = self.platform_reference(s, &est, &user, &targets, tau.observed);
+        let act = self.actuate(s, &est, &platform, &mut tau.tau);
+        self.publish_state(s, &est, &user, &platform, &act, &tau.tau);
+        &self.command
+    }
+}

@@ -1,0 +1,100 @@
+//! Stage 3, the arm's target: what the mode makes of the user's command — hold,
+//! manual-arm (the input twist integrated in C), whole-body (translation integrated in the
+//! floor frame F through the odometry pose), or the running task's fixture — never leading
+//! the measured hand by more than [`super::TARGET_LEAD_MAX`].
+
+use super::{Controller, Estimate, TARGET_LEAD_MAX, UserCommand};
+use crate::messages::Mode;
+use edan_control::task::{self, PlatformCmd, turn_axis_toward};
+use edan_control::{HandSpec, TaskInput, integrate_target};
+use edan_hw::{GraspCommand, GraspState, SensorFrame};
+use nalgebra::{Vector3, Vector6};
+
+/// What the target stage hands on to the platform stage.
+#[derive(Clone, Copy, Debug)]
+pub struct TargetOutput {
+    /// The running task's platform command (`Stop` outside a task).
+    pub platform: PlatformCmd,
+    /// The running task's boundaries `[x_min, r_x, y_min, y_max]` in W, if its state sets them.
+    pub boundaries: Option<[f64; 4]>,
+}
+
+impl Controller {
+    /// Keep the target within [`TARGET_LEAD_MAX`] of the measured hand position `p`.
+    fn limit_lead(&mut self, p: &Vector3<f64>) {
+        let d = self.target.x_ee_d.trans - p;
+        let n = d.norm();
+        if n > TARGET_LEAD_MAX {
+            self.target.x_ee_d.trans = p + d * (TARGET_LEAD_MAX / n);
+        }
+    }
+
+    /// Stage 3. Inputs: the sensor frame (the hand's grasp state), the estimate, the user's
+    /// command. Updates the end-effector target in C and in F, and the hand command.
+    pub(super) fn arm_target(&mut self, s: &SensorFrame, est: &Estimate, user: &UserCommand) -> TargetOutput {
+        let tick = s.stamp.tick;
+        let dt = self.hw.dt;
+        let x_cf = &user.x_chair_in_floor;
+        let twist = &user.manual.ee_twist;
+        let mut out = TargetOutput { platform: PlatformCmd::Stop, boundaries: None };
+        match self.mode {
+            Mode::ManualArm => {
+                integrate_target(&mut self.target.x_ee_d, twist, dt);
+                self.limit_lead(&est.x_ee.trans);
+            }
+            Mode::WholeBody => {
+                // Translation commanded in C's axes, integrated in the floor frame F, so the
+                // hand keeps its place in the room while the chair moves under it.
+                let v_f = x_cf.rot * Vector3::new(twist[0], twist[1], twist[2]);
+                self.target_in_floor.trans += v_f * dt;
+                let w = Vector6::new(0.0, 0.0, 0.0, twist[3], twist[4], twist[5]);
+                let mut t_c = x_cf.inverse().mul(&self.target_in_floor);
+                integrate_target(&mut t_c, &w, dt);
+                self.target.x_ee_d = t_c;
+                self.limit_lead(&est.x_ee.trans);
+                self.target_in_floor = x_cf.mul(&self.target.x_ee_d);
+            }
+            Mode::Task => {
+                if let Some(i) = self.active_task {
+                    let grasp = match GraspState::from_u8(s.hand.state) {
+                        Some(GraspState::Holding) => task::Grasp::Holding,
+                        Some(GraspState::ClosedEmpty) => task::Grasp::ClosedEmpty,
+                        _ => task::Grasp::Open,
+                    };
+                    let db = self.cfg.manual.deadband;
+                    let axes = user.axes.map(|a| if a.abs() < db { 0.0 } else { a.clamp(-1.0, 1.0) });
+                    let t = self.tasks[i].update(&TaskInput {
+                        tick,
+                        dt,
+                        x_fc: x_cf,
+                        p_hand: x_cf.act_point(&est.x_ee.trans),
+                        axes,
+                        grasp,
+                        presses: self.head_switch_presses,
+                        door: self.door_in_floor.as_ref(),
+                    });
+                    self.target_in_floor.trans = t.target;
+                    if t.orient == task::OrientSpec::Chair {
+                        // Keep last tick's orientation relative to the chair (continuous at
+                        // the state's entry, turning with the chair after it).
+                        self.target_in_floor.rot = x_cf.rot * self.target.x_ee_d.rot;
+                    }
+                    if let Some((d, rate)) = t.hand_axis {
+                        self.target_in_floor.rot = turn_axis_toward(&self.target_in_floor.rot, &d, rate * dt);
+                    }
+                    self.target.x_ee_d = x_cf.inverse().mul(&self.target_in_floor);
+                    self.limit_lead(&est.x_ee.trans);
+                    self.target_in_floor = x_cf.mul(&self.target.x_ee_d);
+                    match t.hand {
+                        HandSpec::Open => self.grasp_cmd = GraspCommand::Open as u8,
+                        HandSpec::Close => self.grasp_cmd = GraspCommand::Close as u8,
+                        HandSpec::Keep => {}
+                    }
+                    out = TargetOutput { platform: t.platform, boundaries: t.boundaries };
+                }
+            }
+            Mode::Hold | Mode::ManualBase | Mode::Following => {}
+        }
+        out
+    }
+}

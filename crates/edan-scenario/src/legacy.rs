@@ -1,0 +1,69 @@
+//! Recordings made before recordings carried the robot's description (edan up to the
+//! change that separated the robot program from the simulator): their metadata holds the
+//! configuration without its `[hardware]` table, with `daemon.scene`, and no URDF; the
+//! controller then took the chair's input map, encoders and analog port from the scene and
+//! the URDF from the scene's robot. [`upgrade`] rebuilds the new metadata from exactly
+//! those recorded values, so such a recording replays bit for bit with the controller it
+//! ran with. This is the simulator's crate's business: only it reads scenes.
+
+use edan_runtime::record::RunInfo;
+use edan_sim::scene::Scene;
+use std::path::Path;
+
+/// Whether `info` is of a recording made before the URDF was recorded.
+pub fn is_legacy(info: &RunInfo) -> bool {
+    info.urdf.is_empty() && !info.scene_toml.is_empty() && !info.config_toml.is_empty()
+}
+
+fn err(what: String) -> crate::Error {
+    crate::Error::Scenario { path: "recorded metadata (an older recording)".into(), what }
+}
+
+/// The metadata of an old recording in today's form: `[hardware]` from the recorded scene
+/// (what that controller used), `daemon.scene` moved to `[backend.sim]`, and the URDF the
+/// scene named read from this checkout (the packaged one when the recorded path is gone).
+/// A recording that is not old comes back unchanged.
+pub fn upgrade(info: &RunInfo) -> crate::Result<RunInfo> {
+    if !is_legacy(info) {
+        return Ok(info.clone());
+    }
+    let mut scene = Scene::parse(&info.scene_toml, "recorded scene")?;
+    scene.dir = Path::new(&info.scene_path).parent().map(Path::to_path_buf).unwrap_or_default();
+    let mut cfg: toml::Table = toml::from_str(&info.config_toml).map_err(|e| err(format!("recorded configuration: {e}")))?;
+    let mut urdf_path = scene.urdf_path();
+    if !urdf_path.exists() {
+        urdf_path = edan_model::edan::default_urdf_path();
+    }
+    let urdf = std::fs::read_to_string(&urdf_path).map_err(|e| err(format!("the scene's URDF {}: {e}", urdf_path.display())))?;
+    let pm = &scene.power_module.input_map;
+    let hardware = format!(
+        "urdf = {:?}\n[encoders]\ncounts_per_rev = {}\nsign = [{}, {}]\n[analog_port]\nreference_volts = {:?}\nswing_volts = {:?}\nfault_volts = {:?}\n\
+         [chair_map]\ndeadband = {:?}\nshaping_exponent = {:?}\nmax_forward = {:?}\nmax_reverse = {:?}\nmax_turn = {:?}\nturn_at_max_speed = {:?}\n",
+        urdf_path.display().to_string(),
+        scene.encoders.counts_per_rev,
+        scene.encoders.sign[0],
+        scene.encoders.sign[1],
+        scene.analog_port.reference_volts,
+        scene.analog_port.swing_volts,
+        scene.analog_port.fault_volts,
+        pm.deadband,
+        pm.shaping_exponent,
+        pm.max_forward,
+        pm.max_reverse,
+        pm.max_turn,
+        pm.turn_at_max_speed,
+    );
+    let hardware: toml::Table = toml::from_str(&hardware).map_err(|e| err(format!("hardware: {e}")))?;
+    cfg.insert("hardware".into(), toml::Value::Table(hardware));
+    if let Some(toml::Value::Table(d)) = cfg.get_mut("daemon") {
+        if let Some(scene_key) = d.remove("scene") {
+            let mut sim = toml::Table::new();
+            sim.insert("scene".into(), scene_key);
+            let mut backend = toml::Table::new();
+            backend.insert("sim".into(), toml::Value::Table(sim));
+            cfg.insert("backend".into(), toml::Value::Table(backend));
+        }
+    }
+    let config_toml = toml::to_string(&cfg).map_err(|e| err(format!("recorded configuration: {e}")))?;
+    Ok(RunInfo { config_toml, urdf, urdf_path: urdf_path.display().to_string(), ..info.clone() })
+}
