@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Search the platform velocity PI's gains (Eq. 8) on the simulated chair, to answer the
+"""Search the platform velocity PI's gains (Eq. (8)) on the simulated chair, to answer the
 question the paper's gain schedule raises: do the best gains differ between the slow and the
 fast end of the operating range, and does a schedule beat the best fixed gains on Fig. 5's
 sinusoids?

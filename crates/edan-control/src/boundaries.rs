@@ -1,4 +1,4 @@
-//! The whole-body virtual boundaries of paper Eq. (21)-(23): dead-zone functions of the
+//! The whole-body virtual boundaries of paper Eq. (21), Eq. (22), Eq. (23): dead-zone functions of the
 //! end-effector position in the arm base frame W, and the platform force/torque they
 //! produce through the stiffness `K_WB`. Parameters may change while running (the shared
 //! control scheme sets them per task state).

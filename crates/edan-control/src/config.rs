@@ -24,9 +24,9 @@ pub struct ControlConfig {
     pub velocity: VelocityControlConfig,
     /// Admittance, Eq. (9).
     pub admittance: AdmittanceConfig,
-    /// Whole-body boundaries, Eq. (21)-(23).
+    /// Whole-body boundaries, Eq. (21), Eq. (22), Eq. (23).
     pub boundaries: BoundaryConfig,
-    /// Cartesian impedance and elbow task, Eq. (18)-(20).
+    /// Cartesian impedance and elbow task, Eq. (18), Eq. (19), Eq. (20).
     pub impedance: ImpedanceConfig,
     /// Manual modes.
     pub manual: ManualConfig,

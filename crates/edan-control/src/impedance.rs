@@ -1,4 +1,4 @@
-//! The arm's whole-body control law, paper Eq. (18)-(20):
+//! The arm's whole-body control law, paper Eq. (18), Eq. (19), Eq. (20):
 //! `τ_m = τ_imp + τ_null + g_m` with the Cartesian impedance
 //! `τ_imp = −J_mᵀ (K x̃ + D ẋ)` at the end-effector (position error, and the orientation error
 //! as the rotation vector of `R R_dᵀ` on SO(3)), damping designed from the stiffness and the

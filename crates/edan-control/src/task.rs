@@ -118,7 +118,7 @@ pub enum CommandMap {
 pub enum PlatformSpec {
     /// Stands still.
     Stop,
-    /// Both degrees of freedom from the whole-body controller (Eq. 23 through Eq. 9).
+    /// Both degrees of freedom from the whole-body controller (Eq. (23) through Eq. (9)).
     Free,
     /// Forward and backward from the whole-body controller; the heading from an absolute
     /// orientation controller keeping the chair normal to the door on its passing line.

@@ -75,7 +75,7 @@ impl VelocityController {
         self.integral = [0.0; 2];
     }
 
-    /// One update: `u = η_d − K_p(η) η̃ − K_I(η) ∫η̃ dt`, `η̃ = η − η_d` (Eq. 8). Non-finite
+    /// One update: `u = η_d − K_p(η) η̃ − K_I(η) ∫η̃ dt`, `η̃ = η − η_d` (Eq. (8)). Non-finite
     /// inputs give a zero command and leave the state unchanged.
     pub fn update(&mut self, eta_d: [f64; 2], eta: [f64; 2], dt: f64) -> [f64; 2] {
         if !(eta_d.iter().chain(eta.iter()).all(|x| x.is_finite()) && dt.is_finite() && dt > 0.0) {

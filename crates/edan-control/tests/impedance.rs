@@ -1,4 +1,4 @@
-//! The whole-body arm law of Eq. (18)-(20): the null-space torque produces no end-effector
+//! The whole-body arm law of Eq. (18), Eq. (19), Eq. (20): the null-space torque produces no end-effector
 //! acceleration, the impedance is passive, and on the simulated robot the arm holds a pose
 //! against gravity and a push with the stiffness it was given.
 

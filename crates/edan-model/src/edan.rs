@@ -14,11 +14,11 @@ pub const WHEEL_2: &str = "wheel_left_joint";
 pub const CASTER_3: (&str, &str) = ("caster_right_swivel_joint", "caster_right_wheel_joint");
 /// Left caster swivel `β4` and wheel `φ4`.
 pub const CASTER_4: (&str, &str) = ("caster_left_swivel_joint", "caster_left_wheel_joint");
-/// Palm/tool frame E (end-effector of Eqs. (5), (7), (19)).
+/// Palm/tool frame E (end-effector of Eq. (5), Eq. (7), Eq. (19)).
 pub const FRAME_EE: &str = "tcp";
 /// Elbow frame (Eq. (20)).
 pub const FRAME_ELBOW: &str = "elbow";
-/// Arm mount, the manipulator base frame W of Eqs. (21)-(24).
+/// Arm mount, the manipulator base frame W of Eq. (21), Eq. (22), Eq. (23), Eq. (24).
 pub const FRAME_ARM_BASE: &str = "arm_mount";
 /// Chair frame C.
 pub const FRAME_CHAIR: &str = "base_link";

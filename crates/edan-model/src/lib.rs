@@ -13,7 +13,7 @@
 //! paper Eq. (6) with its casters ([`platform`]), which is what odometry and the reduced
 //! coordinates need, and dynamically by loading the same URDF with a planar root
 //! ([`RootJoint::Planar`]), whose 17 coordinates are the paper's `y` of Eq. (3). The two meet
-//! in [`whole_body`], which builds `S` of Eq. (10) and the reduced dynamics of Eq. (11)-(17).
+//! in [`whole_body`], which builds `S` of Eq. (10) and the reduced dynamics of Eq. (11), Eq. (12), Eq. (13), Eq. (14), Eq. (15), Eq. (16), Eq. (17).
 
 #![warn(missing_docs)]
 

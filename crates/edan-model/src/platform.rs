@@ -1,4 +1,4 @@
-//! The mobile platform of type (2,0), paper Eq. (4) and (6), and wheel odometry.
+//! The mobile platform of type (2,0), paper Eq. (4) and Eq. (6), and wheel odometry.
 //!
 //! Frame C sits at the midpoint of the drive axle on the floor, x forward, y left, z up.
 //! The configuration is `q_b = (ξ, β, φ) = (x, y, θ, β3, β4, φ1, φ2, φ3, φ4)`:

@@ -1,5 +1,5 @@
-//! The whole body: end-effector twist of Eq. (5) and (7), and the reduced dynamics of
-//! Eq. (10)-(17) in the coordinates `(η, q̇_m)`.
+//! The whole body: end-effector twist of Eq. (5) and Eq. (7), and the reduced dynamics of
+//! Eq. (10), Eq. (11), Eq. (12), Eq. (13), Eq. (14), Eq. (15), Eq. (16), Eq. (17) in the coordinates `(η, q̇_m)`.
 //!
 //! Two models of the same URDF meet here. The arm model (fixed root at C, see
 //! [`crate::edan::arm_options`]) gives `J_m`; the platform enters through the adjoint of
@@ -16,9 +16,9 @@ use crate::spatial::skew;
 use nalgebra::{DMatrix, DVector, Matrix2, Matrix6, Matrix6xX, SMatrix, Vector2};
 use std::path::Path;
 
-/// Number of whole-body coordinates `y` (Eq. 3): 9 platform + 8 arm.
+/// Number of whole-body coordinates `y` (Eq. (3)): 9 platform + 8 arm.
 pub const NY: usize = 17;
-/// Number of reduced velocities `(η, q̇_m)` (Eq. 10).
+/// Number of reduced velocities `(η, q̇_m)` (Eq. (10)).
 pub const NR: usize = 10;
 
 /// 6×10 whole-body Jacobian: `ẋ = J_wb (η, q̇_m)`.
@@ -182,7 +182,7 @@ impl WholeBody {
         }
     }
 
-    /// The reduced dynamics of Eq. (11)-(14) at `y` (paper order) and `nu = (η, q̇_m)`:
+    /// The reduced dynamics of Eq. (11), Eq. (12), Eq. (13), Eq. (14) at `y` (paper order) and `nu = (η, q̇_m)`:
     /// `M̄ = SᵀMS`, `C̄ = Sᵀ(MṠ + CS)`, `ḡ = Sᵀg` into `wd.mbar`, `wd.cbar`, `wd.gbar`.
     /// Allocation-free.
     pub fn reduced_dynamics(&self, wd: &mut WholeBodyData, y: &[f64; NY], nu: &[f64; NR]) {
@@ -214,7 +214,7 @@ impl WholeBody {
         }
     }
 
-    /// The admittance-shaped form of Eq. (15)-(17): the platform rows of `M̄`, `C̄`, `ḡ`
+    /// The admittance-shaped form of Eq. (15), Eq. (16), Eq. (17): the platform rows of `M̄`, `C̄`, `ḡ`
     /// replaced by `[M_adm 0]`, `[D_adm 0]`, `0` (an ideal velocity controller, `η ≈ η_d`),
     /// the arm rows kept. Call after [`Self::reduced_dynamics`].
     pub fn admittance_shaped(&self, wd: &mut WholeBodyData, m_adm: &Matrix2<f64>, d_adm: &Matrix2<f64>) {

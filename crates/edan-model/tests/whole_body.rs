@@ -1,4 +1,4 @@
-//! Eq. (5), (7) and the reduced dynamics of Eq. (10)-(17), each against an independent path:
+//! Eq. (5), Eq. (7) and the reduced dynamics of Eq. (10), Eq. (11), Eq. (12), Eq. (13), Eq. (14), Eq. (15), Eq. (16), Eq. (17), each against an independent path:
 //! the 17-coordinate 3D tree, the arm-only model, finite differences and energy balance.
 
 mod common;
@@ -68,7 +68,7 @@ fn reduced_gravity_and_arm_blocks_match_the_arm_model() {
     for _ in 0..200 {
         let (y, nu) = random_state(&mut rng, &arm);
         wb.reduced_dynamics(&mut wd, &y, &nu);
-        // The floor is horizontal: gravity does no work on η (Eq. 17's zero block arises).
+        // The floor is horizontal: gravity does no work on η (Eq. (17)'s zero block arises).
         assert!(wd.gbar[0].abs() < 1e-9 && wd.gbar[1].abs() < 1e-9, "ḡ_η = {:?}", (wd.gbar[0], wd.gbar[1]));
         let g = gravity(&arm, &mut ad, &y[9..]).clone();
         assert!((wd.gbar.rows(2, 8) - &g).amax() < 1e-10, "ḡ_m ≠ g_m of the arm model");

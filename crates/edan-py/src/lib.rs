@@ -258,7 +258,7 @@ impl Model {
         Ok(d)
     }
 
-    /// Odometry (Eq. 6, exact arcs) from wheel angle sequences φ1 (right), φ2 (left) in rad
+    /// Odometry (Eq. (6), exact arcs) from wheel angle sequences φ1 (right), φ2 (left) in rad
     /// sampled every `dt` s: the pose (x, y, θ) at every sample, shape (N, 3).
     fn odometry<'py>(
         &self,

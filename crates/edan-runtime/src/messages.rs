@@ -17,9 +17,9 @@ pub enum Mode {
     /// 3D input drives the chair (forward, turn).
     ManualBase = 2,
     /// Whole-body control: the 3D input moves the hand in the floor frame; past the
-    /// boundaries of Eq. (21)-(22) the chair follows (Eq. 23).
+    /// boundaries of Eq. (21), Eq. (22) the chair follows (Eq. (23)).
     WholeBody = 3,
-    /// Following: a push on the hand moves the chair (Eq. 24).
+    /// Following: a push on the hand moves the chair (Eq. (24)).
     Following = 4,
     /// A shared-control task runs (`edan task <name>`; entered only through a task start).
     Task = 5,
@@ -189,7 +189,7 @@ pub struct RobotState {
     pub tau_cmd: [f64; 8],
     /// Momentum-observer estimate of external joint torques, N·m.
     pub tau_ext: [f64; 8],
-    /// Spring elongations h1, h2 of Eq. (21), (22), m.
+    /// Spring elongations h1, h2 of Eq. (21), Eq. (22), m.
     pub h: [f64; 2],
     /// Distance between the hand and the user, m.
     pub user_distance: f64,

@@ -1,5 +1,5 @@
 //! Stage 4, the arm: the whole-body impedance torque τ_m = τ_imp + τ_null + g_m of
-//! Eq. (18)-(20) toward the stage-3 target, and the momentum observer on it.
+//! Eq. (18), Eq. (19), Eq. (20) toward the stage-3 target, and the momentum observer on it.
 
 use super::{Controller, Estimate};
 use edan_hw::{ARM_DOF, SensorFrame};
@@ -19,7 +19,7 @@ impl Controller {
         let (q, dq) = (&s.arm.q, &s.arm.dq);
         let mut tau = [0.0; ARM_DOF];
         if est.arm_ok {
-            self.impedance.update(&self.model, q, dq, &self.target); // Eq. (18)-(20)
+            self.impedance.update(&self.model, q, dq, &self.target); // Eq. (18), Eq. (19), Eq. (20)
             tau.copy_from_slice(self.impedance.out.tau.as_slice());
         }
         // Momentum observer (for following mode and telemetry) on the commanded torques.

@@ -10,8 +10,8 @@
 //! 2. [`events`]: head switch, the tick's events, the user's input → [`UserCommand`];
 //! 3. [`targets`]: the mode's end-effector target (and a task's platform command and
 //!    boundaries) → [`TargetOutput`];
-//! 4. [`arm`]: the whole-body impedance torque, Eq. (18)-(20), and the momentum observer;
-//! 5. [`platform`]: the platform reference through the admittance, Eq. (9), (23), (24) →
+//! 4. [`arm`]: the whole-body impedance torque, Eq. (18), Eq. (19), Eq. (20), and the momentum observer;
+//! 5. [`platform`]: the platform reference through the admittance, Eq. (9), Eq. (23), Eq. (24) →
 //!    [`PlatformReference`];
 //! 6. [`actuation`]: the safety filter, the supervisor, the velocity PI of Eq. (8) through
 //!    the chair's inverted input map to volts, torque saturation → the [`CommandFrame`];
@@ -81,7 +81,7 @@ pub struct Controller {
     data: Data,
     ee: FrameIndex,
     elbow: FrameIndex,
-    /// The arm mount W in C (the boundaries of Eq. (21)-(23) are in W).
+    /// The arm mount W in C (the boundaries of Eq. (21), Eq. (22), Eq. (23) are in W).
     x_mount_in_chair: Se3,
     /// The seated user's reference point in C (the safety filter's distance barrier).
     p_user_in_chair: Vector3<f64>,

@@ -15,7 +15,7 @@ pub struct PlatformReference {
     pub eta_ref: [f64; 2],
     /// The platform wrench τ_b (N, N·m) the admittance took, zero where none.
     pub tau_b: [f64; 2],
-    /// The boundary functions h1, h2 of Eq. (21), (22) at the hand.
+    /// The boundary functions h1, h2 of Eq. (21), Eq. (22) at the hand.
     pub h: [f64; 2],
 }
 
@@ -33,7 +33,7 @@ impl Controller {
         let dt = self.hw.dt;
         let p_w = self.x_mount_in_chair.inverse().act_point(&est.x_ee.trans);
         let bounds = task::boundaries_with(&self.cfg.boundaries, targets.boundaries);
-        let h = [h1(&bounds, p_w.x, p_w.y), h2(&bounds, p_w.y)]; // Eq. (21), (22)
+        let h = [h1(&bounds, p_w.x, p_w.y), h2(&bounds, p_w.y)]; // Eq. (21), Eq. (22)
         let mut tau_b = [0.0; 2];
         let eta_ref = match self.mode {
             Mode::Hold => [0.0; 2],
