@@ -66,7 +66,8 @@ fn scene_path(cfg: &EdanConfig, scene: Option<PathBuf>) -> Result<PathBuf> {
 
 /// The scene, checked against the daemon's period; its text for the recording.
 fn load_scene(cfg: &EdanConfig, path: &std::path::Path) -> Result<(Scene, String)> {
-    let text = std::fs::read_to_string(path).map_err(|e| anyhow!("backend.sim.scene: {}: {e}", path.display()))?;
+    let text =
+        std::fs::read_to_string(path).map_err(|e| anyhow!("{}: backend.sim.scene (or --scene): {}: {e}", cfg.name(), path.display()))?;
     let scene = Scene::load(path).map_err(|e| anyhow!("{e}"))?;
     if (scene.sim.dt * 1e9).round() as u64 != cfg.daemon.period_ns {
         return Err(anyhow!("{}: sim.dt = {} s differs from daemon.period_ns = {} ns", path.display(), scene.sim.dt, cfg.daemon.period_ns));
@@ -127,8 +128,8 @@ pub fn daemon(
     };
     let exit = match backend {
         Backend::Loopback => {
-            let (urdf, urdf_path) = cfg.read_urdf().map_err(|e| anyhow!("{e}"))?;
-            let ctl = Controller::from_config(&cfg, &urdf, &urdf_path.display().to_string()).map_err(|e| anyhow!("{e}"))?;
+            let (urdf, _) = cfg.read_urdf().map_err(|e| anyhow!("{e}"))?;
+            let ctl = Controller::from_config(&cfg, &urdf, &cfg.urdf_name()).map_err(|e| anyhow!("{e}"))?;
             // The arm stands still in the packaged scenes' forward pose.
             let q0 = [0.0, 0.0, -0.2, 0.0, 1.9, 0.0, 0.8, 0.0];
             let be = LoopbackBackend::new(HardwareInfo::from_config(&cfg), ctl.platform_params(), q0);

@@ -286,7 +286,8 @@ impl EdanConfig {
         self.dir.join(&self.hardware.urdf)
     }
 
-    /// The URDF's text (`hardware.urdf`); the error names the key and the file.
+    /// The URDF's text (`hardware.urdf`) and its path; the error names the key and the file.
+    /// (Errors of the URDF itself name it as [`Self::urdf_name`] does.)
     pub fn read_urdf(&self) -> Result<(String, PathBuf), ConfigError> {
         let path = self.urdf_path();
         let text = std::fs::read_to_string(&path).map_err(|e| ConfigError::Invalid {
@@ -294,6 +295,11 @@ impl EdanConfig {
             what: format!("hardware.urdf = {:?}: {}: {e}", self.hardware.urdf, path.display()),
         })?;
         Ok((text, path))
+    }
+
+    /// How the URDF is named in errors: its path and the key it came from.
+    pub fn urdf_name(&self) -> String {
+        format!("{} (hardware.urdf of {})", self.urdf_path().display(), self.name())
     }
 
     /// The file's name for messages (its path, or "configuration" for text).

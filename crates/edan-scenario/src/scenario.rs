@@ -313,8 +313,8 @@ impl LoadedScenario {
     /// The controller of this scenario's configuration, on the configuration's URDF
     /// (`hardware.urdf`; the scene's robot is the simulator's own).
     pub fn controller(&self) -> Result<Controller> {
-        let (urdf, path) = self.config.read_urdf()?;
-        Ok(Controller::from_config(&self.config, &urdf, &path.display().to_string())?)
+        let (urdf, _) = self.config.read_urdf()?;
+        Ok(Controller::from_config(&self.config, &urdf, &self.config.urdf_name())?)
     }
 
     /// What a recording of this scenario says about itself, with `seed` and the backend.

@@ -33,6 +33,14 @@ pub enum SimError {
         /// What was expected.
         expected: String,
     },
+    /// The scene's robot (`robot.urdf`, or the packaged URDF) cannot be read or loaded.
+    #[error("the scene's robot (robot.urdf) {path}: {what}")]
+    Urdf {
+        /// The URDF file.
+        path: String,
+        /// What failed.
+        what: String,
+    },
     /// The robot description is unusable for simulation.
     #[error("robot description: {0}")]
     Model(#[from] edan_model::ModelError),

@@ -84,9 +84,10 @@ impl SimWorld {
     pub fn new(scene: Scene) -> Result<SimWorld> {
         let urdf_path = scene.urdf_path();
         let p = urdf_path.display().to_string();
-        let text = std::fs::read_to_string(&urdf_path).map_err(|source| SimError::Io { path: p.clone(), source })?;
-        let model = Model::from_urdf_str(&text)?;
-        let urdf = urdf_rs::read_from_string(&text).map_err(|e| SimError::Parse { path: p.clone(), what: e.to_string() })?;
+        let urdf_err = |what: String| SimError::Urdf { path: p.clone(), what };
+        let text = std::fs::read_to_string(&urdf_path).map_err(|e| urdf_err(e.to_string()))?;
+        let model = Model::from_urdf_str(&text).map_err(|e| urdf_err(e.to_string()))?;
+        let urdf = urdf_rs::read_from_string(&text).map_err(|e| urdf_err(e.to_string()))?;
         let id = |n: &str| model.joint_id(n).map_err(SimError::from);
         let map = JointMap {
             arm: {

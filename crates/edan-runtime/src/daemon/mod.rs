@@ -149,7 +149,7 @@ pub fn run<B: Backend>(
 ) -> Result<DaemonExit> {
     let cfg = &opts.config;
     let (urdf, urdf_path) = cfg.read_urdf()?;
-    let ctl = Controller::from_config(cfg, &urdf, &urdf_path.display().to_string())?;
+    let ctl = Controller::from_config(cfg, &urdf, &cfg.urdf_name())?;
     let camera = backend.camera();
     let publish_frames = !backend.publishes_frames();
     let mut svc = Services::open(cfg, publish_frames, camera.is_some() && publish_frames)?;
