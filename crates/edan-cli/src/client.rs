@@ -221,8 +221,14 @@ pub fn status_text(s: &RobotState, l: &LoopStats) -> String {
         s.ee_pose[0], s.ee_pose[1], s.ee_pose[2], s.ee_target[0], s.ee_target[1], s.ee_target[2], s.user_distance
     );
     o += &format!("platform wrench τ_b: [{:+.1} N, {:+.1} N·m]  h1 {:.3} m  h2 {:.3} m\n", s.tau_b[0], s.tau_b[1], s.h[0], s.h[1]);
-    o += &format!(
-        "loop: {} ticks, last {:.1} µs, max {:.1} µs, deadline misses {}, record drops {}, refused {}  [{}{}{}]\n",
+    o += &format!("loop: {}\n", loop_text(l));
+    o
+}
+
+/// The loop statistics in one line (`edan status` and its live view).
+pub fn loop_text(l: &LoopStats) -> String {
+    format!(
+        "{} ticks, last {:.1} µs, max {:.1} µs, deadline misses {}, record drops {}, refused {}  [{}{}{}]",
         l.ticks,
         l.last_ns as f64 * 1e-3,
         l.max_ns as f64 * 1e-3,
@@ -232,8 +238,7 @@ pub fn status_text(s: &RobotState, l: &LoopStats) -> String {
         if l.realtime == 1 { "wall clock" } else { "lockstep" },
         if l.fifo == 1 { ", SCHED_FIFO" } else { "" },
         if l.locked == 1 { ", mlocked" } else { "" }
-    );
-    o
+    )
 }
 
 pub fn status(ns: &str, as_json: bool, watch: bool) -> Result<ExitCode> {

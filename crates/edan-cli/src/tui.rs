@@ -115,21 +115,7 @@ fn draw_state(out: &mut impl Write, row0: u16, s: &RobotState, l: &LoopStats, ns
     let ext: Vec<String> = s.tau_ext.iter().map(|t| format!("{t:+6.1}")).collect();
     put(out, format!("τ_ext  {} N·m", ext.join(" ")), None)?;
     put(out, String::new(), None)?;
-    put(
-        out,
-        format!(
-            "loop   {} ticks · last {:.1} µs · max {:.1} µs · deadline misses {} · record drops {} · {}{}{}",
-            l.ticks,
-            l.last_ns as f64 * 1e-3,
-            l.max_ns as f64 * 1e-3,
-            l.deadline_misses,
-            l.record_drops,
-            if l.realtime == 1 { "wall clock" } else { "lockstep" },
-            if l.fifo == 1 { ", SCHED_FIFO" } else { "" },
-            if l.locked == 1 { ", mlocked" } else { "" }
-        ),
-        None,
-    )?;
+    put(out, format!("loop   {}", client::loop_text(l)), None)?;
     Ok(r)
 }
 

@@ -95,6 +95,12 @@ impl Perception {
         }
     }
 
+    /// The scheduling policy (`libc::SCHED_*`) the worker thread runs under, once it has
+    /// started; None inline or before it starts.
+    pub fn worker_policy(&self) -> Option<i32> {
+        self.worker.as_ref().map(|w| w.policy.load(std::sync::atomic::Ordering::SeqCst)).filter(|p| *p >= 0)
+    }
+
     /// The detection waiting for the next tick, taken out.
     pub fn take(&mut self) -> Option<DoorDetection> {
         self.next.take()
@@ -110,6 +116,8 @@ pub fn normal_scheduling() -> bool {
 }
 
 struct Worker {
+    /// The scheduling policy the worker thread runs under, once it has started (-1 before).
+    policy: std::sync::Arc<std::sync::atomic::AtomicI32>,
     free: Receiver<Box<DepthImage>>,
     work: SyncSender<Box<DepthImage>>,
     results: Receiver<Result<DoorDetection, PerceptionError>>,
@@ -123,10 +131,14 @@ impl Worker {
         for _ in 0..2 {
             let _ = free_tx.send(DepthImage::boxed());
         }
+        let policy = std::sync::Arc::new(std::sync::atomic::AtomicI32::new(-1));
+        let seen = policy.clone();
         std::thread::Builder::new()
             .name("edan-perception".into())
             .spawn(move || {
                 normal_scheduling();
+                // SAFETY: a query of the calling thread's policy.
+                seen.store(unsafe { libc::sched_getscheduler(0) }, std::sync::atomic::Ordering::SeqCst);
                 for img in work_rx {
                     let r = detect_in(&img, &cfg);
                     if res_tx.send(r).is_err() || free_tx.send(img).is_err() {
@@ -135,7 +147,7 @@ impl Worker {
                 }
             })
             .ok();
-        Worker { free, work, results }
+        Worker { policy, free, work, results }
     }
 
     /// Copy `img` to the worker; false when no buffer is free (then nothing is sent).
@@ -157,5 +169,32 @@ impl Worker {
 
     fn poll(&self) -> Option<Result<DoorDetection, PerceptionError>> {
         self.results.try_recv().ok()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_worker_runs_with_normal_scheduling_whatever_its_parent_has() {
+        // A control thread that took SCHED_FIFO (where permitted) starts the worker.
+        let (fifo, policy) = std::thread::spawn(|| {
+            let param = libc::sched_param { sched_priority: 10 };
+            // SAFETY: a plain syscall on this thread.
+            let fifo = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } == 0;
+            let p = Perception::threaded(PerceptionConfig::default());
+            let t0 = std::time::Instant::now();
+            while p.worker_policy().is_none() && t0.elapsed() < std::time::Duration::from_secs(5) {
+                std::thread::sleep(std::time::Duration::from_millis(1));
+            }
+            (fifo, p.worker_policy())
+        })
+        .join()
+        .unwrap();
+        if !fifo {
+            println!("SCHED_FIFO not permitted here: the worker's policy is checked under a normal parent");
+        }
+        assert_eq!(policy, Some(libc::SCHED_OTHER), "the perception thread runs with normal scheduling");
     }
 }
