@@ -1,4 +1,4 @@
-//! One tick in the fixed order of DESIGN.md — read, estimate and control (the controller),
+//! One tick in its fixed order — read, estimate and control (the controller),
 //! write, record, advance — shared by the scenario runner and the daemon in both clocks,
 //! so they all run exactly the same code, on any [`Backend`].
 

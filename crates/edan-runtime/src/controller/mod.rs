@@ -3,7 +3,7 @@
 //! struct: no I/O, no clock (time is the tick), no allocation after construction, so the
 //! daemon, the scenario runner and replay all run the same code.
 //!
-//! [`Controller::tick`] calls its stages in the fixed order of DESIGN.md, one file each,
+//! [`Controller::tick`] calls its stages in a fixed order (ARCHITECTURE.md, edan-runtime), one file each,
 //! every stage's inputs and outputs a named struct:
 //!
 //! 1. [`estimate`]: encoders → odometry (Eq. (6)) and η; the arm's kinematics → [`Estimate`];
