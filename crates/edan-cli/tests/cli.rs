@@ -13,6 +13,17 @@ fn asset(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets").join(rel)
 }
 
+/// The wall-clock tests run one at a time: their daemons run at SCHED_FIFO, and the one
+/// waiting for a door renders depth images on its control thread (milliseconds each), so
+/// two of them together can exhaust a core's real-time budget (sched_rt_runtime_us: 95 %)
+/// and the kernel stalls every real-time thread on it for the rest of the period — the
+/// misses would be the test harness's, not the daemon's.
+static WALL_CLOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn wall_clock_alone() -> std::sync::MutexGuard<'static, ()> {
+    WALL_CLOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn tmp(name: &str) -> PathBuf {
     std::env::temp_dir().join(format!("edan-cli-{}-{name}", std::process::id()))
 }
@@ -336,6 +347,7 @@ fn sigterm_stops_the_daemon_safely_and_finishes_the_recording() {
 
 #[test]
 fn wall_clock_mode_counts_deadlines_and_replays_like_lockstep() {
+    let _alone = wall_clock_alone();
     let rec = tmp("rt.mcap");
     let mut d = Daemon::start("rt", &["--realtime", "--record", rec.to_str().unwrap()]);
     assert_eq!(d.cmd(&["mode", "manual-base"]).status.code(), Some(0));
@@ -507,6 +519,7 @@ fn demo_runs_the_door_task_and_writes_its_recording() {
 
 #[test]
 fn on_the_wall_clock_the_door_is_detected_beside_the_loop_and_replays() {
+    let _alone = wall_clock_alone();
     let rec = tmp("rtdoor.mcap");
     let mut d = Daemon::start_in("scenes/door.toml", "rtdoor", &["--realtime", "--record", rec.to_str().unwrap()]);
     let state = d.start_door_task_and_wait_for_detection();
@@ -651,6 +664,7 @@ fn the_simulator_process_watchdog_holds_the_robot_safe_when_the_daemon_dies() {
 
 #[test]
 fn injected_slow_ticks_are_counted_and_sustained_overruns_latch_the_safe_state() {
+    let _alone = wall_clock_alone();
     // Wall clock; the simulated driver stalls 2 ms per read for 5 ticks at 1 s (a short burst:
     // counted, no fault), then 3 ms per read for 300 ticks from 2.5 s (sustained: the daemon's
     // overrun limit of 50 consecutive misses latches the safe state).
