@@ -94,12 +94,17 @@ pub fn realtime_setup(priority: i32, lock: bool) -> (bool, bool, Vec<String>) {
     (fifo, locked, w)
 }
 
-/// Tick k's deadline: `start + k · period · scale` (wall clock: scale 1; lockstep paced at
-/// `pace` × real time: 1/pace; lockstep as fast as possible: no deadline).
+/// Tick k's deadline: `start + (k + skipped) · period · scale` (wall clock: scale 1;
+/// lockstep paced at `pace` × real time: 1/pace; lockstep as fast as possible: no
+/// deadline). A stall longer than a period (the process not scheduled, a slow first step)
+/// drops the periods it missed: the schedule goes on from now, so one stall is one late
+/// tick, not a backlog of ticks run back to back, each of them late. A tick whose own work
+/// exceeds the period is still late every time (what the overrun limit is for).
 pub struct Pacer {
     start: u64,
     period_ns: u64,
     scale: Option<f64>,
+    skipped: u64,
 }
 
 impl Pacer {
@@ -112,16 +117,53 @@ impl Pacer {
         } else {
             None
         };
-        Pacer { start: now_ns(), period_ns, scale }
+        Pacer { start: now_ns(), period_ns, scale, skipped: 0 }
+    }
+
+    /// Tick `k`'s deadline on the monotonic clock, ns (None when unpaced).
+    pub fn deadline(&self, k: u64) -> Option<u64> {
+        let scale = self.scale?;
+        Some(self.start + ((k + self.skipped) as f64 * self.period_ns as f64 * scale) as u64)
     }
 
     /// Sleep until tick `k`'s deadline; the wake-up lateness, ns (None when unpaced).
-    pub fn wait(&self, k: u64) -> Option<u64> {
-        let scale = self.scale?;
-        let deadline = self.start + (k as f64 * self.period_ns as f64 * scale) as u64;
+    pub fn wait(&mut self, k: u64) -> Option<u64> {
+        let period = (self.period_ns as f64 * self.scale?) as u64;
+        let deadline = self.deadline(k)?;
         if now_ns() < deadline {
             sleep_until(deadline);
         }
-        Some(now_ns().saturating_sub(deadline))
+        let late = now_ns().saturating_sub(deadline);
+        if period > 0 && late > period {
+            self.skipped += late / period;
+        }
+        Some(late)
+    }
+
+    /// Periods dropped after stalls so far.
+    pub fn skipped(&self) -> u64 {
+        self.skipped
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_stall_drops_the_missed_periods_instead_of_running_them_late() {
+        let mut p = Pacer::new(1_000_000, true, 1.0);
+        assert!(p.wait(0).unwrap() < 1_000_000);
+        std::thread::sleep(std::time::Duration::from_millis(20)); // a 20 ms stall
+        let late = p.wait(1).unwrap();
+        assert!(late >= 18_000_000, "the tick after the stall is late: {late} ns");
+        assert!(p.skipped() >= 18, "its missed periods are dropped: {}", p.skipped());
+        // The next tick is due about now again, not 20 periods in the past (5 ms of slack
+        // for a busy machine; without the drop it would be 18 ms in the past).
+        let after = now_ns();
+        let next = p.deadline(2).unwrap();
+        assert!(next + 5_000_000 > after, "back on schedule: the next deadline is {} ms in the past", (after - next) as f64 * 1e-6);
+        // Unpaced: no deadline at all.
+        assert_eq!(Pacer::new(1_000_000, false, 0.0).wait(5), None);
     }
 }

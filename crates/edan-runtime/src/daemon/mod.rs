@@ -198,7 +198,7 @@ pub fn run<B: Backend>(
     let mut depth_images = 0u64;
     let mut work_hist = Histogram::default();
     let mut wake_hist = Histogram::default();
-    let pacer = Pacer::new(period, opts.realtime, opts.pace);
+    let mut pacer = Pacer::new(period, opts.realtime, opts.pace);
     let mut k: u64 = 0;
     loop {
         if stop.load(Ordering::Relaxed) {
