@@ -2,11 +2,11 @@
 //! (edan-runtime) knows no backend; this is where one is chosen and built.
 
 use anyhow::{Result, anyhow};
+use edan_runtime::Controller;
 use edan_runtime::config::{EdanConfig, default_config_path, valid_namespace};
 use edan_runtime::daemon::{self, DaemonExit, DaemonOptions};
 use edan_runtime::loopback::LoopbackBackend;
 use edan_runtime::record::RunInfo;
-use edan_runtime::{Controller, HardwareInfo};
 use edan_scenario::sim_backend::SimBackend;
 use edan_scenario::sim_process::SimProcessBackend;
 use edan_scenario::world_view::SceneView;
@@ -130,9 +130,7 @@ pub fn daemon(
         Backend::Loopback => {
             let (urdf, _) = cfg.read_urdf().map_err(|e| anyhow!("{e}"))?;
             let ctl = Controller::from_config(&cfg, &urdf, &cfg.urdf_name()).map_err(|e| anyhow!("{e}"))?;
-            // The arm stands still in the packaged scenes' forward pose.
-            let q0 = [0.0, 0.0, -0.2, 0.0, 1.9, 0.0, 0.8, 0.0];
-            let be = LoopbackBackend::new(HardwareInfo::from_config(&cfg), ctl.platform_params(), q0);
+            let be = LoopbackBackend::from_config(&cfg, ctl.platform_params()).map_err(|e| anyhow!("{e}"))?;
             daemon::run(opts, be, None, None, &STOP)
         }
         Backend::Sim | Backend::SimProcess => {

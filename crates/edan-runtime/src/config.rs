@@ -72,8 +72,8 @@ pub struct EdanConfig {
     pub hardware: HardwareConfig,
     /// Control laws.
     pub control: ControlConfig,
-    /// Settings of the backends, one table each (`[backend.sim]`), read by whoever builds
-    /// that backend; the runtime does not look inside.
+    /// Settings of the backends, one table each (`[backend.sim]`, `[backend.loopback]`),
+    /// read by whoever builds that backend (the runtime only for its own loopback backend).
     #[serde(default)]
     pub backend: toml::Table,
     /// Directory of the file (for relative paths).

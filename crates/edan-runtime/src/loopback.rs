@@ -43,6 +43,30 @@ impl LoopbackBackend {
         }
     }
 
+    /// The loopback robot of a configuration: its hardware, the platform of its URDF
+    /// (`params`), the arm standing at `[backend.loopback] arm_q` (rad, A0..A7); the error
+    /// names the key.
+    pub fn from_config(
+        cfg: &crate::EdanConfig,
+        params: PlatformParams,
+    ) -> std::result::Result<LoopbackBackend, crate::config::ConfigError> {
+        let bad = |what: String| crate::config::ConfigError::Invalid { path: cfg.name(), what };
+        let q = cfg
+            .backend_table("loopback")
+            .and_then(|t| t.get("arm_q"))
+            .ok_or_else(|| bad("no backend.loopback.arm_q (the pose the loopback arm stands in)".into()))?;
+        let q: Vec<f64> = q
+            .as_array()
+            .map(|a| a.iter().filter_map(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64))).collect())
+            .unwrap_or_default();
+        if q.len() != ARM_DOF || q.iter().any(|x| !x.is_finite()) {
+            return Err(bad(format!("backend.loopback.arm_q: expected {ARM_DOF} finite joint angles in rad")));
+        }
+        let mut arm_q = [0.0; ARM_DOF];
+        arm_q.copy_from_slice(&q);
+        Ok(LoopbackBackend::new(HardwareInfo::from_config(cfg), params, arm_q))
+    }
+
     /// The chair's velocity now (forward m/s, yaw rad/s): what the last command asked for.
     pub fn eta(&self) -> [f64; 2] {
         let e = self.params.eta_from_wheel_rates(self.wheel_rates[0], self.wheel_rates[1]);

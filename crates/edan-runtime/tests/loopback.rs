@@ -19,8 +19,7 @@ fn the_daemon_runs_on_the_loopback_backend_and_its_recording_replays() {
     cfg.daemon.namespace = ns.clone();
     let (urdf, path) = cfg.read_urdf().unwrap();
     let params = Controller::from_config(&cfg, &urdf, &path.display().to_string()).unwrap().platform_params();
-    let q0 = [0.0, 0.0, -0.2, 0.0, 1.9, 0.0, 0.8, 0.0];
-    let be = LoopbackBackend::new(HardwareInfo::from_config(&cfg), params, q0);
+    let be = LoopbackBackend::from_config(&cfg, params).unwrap();
     let rec = std::env::temp_dir().join(format!("edan_loopback_{}.mcap", std::process::id()));
     let opts = DaemonOptions {
         config: cfg,
