@@ -154,6 +154,9 @@ def compare(urdf, whole_body, n, seed, frames):
         check("g", np.asarray(r["g"])[perm], g)
         check("g(compute_all_terms)", np.asarray(r["all_g"])[perm], g)
         check("rnea", np.asarray(r["rnea"])[perm], pin.rnea(pm, pd, q, v, a))
+        # Forward dynamics (our CRBA + Cholesky) against Pinocchio's articulated-body algorithm,
+        # under the sample's `a` taken as joint torques.
+        check("forward dynamics (aba)", np.asarray(r["fd"])[perm], pin.aba(pm, pd, q, v, a))
         nle = pin.nonLinearEffects(pm, pd, q, v)
         check("nle", np.asarray(r["nle"])[perm], nle)
         check("nle(compute_all_terms)", np.asarray(r["all_nle"])[perm], nle)

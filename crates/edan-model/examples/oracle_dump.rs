@@ -3,7 +3,7 @@
 //!
 //! Input: `{"urdf": path, "model": "arm"|"whole_body", "frames": [names], "samples": [{"q":[..],"v":[..],"a":[..]}]}`.
 //! Output: one object per sample with placements, Jacobians (three reference frames), their
-//! time variation, M, C, C·v, g, RNEA and nle.
+//! time variation, M, C, C·v, g, RNEA, nle and forward dynamics (`fd`, the sample's `a` as torques).
 
 use edan_model::*;
 use nalgebra::Matrix6xX;
@@ -74,6 +74,8 @@ fn main() -> Result<()> {
         o.insert("g".into(), vecj(gravity(&model, &mut data, &q)));
         o.insert("rnea".into(), vecj(rnea(&model, &mut data, &q, &v, &a)));
         o.insert("nle".into(), vecj(nonlinear_effects(&model, &mut data, &q, &v)));
+        // Forward dynamics under the sample's `a` taken as joint torques.
+        o.insert("fd".into(), vecj(forward_dynamics(&model, &mut data, &q, &v, &a)?));
         compute_all_terms(&model, &mut data, &q, &v);
         o.insert("all_M".into(), mat(&data.m));
         o.insert("all_C".into(), mat(&data.c));

@@ -42,6 +42,13 @@ pub struct Data {
     pub tau: DVector<f64>,
     /// Nonlinear effects `C(q, v)·v + g(q)`, from [`crate::nonlinear_effects`].
     pub nle: DVector<f64>,
+    /// Lower Cholesky factor of `M + diag(extra)` from [`crate::factorize_mass`] (the strict
+    /// upper triangle is scratch).
+    pub mfac: DMatrix<f64>,
+    /// Whether `mfac` holds a valid factor.
+    pub mfac_ok: bool,
+    /// Joint accelerations from [`crate::forward_dynamics`].
+    pub ddq: DVector<f64>,
     /// Frame Jacobian output buffer of [`crate::compute_frame_jacobian`] users.
     pub j: Matrix6xX<f64>,
 }
@@ -68,6 +75,9 @@ impl Data {
             g: DVector::zeros(nv),
             tau: DVector::zeros(nv),
             nle: DVector::zeros(nv),
+            mfac: DMatrix::zeros(nv, nv),
+            mfac_ok: false,
+            ddq: DVector::zeros(nv),
             j: Matrix6xX::zeros(nv),
         }
     }

@@ -56,6 +56,9 @@ pub enum ModelError {
         /// Size given.
         got: usize,
     },
+    /// A matrix that must be positive definite is not (a degenerate inertia).
+    #[error("{0}")]
+    Singular(&'static str),
     /// A parameter out of its valid range.
     #[error("invalid parameter {name}: {what}")]
     Parameter {
