@@ -42,9 +42,12 @@ pub struct Data {
     pub tau: DVector<f64>,
     /// Nonlinear effects `C(q, v)·v + g(q)`, from [`crate::nonlinear_effects`].
     pub nle: DVector<f64>,
-    /// Lower Cholesky factor of `M + diag(extra)` from [`crate::factorize_mass`] (the strict
-    /// upper triangle is scratch).
+    /// The sparse factor `L` (`LᵀL = M + diag(extra)`) from [`crate::factorize_mass`]
+    /// (entries outside the tree's pattern are scratch).
     pub mfac: DMatrix<f64>,
+    /// The DoF of each DoF's parent joint ([`crate::forward_dynamics::NO_DOF`] at the
+    /// universe): the tree's sparsity pattern for the factorization.
+    pub parent_dof: Vec<usize>,
     /// Whether `mfac` holds a valid factor.
     pub mfac_ok: bool,
     /// Joint accelerations from [`crate::forward_dynamics`].
@@ -77,6 +80,9 @@ impl Data {
             nle: DVector::zeros(nv),
             mfac: DMatrix::zeros(nv, nv),
             mfac_ok: false,
+            parent_dof: (1..nb)
+                .map(|i| if model.joints[i].parent == 0 { crate::forward_dynamics::NO_DOF } else { model.joints[i].parent - 1 })
+                .collect(),
             ddq: DVector::zeros(nv),
             j: Matrix6xX::zeros(nv),
         }

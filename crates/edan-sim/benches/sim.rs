@@ -15,19 +15,12 @@ fn scene(camera: bool) -> Scene {
 
 fn bench(c: &mut Criterion) {
     let q0 = [0.3, 0.4, -0.2, 0.9, 0.1, -0.7, 0.5, 0.2];
-    let mut arm = ArmBench::with_substeps(&q0, 1e-3, 1).unwrap();
+    let mut arm = ArmBench::new(&q0, 1e-3).unwrap();
     c.bench_function("arm_alone_step", |b| b.iter(|| arm.step(&[0.5; 8])));
-    let mut arm4 = ArmBench::with_substeps(&q0, 1e-3, 4).unwrap();
-    c.bench_function("arm_alone_step_4_substeps", |b| b.iter(|| arm4.step(&[0.5; 8])));
     // The door scene: chair driving slowly towards the door, arm braked, door latched.
     let mut w = SimWorld::new(scene(false)).unwrap();
     w.analog_volts = w.scene.analog_port.command_to_volts([0.3, 0.1]).0;
     c.bench_function("door_scene_step", |b| b.iter(|| w.step()));
-    let mut s4 = scene(false);
-    s4.sim.solver_iterations = 4;
-    let mut w4 = SimWorld::new(s4).unwrap();
-    w4.analog_volts = w4.scene.analog_port.command_to_volts([0.3, 0.1]).0;
-    c.bench_function("door_scene_step_4_substeps", |b| b.iter(|| w4.step()));
     let mut w = SimWorld::new(scene(true)).unwrap();
     w.step(); // the broad phase holds the colliders only after a first step (before it, every ray misses)
     let mut img = edan_hw::DepthImage::boxed();

@@ -114,7 +114,7 @@ impl SimRobot {
     fn brake(&mut self, on: bool) {
         self.braked = on;
         let arm = self.sim.map.arm;
-        self.sim.robot.set_brakes(&mut self.sim.world, &arm, on);
+        self.sim.robot.set_brakes(&arm, on);
         if on {
             self.arm_status |= arm_status::BRAKED;
         } else {

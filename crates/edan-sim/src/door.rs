@@ -3,7 +3,8 @@
 //! an optional closer. The door opens away from the side the handle is on (a push door).
 
 use crate::error::Result;
-use crate::robot::groups;
+use crate::contact::material;
+use crate::robot::{collider_tag, groups};
 use crate::scene::DoorConfig;
 use rapier3d_f64::prelude::*;
 
@@ -73,7 +74,11 @@ impl Door {
         );
         let world_groups = InteractionGroups::new(groups::WORLD, groups::ROBOT | groups::WHEELS, InteractionTestMode::And);
         world.colliders.insert_with_parent(
-            ColliderBuilder::cuboid(0.5 * d.width, 0.5 * d.thickness, 0.5 * d.height).density(0.0).collision_groups(world_groups).build(),
+            ColliderBuilder::cuboid(0.5 * d.width, 0.5 * d.thickness, 0.5 * d.height)
+                .density(0.0)
+                .collision_groups(world_groups)
+                .user_data(collider_tag(None, material::DOOR))
+                .build(),
             leaf,
             &mut world.bodies,
         );
@@ -110,7 +115,8 @@ impl Door {
             ColliderBuilder::cuboid(0.5 * d.handle_length, 0.012, 0.012)
                 .translation(Vector::new(-0.5 * d.handle_length, 0.0, 0.0))
                 .density(0.0)
-                .collision_groups(InteractionGroups::new(groups::WORLD, Group::NONE, InteractionTestMode::And))
+                .collision_groups(InteractionGroups::new(groups::WORLD, groups::ROBOT, InteractionTestMode::And))
+                .user_data(collider_tag(None, material::LEVER))
                 .build(),
             handle,
             &mut world.bodies,

@@ -10,6 +10,8 @@
 #![warn(missing_docs)]
 
 pub mod arm_bench;
+pub mod contact;
+pub mod dynamics;
 pub mod backend;
 pub mod camera;
 pub mod convert;

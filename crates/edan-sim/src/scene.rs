@@ -29,6 +29,12 @@ pub struct Scene {
     /// Wheel encoders.
     #[serde(default)]
     pub encoders: EncoderConfig,
+    /// Compliant contact between the robot and the world, per material.
+    #[serde(default)]
+    pub contact: ContactConfig,
+    /// The hand's hold on the lever.
+    #[serde(default)]
+    pub grasp: GraspConfig,
     /// Walls of the room.
     #[serde(default)]
     pub walls: Vec<WallConfig>,
@@ -40,6 +46,85 @@ pub struct Scene {
     /// Directory of the scene file (for relative paths); set by the loader.
     #[serde(skip)]
     pub dir: PathBuf,
+}
+
+/// A contact material: the lumped stiffness of its surface at a contact, its Hunt–Crossley
+/// dissipation and its friction coefficient.
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Material {
+    /// Contact stiffness, N/m.
+    pub stiffness: f64,
+    /// Hunt–Crossley dissipation `c`, s/m (restitution `e ≈ 1 − ⅔ c v` at impact speed `v`).
+    pub dissipation: f64,
+    /// Coulomb friction coefficient.
+    pub friction: f64,
+}
+
+const fn mat(stiffness: f64, dissipation: f64, friction: f64) -> Material {
+    Material { stiffness, dissipation, friction }
+}
+
+/// Robot–world contact materials (a pair's stiffness is the two in series).
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ContactConfig {
+    /// Walls and door frame (plaster on masonry: effectively rigid next to the robot's own
+    /// compliance).
+    pub wall: Material,
+    /// The door leaf (its edge and face, wood).
+    pub door: Material,
+    /// The door lever (metal).
+    pub lever: Material,
+    /// The chair's frame, seat and its padded bumpers.
+    pub chair: Material,
+    /// The arm's links (aluminium covers on the LWR's structure).
+    pub arm: Material,
+    /// The hand's silicone pads.
+    pub hand: Material,
+    /// The tyres (against walls and door; the floor is the tyre model's).
+    pub tyre: Material,
+    /// Slip speed of the regularized Coulomb friction, m/s (below it friction is viscous).
+    pub slip_velocity: f64,
+}
+
+impl Default for ContactConfig {
+    fn default() -> Self {
+        ContactConfig {
+            wall: mat(1e6, 0.3, 0.5),
+            door: mat(5e5, 0.4, 0.4),
+            lever: mat(1e6, 0.3, 0.3),
+            chair: mat(1e5, 1.0, 0.5),
+            arm: mat(2e5, 0.5, 0.3),
+            hand: mat(2e4, 1.0, 0.8),
+            tyre: mat(1e5, 0.8, 0.8),
+            slip_velocity: 0.05,
+        }
+    }
+}
+
+/// The hand closing on the lever: a compliant hold within a gripper's envelope.
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GraspConfig {
+    /// Largest distance from the tcp to the lever's centre line at which closing the hand
+    /// holds the lever, m (the fingers' capture range around a 24 mm lever).
+    pub position_tolerance: f64,
+    /// Largest angle between the hand's closing axis (its y axis) and the lever's axis that
+    /// still lets the fingers wrap it, degrees (beyond it they close on the lever's edge).
+    pub orientation_tolerance_deg: f64,
+    /// Stiffness of the hold (fingers, pads and the hand's wrist compliance), N/m.
+    pub stiffness: f64,
+    /// Damping of the hold, N·s/m.
+    pub damping: f64,
+    /// The force at which the lever slips out of the closed hand, N.
+    pub breakaway_force: f64,
+}
+
+impl Default for GraspConfig {
+    fn default() -> Self {
+        GraspConfig { position_tolerance: 0.015, orientation_tolerance_deg: 90.0, stiffness: 5000.0, damping: 30.0, breakaway_force: 250.0 }
+    }
 }
 
 /// Simulation settings.
@@ -350,6 +435,29 @@ impl Scene {
         if !(self.sim.dt.is_finite() && self.sim.dt > 0.0 && self.sim.dt <= 0.01) {
             return err("sim.dt", self.sim.dt, "a step in (0, 0.01] s");
         }
+        let c = &self.contact;
+        for (name, m) in [
+            ("wall", c.wall),
+            ("door", c.door),
+            ("lever", c.lever),
+            ("chair", c.chair),
+            ("arm", c.arm),
+            ("hand", c.hand),
+            ("tyre", c.tyre),
+        ] {
+            pos(&format!("contact.{name}.stiffness"), m.stiffness)?;
+            nonneg(&format!("contact.{name}.dissipation"), m.dissipation)?;
+            nonneg(&format!("contact.{name}.friction"), m.friction)?;
+        }
+        pos("contact.slip_velocity", c.slip_velocity)?;
+        let g = &self.grasp;
+        pos("grasp.position_tolerance", g.position_tolerance)?;
+        if !(g.orientation_tolerance_deg.is_finite() && g.orientation_tolerance_deg > 0.0 && g.orientation_tolerance_deg <= 90.0) {
+            return err("grasp.orientation_tolerance_deg", g.orientation_tolerance_deg, "an angle in (0, 90] degrees");
+        }
+        pos("grasp.stiffness", g.stiffness)?;
+        nonneg("grasp.damping", g.damping)?;
+        pos("grasp.breakaway_force", g.breakaway_force)?;
         if !(1..=64).contains(&self.sim.solver_iterations) {
             return err("sim.solver_iterations", self.sim.solver_iterations as f64, "an iteration count in 1..=64");
         }

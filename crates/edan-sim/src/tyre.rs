@@ -17,7 +17,6 @@
 
 use crate::world::JointMap;
 use edan_model::platform::PlatformParams;
-use rapier3d_f64::prelude::*;
 
 /// Tyre parameters.
 #[derive(Clone, Copy, Debug)]
@@ -95,18 +94,18 @@ impl Tyres {
 
     /// Compute and apply the tyre forces for this step.
     /// `motor_torque` are the drive torques applied this step (right, left), N·m.
-    pub fn apply(&mut self, world: &mut PhysicsWorld, robot: &crate::robot::RobotBodies, map: &JointMap, motor_torque: [f64; 2], dt: f64) {
-        let (xi, xid) = robot.root_state(world);
+    pub fn apply(&mut self, robot: &mut crate::robot::RobotBodies, map: &JointMap, motor_torque: [f64; 2], dt: f64) {
+        let (xi, xid) = robot.root_state();
         let (s, c) = xi[2].sin_cos();
         let vx = c * xid[0] + s * xid[1];
         let vy = -s * xid[0] + c * xid[1];
         let w = xid[2];
         // Weight and centre of mass of the whole robot, in the chair frame.
-        let (mut m, mut mc) = (0.0, Vector::ZERO);
-        for h in &robot.bodies {
-            let b = &world.bodies[*h];
-            m += b.mass();
-            mc += b.center_of_mass() * b.mass();
+        let (mut m, mut mc) = (0.0, nalgebra::Vector3::zeros());
+        for i in 1..robot.model.joints.len() {
+            let inertia = &robot.model.inertias[i];
+            m += inertia.mass;
+            mc += robot.body_pose(i).act_point(&inertia.com()) * inertia.mass;
         }
         let com = mc / m.max(1e-9);
         let dx = com.x - xi[0];
@@ -117,7 +116,7 @@ impl Tyres {
         let g = self.geom;
         let mu0 = self.p.mu;
         let mut st = TyreState { normal, ..Default::default() };
-        let world_dir = |bx: f64, by: f64| Vector::new(c * bx - s * by, s * bx + c * by, 0.0);
+        let world_dir = |bx: f64, by: f64| nalgebra::Vector3::new(c * bx - s * by, s * bx + c * by, 0.0);
         for k in 0..4 {
             let n = normal[k];
             let mu = mu0 * self.mu_scale[k];
@@ -125,28 +124,28 @@ impl Tyres {
             let (e, nn, q, spin, radius, body, v_s);
             if k < 2 {
                 let y = if k == 0 { -0.5 * g.track } else { 0.5 * g.track };
-                let phid = robot.joint_state(world, map.wheels[k]).1;
+                let phid = robot.joint_state(map.wheels[k]).1;
                 e = (1.0, 0.0);
                 nn = (0.0, 1.0);
                 q = (0.0, y);
                 spin = phid;
                 radius = self.p.r_eff;
-                body = robot.bodies[map.wheels[k]];
+                body = map.wheels[k];
                 v_s = [self.p.v_long.max(bound(n, self.m_eff[0])), self.p.v_lat.max(bound(n, self.m_eff[3]))];
                 let vq = (vx - w * q.1, vy + w * q.0);
                 st.slip_long[k] = vq.0 * e.0 + vq.1 * e.1 - radius * spin;
                 st.slip_lat[k] = vq.0 * nn.0 + vq.1 * nn.1;
             } else {
                 let ck = &g.casters[k - 2];
-                let (beta, betad) = robot.joint_state(world, map.swivels[k - 2]);
-                let phid = robot.joint_state(world, map.caster_wheels[k - 2]).1;
+                let (beta, betad) = robot.joint_state(map.swivels[k - 2]);
+                let phid = robot.joint_state(map.caster_wheels[k - 2]).1;
                 let (sb, cb) = beta.sin_cos();
                 e = (cb, sb);
                 nn = (-sb, cb);
                 q = (ck.px - ck.trail * cb, ck.py - ck.trail * sb);
                 spin = phid;
                 radius = ck.radius;
-                body = robot.bodies[map.caster_wheels[k - 2]];
+                body = map.caster_wheels[k - 2];
                 v_s = [self.p.v_caster.max(bound(n, self.m_eff[1])), self.p.v_caster.max(bound(n, self.m_eff[2]))];
                 // Contact velocity: chair motion at Q plus the swivel carrying Q around P.
                 let vq = (vx - w * q.1 + ck.trail * betad * sb, vy + w * q.0 - ck.trail * betad * cb);
@@ -170,8 +169,8 @@ impl Tyres {
             let fw = world_dir(e.0, e.1) * f[0] + world_dir(nn.0, nn.1) * f[1];
             // Drive wheels roll on their effective radius: the contact is that far below the axle.
             let z = if k < 2 { g.wheel_radius - self.p.r_eff } else { 0.0 };
-            let point = Vector::new(xi[0] + c * q.0 - s * q.1, xi[1] + s * q.0 + c * q.1, z);
-            world.bodies[body].add_force_at_point(fw, point, true);
+            let point = nalgebra::Vector3::new(xi[0] + c * q.0 - s * q.1, xi[1] + s * q.0 + c * q.1, z);
+            robot.apply_point_force(body, &point, &fw);
         }
         self.state = st;
     }

@@ -3,12 +3,13 @@
 //! period.
 
 use crate::camera::DepthCameraSim;
-use crate::convert::se3;
+use crate::convert::pose;
 use crate::door::Door;
 use crate::error::{Result, SimError};
 use crate::power_module::PowerModule;
 use crate::rng::SimRng;
-use crate::robot::{RobotBodies, RobotSpec, build_robot, groups};
+use crate::contact::{Contacts, Parties, material};
+use crate::robot::{RobotBodies, RobotSpec, build_robot, collider_tag, groups};
 use crate::scene::Scene;
 use crate::tyre::{TyreParams, Tyres};
 use edan_hw::{GraspState, GroundTruth};
@@ -67,12 +68,19 @@ pub struct SimWorld {
     /// External forces (body, force, world point) applied at every step: a person pushing
     /// the hand in the following-mode experiments, or a test's probe.
     pub external_forces: Vec<(RigidBodyHandle, Vector, Vector)>,
-    grasp_joint: Option<ImpulseJointHandle>,
+    /// Robot–world contacts.
+    pub contacts: Contacts,
+    /// The hold, while the hand holds the lever: anchor in the hand body and on the lever
+    /// (each in its body's frame).
+    grasp_anchor: Option<(Vector, Vector)>,
+    /// The force the hold puts on the hand this step, N (world).
+    pub grasp_force: Vector,
+    /// Edan-model body carrying the hand (the tcp's body).
+    pub hand_body: usize,
     tau_all: Vec<f64>,
+    saved: Vec<(RigidBodyHandle, Vector, Vector)>,
 }
 
-/// The hand holds the handle when it closes within this distance of the grip point, m.
-pub const GRASP_RADIUS: f64 = 0.04;
 
 impl SimWorld {
     /// Build from a scene file.
@@ -86,7 +94,8 @@ impl SimWorld {
         let p = urdf_path.display().to_string();
         let urdf_err = |what: String| SimError::Urdf { path: p.clone(), what };
         let text = std::fs::read_to_string(&urdf_path).map_err(|e| urdf_err(e.to_string()))?;
-        let model = Model::from_urdf_str(&text).map_err(|e| urdf_err(e.to_string()))?;
+        // The chair on a planar root: coordinates x, y, θ of C, then every URDF joint.
+        let model = Model::from_urdf_str_with(&text, &edan::whole_body_options()).map_err(|e| urdf_err(e.to_string()))?;
         let urdf = urdf_rs::read_from_string(&text).map_err(|e| urdf_err(e.to_string()))?;
         let id = |n: &str| model.joint_id(n).map_err(SimError::from);
         let map = JointMap {
@@ -106,19 +115,14 @@ impl SimWorld {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -edan_model::urdf::STANDARD_GRAVITY);
         world.integration_parameters.dt = scene.sim.dt;
-        // Coulomb friction per contact point: the default "simplified" model adds a twist
-        // constraint per manifold that would resist wheels and casters turning on the spot.
-        world.integration_parameters.friction_model = FrictionModel::Coulomb;
         world.integration_parameters.num_solver_iterations = scene.sim.solver_iterations;
         world.integration_parameters.num_internal_pgs_iterations = scene.sim.pgs_iterations;
-        // Contacts may penetrate by this much before being pushed apart; it shortens the
-        // wheels' effective rolling radius, so keep it well below the tyre's own deflection.
         world.integration_parameters.normalized_allowed_linear_error = scene.sim.allowed_penetration;
         // Floor: its top face is z = 0.
         let floor = world.bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, -0.05)));
         let floor_col = ColliderBuilder::cuboid(50.0, 50.0, 0.05)
             .friction(1.0)
-            .collision_groups(InteractionGroups::new(groups::FLOOR, groups::WHEELS, InteractionTestMode::And))
+            .collision_groups(InteractionGroups::new(groups::FLOOR, Group::NONE, InteractionTestMode::And))
             .build();
         world.colliders.insert_with_parent(floor_col, floor, &mut world.bodies);
         for w in &scene.walls {
@@ -132,14 +136,11 @@ impl SimWorld {
                     groups::ROBOT | groups::WHEELS | groups::WORLD,
                     InteractionTestMode::And,
                 ))
+                .user_data(collider_tag(None, material::WALL))
                 .build();
             world.colliders.insert_with_parent(c, b, &mut world.bodies);
         }
         let s = scene.robot.start;
-        let root_pose = Se3::new(
-            *nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), s[2]).matrix(),
-            nalgebra::Vector3::new(s[0], s[1], 0.0),
-        );
         // Effective masses of the tyre contact directions, from the joint-space inertia at
         // q = 0 (plus the armatures set below).
         let m_diag = {
@@ -147,45 +148,54 @@ impl SimWorld {
             edan_model::crba(&model, &mut d, &vec![0.0; model.nv()]).diagonal()
         };
         let total_mass = model.total_mass();
+        let hand_links = ["hand", "tcp"];
+        let mut materials: Vec<(String, u32)> = Vec::new();
+        for l in &urdf.links {
+            let m = if ["wheel_right", "wheel_left", "caster_right_wheel", "caster_left_wheel"].contains(&l.name.as_str()) {
+                material::TYRE
+            } else if hand_links.contains(&l.name.as_str()) {
+                material::HAND
+            } else if l.name.starts_with("arm_link") || l.name == "elbow" {
+                material::ARM
+            } else {
+                material::CHAIR
+            };
+            materials.push((l.name.clone(), m));
+        }
         let spec = RobotSpec {
-            fixed_root: false,
-            planar_root: true,
-            root_pose,
+            root_pose: Se3::identity(),
             drive_wheel_radius_scale: scene.tyres.rolling_radius_scale,
             wheel_links: vec!["wheel_right".into(), "wheel_left".into(), "caster_right_wheel".into(), "caster_left_wheel".into()],
             drive_wheel_links: vec!["wheel_right".into(), "wheel_left".into()],
-            tyre_friction: scene.tyres.friction,
+            materials,
+            default_material: material::CHAIR,
         };
-        let robot = build_robot(&mut world, model, &urdf, &spec)?;
+        let mut robot = build_robot(&mut world, model, &urdf, &spec)?;
         let mut q0 = vec![0.0; robot.model.nv()];
         for k in 0..8 {
             q0[map.arm[k] - 1] = scene.robot.arm_q[k];
         }
         robot.set_state(&mut world, s, &q0);
-        // Joint friction (Coulomb, Rapier's joint friction constraint) and viscous damping.
-        let dofs: Vec<(usize, f64, f64)> = (0..8)
-            .map(|k| (map.arm[k], scene.robot.joint_friction[k], scene.robot.joint_viscous[k]))
-            .chain(map.wheels.iter().map(|&w| (w, scene.robot.wheel_rolling_resistance, 0.0)))
-            .chain(map.swivels.iter().map(|&w| (w, scene.robot.caster_swivel_friction, 0.0)))
-            .chain(map.caster_wheels.iter().map(|&w| (w, scene.robot.caster_wheel_friction, 0.0)))
-            .filter_map(|(j, f, d)| robot.dof_index(&world, j).map(|i| (i, f, d)))
-            .collect();
-        let motor_dofs: Vec<usize> = map.wheels.iter().filter_map(|&w| robot.dof_index(&world, w)).collect();
-        let caster_dofs: Vec<usize> =
-            map.swivels.iter().chain(map.caster_wheels.iter()).filter_map(|&w| robot.dof_index(&world, w)).collect();
-        if let Some(mb) = robot.multibody_mut(&mut world) {
-            for (i, f, d) in dofs {
-                mb.frictions_mut()[i] = f;
-                mb.damping_mut()[i] = d;
+        {
+            // Joint friction (Coulomb) and viscous damping; the drive motors' rotor inertia
+            // reflected through the gearbox; a small armature on the caster swivel and spin
+            // keeps the explicit tyre forces stable at 1 ms with stiff slip (see `tyre`).
+            let dy = &mut robot.dynamics;
+            for k in 0..8 {
+                dy.coulomb[map.arm[k] - 1] = scene.robot.joint_friction[k];
+                dy.viscous[map.arm[k] - 1] = scene.robot.joint_viscous[k];
             }
-            // The drive motors' rotor inertia, reflected through the gearbox.
-            for i in motor_dofs {
-                mb.armature_mut()[i] = scene.robot.wheel_motor_inertia;
+            for &w in &map.wheels {
+                dy.coulomb[w - 1] = scene.robot.wheel_rolling_resistance;
+                dy.armature[w - 1] = scene.robot.wheel_motor_inertia;
             }
-            // Casters: a small armature on swivel and spin keeps the explicit tyre forces
-            // stable at 1 ms with stiff slip (see `tyre`); it is part of the stated model.
-            for i in caster_dofs.iter().copied() {
-                mb.armature_mut()[i] = CASTER_ARMATURE;
+            for &w in &map.swivels {
+                dy.coulomb[w - 1] = scene.robot.caster_swivel_friction;
+                dy.armature[w - 1] = CASTER_ARMATURE;
+            }
+            for &w in &map.caster_wheels {
+                dy.coulomb[w - 1] = scene.robot.caster_wheel_friction;
+                dy.armature[w - 1] = CASTER_ARMATURE;
             }
         }
         let r_eff = params.wheel_radius * scene.tyres.rolling_radius_scale;
@@ -211,7 +221,8 @@ impl SimWorld {
             mu_scale: [1.0; 4],
         };
         // The arm starts braked, as the real LWR does until it is activated.
-        robot.set_brakes(&mut world, &map.arm, true);
+        robot.set_brakes(&map.arm, true);
+        let hand_body = robot.model.frames[ee_frame].parent;
         let door = match &scene.door {
             Some(d) => Some(Door::build(&mut world, d)?),
             None => None,
@@ -223,7 +234,8 @@ impl SimWorld {
         let camera = if scene.camera.enabled {
             let f = robot.model.frame_id(edan::FRAME_CAMERA)?;
             let fr = &robot.model.frames[f];
-            if fr.parent != 0 {
+            let chair = robot.model.frames[robot.model.frame_id(edan::FRAME_CHAIR)?].parent;
+            if fr.parent != chair {
                 return Err(SimError::Geometry { link: fr.name.clone(), what: "the camera must be fixed to the chair".into() });
             }
             Some(DepthCameraSim::new(scene.camera.clone(), fr.placement))
@@ -231,6 +243,7 @@ impl SimWorld {
             None
         };
         let neutral = scene.analog_port.reference_volts;
+        let scene_contact = scene.contact;
         Ok(SimWorld {
             world,
             tyres,
@@ -248,8 +261,12 @@ impl SimWorld {
             camera,
             grasp: GraspState::Open,
             external_forces: Vec::new(),
-            grasp_joint: None,
+            contacts: Contacts::new(&scene_contact),
+            grasp_anchor: None,
+            grasp_force: Vector::ZERO,
+            hand_body,
             tau_all: vec![0.0; nv],
+            saved: Vec::with_capacity(64),
         })
     }
 
@@ -260,11 +277,14 @@ impl SimWorld {
 
     /// Angle and rate of an edan-model joint.
     pub fn joint(&self, i: usize) -> (f64, f64) {
-        self.robot.joint_state(&self.world, i)
+        self.robot.joint_state(i)
     }
 
-    /// One control period: the power module turns the port volts into wheel torques, the
-    /// arm torques and the door's spring, closer and latch act, then Rapier steps.
+    /// One control period: the power module turns the port volts into wheel torques; the
+    /// arm torques, the tyres, the door's spring, closer and latch act; Rapier steps the world
+    /// (its narrow phase finding the robot's contacts at the robot's current pose); the
+    /// contact and grasp forces of those contacts act on the robot (and on the world bodies in
+    /// the next world step); edan-model integrates the robot; its bodies are placed.
     pub fn step(&mut self) {
         let dt = self.scene.sim.dt;
         let rates = [self.joint(self.map.wheels[0]).1, self.joint(self.map.wheels[1]).1];
@@ -275,38 +295,81 @@ impl SimWorld {
         }
         self.tau_all[self.map.wheels[0] - 1] = wheel_tau[0];
         self.tau_all[self.map.wheels[1] - 1] = wheel_tau[1];
-        self.robot.reset_forces(&mut self.world);
-        self.robot.apply_joint_torques(&mut self.world, &self.tau_all);
-        self.tyres.apply(&mut self.world, &self.robot, &self.map, wheel_tau, dt);
+        self.robot.reset_forces();
+        self.robot.apply_joint_torques(&self.tau_all);
+        self.tyres.apply(&mut self.robot, &self.map, wheel_tau, dt);
         // The door's own torques first (they persist on its bodies from step to step), so that
-        // an external force on a door body this step is taken back without taking them too.
+        // a force on a door body this step is taken back without taking them too.
         if let Some(d) = &mut self.door {
             d.pre_step(&mut self.world);
         }
-        // External forces act for this step only: remember what the bodies carried before
-        // and restore it after the step (non-robot bodies are not reset every step).
-        let mut saved = Vec::with_capacity(self.external_forces.len());
+        // External forces act for this step only: on a robot body through its Jacobian, on a
+        // world body through Rapier (what it carried before is restored after the step).
+        self.saved.clear();
         for (b, f, p) in &self.external_forces {
+            if let Some(i) = self.robot.body_index(*b) {
+                self.robot.apply_point_force(i, &nalgebra::Vector3::new(p.x, p.y, p.z), &nalgebra::Vector3::new(f.x, f.y, f.z));
+            } else if let Some(body) = self.world.bodies.get_mut(*b) {
+                self.saved.push((*b, body.user_force(), body.user_torque()));
+                body.add_force_at_point(*f, *p, true);
+            }
+        }
+        for (b, f, p) in &self.contacts.world_forces {
             if let Some(body) = self.world.bodies.get_mut(*b) {
-                saved.push((*b, body.user_force(), body.user_torque()));
+                self.saved.push((*b, body.user_force(), body.user_torque()));
                 body.add_force_at_point(*f, *p, true);
             }
         }
         self.world.step();
-        for (b, f, t) in saved.into_iter().rev() {
-            if let Some(body) = self.world.bodies.get_mut(b) {
+        for (b, f, t) in self.saved.iter().rev() {
+            if let Some(body) = self.world.bodies.get_mut(*b) {
                 body.reset_forces(false);
                 body.reset_torques(false);
-                body.add_force(f, false);
-                body.add_torque(t, false);
+                body.add_force(*f, false);
+                body.add_torque(*t, false);
             }
         }
+        let who = Parties {
+            leaf: self.door.as_ref().map(|d| d.leaf),
+            lever: self.door.as_ref().map(|d| d.handle),
+            hand: self.hand_body,
+            holding: self.grasp == GraspState::Holding,
+        };
+        self.contacts.compute(&self.world, &mut self.robot, who);
+        self.hold();
+        // A degenerate inertia cannot come from a validated URDF; should it, the robot keeps
+        // its state rather than integrate garbage.
+        let _ = self.robot.dynamics.step(dt);
+        self.robot.sync(&mut self.world);
         self.steps += 1;
+    }
+
+    /// The grasp's compliant hold: a spring–damper between the anchor in the hand and the
+    /// anchor on the lever; beyond the breakaway force the lever slips out of the hand.
+    fn hold(&mut self) {
+        self.grasp_force = Vector::ZERO;
+        let (Some((a_hand, a_lever)), Some(d)) = (self.grasp_anchor, self.door.as_ref()) else { return };
+        let g = self.scene.grasp;
+        let x_hand = pose(&self.robot.body_pose(self.hand_body)) * a_hand;
+        let lever = &self.world.bodies[d.handle];
+        let x_lever = *lever.position() * a_lever;
+        let xh = nalgebra::Vector3::new(x_hand.x, x_hand.y, x_hand.z);
+        let vh = self.robot.point_velocity(self.hand_body, &xh);
+        let vl = lever.velocity_at_point(x_lever);
+        let f_hand = (x_lever - x_hand) * g.stiffness + (vl - Vector::new(vh.x, vh.y, vh.z)) * g.damping;
+        if f_hand.length() > g.breakaway_force {
+            self.grasp_anchor = None;
+            self.grasp = GraspState::ClosedEmpty;
+            return;
+        }
+        self.grasp_force = f_hand;
+        self.robot.apply_point_force(self.hand_body, &xh, &nalgebra::Vector3::new(f_hand.x, f_hand.y, f_hand.z));
+        self.contacts.world_forces.push((d.handle, -f_hand, x_lever));
     }
 
     /// Ground truth now.
     pub fn ground_truth(&self) -> GroundTruth {
-        let (xi, xid) = self.robot.root_state(&self.world);
+        let (xi, xid) = self.robot.root_state();
         let theta = xi[2];
         let x_ee = self.ee_pose();
         let (door_angle, handle_angle, latched, past) = match &self.door {
@@ -320,10 +383,7 @@ impl SimWorld {
             None => (0.0, 0.0, false, 0.0),
         };
         let (contact_force, door_contact_force, hand_door_contact_force) = self.contact_forces();
-        let hand_force = match self.grasp_joint.and_then(|j| self.world.impulse_joints.get(j)) {
-            Some(j) => (j.impulses[0].powi(2) + j.impulses[1].powi(2) + j.impulses[2].powi(2)).sqrt() / self.scene.sim.dt,
-            None => 0.0,
-        };
+        let hand_force = self.grasp_force.length();
         GroundTruth {
             stamp: edan_hw::Stamp::at_tick(self.steps, (self.scene.sim.dt * 1e9).round() as u64),
             chair: xi,
@@ -347,77 +407,69 @@ impl SimWorld {
         self.contact_forces().0
     }
 
-    /// Contact force magnitudes robot–world, robot–door leaf (a part of the first) and
-    /// hand–door leaf (a part of the second), N.
+    /// Contact force magnitudes robot–world (wheels included), robot–door leaf (a part of
+    /// the first) and hand–door leaf (a part of the second) of the last step, N.
     pub fn contact_forces(&self) -> (f64, f64, f64) {
-        let dt = self.scene.sim.dt;
-        let leaf = self.door.as_ref().map(|d| d.leaf);
-        let hand = Some(self.robot.bodies[self.robot.model.frames[self.ee_frame].parent]);
-        let mut door = 0.0;
-        let mut hand_door = 0.0;
-        let mut total = 0.0;
-        for pair in self.world.narrow_phase.contact_pairs() {
-            let (Some(c1), Some(c2)) = (self.world.colliders.get(pair.collider1), self.world.colliders.get(pair.collider2)) else {
-                continue;
-            };
-            let g1 = c1.collision_groups().memberships;
-            let g2 = c2.collision_groups().memberships;
-            let robot_world = (g1.intersects(groups::ROBOT) && g2.intersects(groups::WORLD))
-                || (g2.intersects(groups::ROBOT) && g1.intersects(groups::WORLD));
-            if robot_world {
-                let f = pair.total_impulse_magnitude() / dt;
-                total += f;
-                if leaf.is_some() && (c1.parent() == leaf || c2.parent() == leaf) {
-                    door += f;
-                    if c1.parent() == hand || c2.parent() == hand {
-                        hand_door += f;
-                    }
-                }
-            }
-        }
-        (total, door, hand_door)
+        let s = &self.contacts.summary;
+        (s.robot_world, s.door, s.hand_door)
     }
 
     /// World pose of the end-effector frame (tcp).
     pub fn ee_pose(&self) -> Se3 {
         let f = &self.robot.model.frames[self.ee_frame];
-        se3(self.world.bodies[self.robot.bodies[f.parent]].position()).mul(&f.placement)
+        self.robot.body_pose(f.parent).mul(&f.placement)
     }
 
-    /// Close (`true`) or open the hand. Closing within [`GRASP_RADIUS`] of the door handle's
-    /// grip point holds the handle at that point (a ball joint); opening lets go.
+    /// Close (`true`) or open the hand. The fingers hold the lever if the tcp is within the
+    /// scene's `grasp.position_tolerance` of the lever's centre line (between its pivot and
+    /// its end) and the hand's approach axis (tcp z) is within `grasp.orientation_tolerance_deg`
+    /// of perpendicular to the lever; the hold then anchors where they closed (the tcp's
+    /// projection on the lever). Otherwise the hand closes empty. Opening lets go.
     pub fn set_hand(&mut self, close: bool) {
         match (close, self.grasp) {
             (true, GraspState::Open) => {
-                let ee = self.ee_pose().trans;
-                let near = self.door.as_ref().map(|d| {
-                    let g = d.grip_point(&self.world);
-                    ((g.x - ee.x).powi(2) + (g.y - ee.y).powi(2) + (g.z - ee.z).powi(2)).sqrt() < GRASP_RADIUS
+                let x_ee = self.ee_pose();
+                let anchor = self.door.as_ref().and_then(|d| {
+                    let g = self.scene.grasp;
+                    let lp = *self.world.bodies[d.handle].position();
+                    // The lever runs from its pivot along its −x for `handle_length`.
+                    let p = Vector::new(x_ee.trans.x, x_ee.trans.y, x_ee.trans.z);
+                    let local = lp.inverse() * p;
+                    let along = (-local.x).clamp(0.0, d.cfg.handle_length);
+                    let on_axis = Vector::new(-along, 0.0, 0.0);
+                    let radial = (local - on_axis).length();
+                    let axis_w = lp.rotation * Vector::X;
+                    let z = x_ee.rot.column(2);
+                    let tilt = (z.x * axis_w.x + z.y * axis_w.y + z.z * axis_w.z).abs().min(1.0).asin();
+                    let inside = local.x <= 0.0 && -local.x <= d.cfg.handle_length + g.position_tolerance;
+                    if inside && radial <= g.position_tolerance && tilt <= g.orientation_tolerance_deg.to_radians() {
+                        let x_lever = lp * on_axis;
+                        let hand = pose(&self.robot.body_pose(self.hand_body));
+                        Some((hand.inverse() * x_lever, on_axis))
+                    } else {
+                        None
+                    }
                 });
-                if let (Some(true), Some(d)) = (near, self.door.as_ref()) {
-                    let hand_body = self.robot.bodies[self.robot.model.frames[self.ee_frame].parent];
-                    // The fingers close around the lever at the tcp: a ball joint there. They
-                    // carry force but let the lever turn in the grip (a rigid weld made the
-                    // hand–lever–leaf loop too stiff to press the lever, see ARCHITECTURE.md).
-                    let x_hand = *self.world.bodies[hand_body].position();
-                    let x_handle = *self.world.bodies[d.handle].position();
-                    let p = Vector::new(ee.x, ee.y, ee.z);
-                    let joint =
-                        SphericalJointBuilder::new().local_anchor1(x_hand.inverse() * p).local_anchor2(x_handle.inverse() * p).build();
-                    self.grasp_joint = Some(self.world.impulse_joints.insert(hand_body, d.handle, joint, true));
-                    self.grasp = GraspState::Holding;
-                } else {
-                    self.grasp = GraspState::ClosedEmpty;
+                match anchor {
+                    Some(a) => {
+                        self.grasp_anchor = Some(a);
+                        self.grasp = GraspState::Holding;
+                    }
+                    None => self.grasp = GraspState::ClosedEmpty,
                 }
             }
             (false, GraspState::Holding | GraspState::ClosedEmpty) => {
-                if let Some(j) = self.grasp_joint.take() {
-                    self.world.impulse_joints.remove(j, true);
-                }
+                self.grasp_anchor = None;
                 self.grasp = GraspState::Open;
             }
             (true, GraspState::Holding | GraspState::ClosedEmpty) | (false, GraspState::Open) => {}
         }
+    }
+
+    /// The world points of the hold's two anchors (hand, lever), while holding.
+    pub fn grasp_anchors(&self) -> Option<(Vector, Vector)> {
+        let ((a_hand, a_lever), d) = (self.grasp_anchor?, self.door.as_ref()?);
+        Some((pose(&self.robot.body_pose(self.hand_body)) * a_hand, *self.world.bodies[d.handle].position() * a_lever))
     }
 
     /// Render a depth image into `out` if one is due at this step (30 Hz by default).
@@ -437,7 +489,7 @@ impl SimWorld {
 
     /// Pose of C in the floor frame.
     pub fn chair_pose(&self) -> Se3 {
-        let (xi, _) = self.robot.root_state(&self.world);
+        let (xi, _) = self.robot.root_state();
         Se3::new(
             *nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), xi[2]).matrix(),
             nalgebra::Vector3::new(xi[0], xi[1], 0.0),

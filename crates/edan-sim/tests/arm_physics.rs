@@ -1,5 +1,6 @@
-//! The simulated arm against physics and against edan-model: model gravity torques hold it
-//! still; with zero torque and no friction it swings with its energy conserved.
+//! The simulated arm against physics: model gravity torques hold it still; a conservative
+//! swing keeps its energy at the scenes' step; impacts on the joint limits never add energy
+//! and no joint passes its limit.
 
 use edan_model::{Data, crba, gravity};
 use edan_sim::arm_bench::ArmBench;
@@ -33,65 +34,91 @@ fn model_gravity_torques_hold_the_simulated_arm_still() {
     assert!(fell > 1e-2, "an uncompensated arm should move ({fell})");
 }
 
-fn energy(model: &edan_model::Model, data: &mut Data, q: &[f64], v: &[f64]) -> f64 {
+fn potential(model: &edan_model::Model, data: &mut Data, q: &[f64]) -> f64 {
+    edan_model::forward_kinematics(model, data, q);
+    (1..model.joints.len()).map(|i| -model.gravity.dot(&model.inertias[i].transformed(&data.o_mi[i]).h)).sum()
+}
+
+fn kinetic(model: &edan_model::Model, data: &mut Data, q: &[f64], v: &[f64]) -> f64 {
     let m = crba(model, data, q).clone();
     let vv = nalgebra::DVector::from_column_slice(v);
-    let kin = 0.5 * vv.dot(&(&m * &vv));
-    edan_model::forward_kinematics(model, data, q);
-    let pot: f64 = (1..model.joints.len()).map(|i| -model.gravity.dot(&model.inertias[i].transformed(&data.o_mi[i]).h)).sum();
-    kin + pot
+    0.5 * vv.dot(&(&m * &vv))
 }
 
-/// Swing the unforced, frictionless arm for 2 s at step `dt`; returns (largest energy gain,
-/// largest energy loss, peak kinetic energy), energy from edan-model's M and potential.
-fn swing(dt: f64) -> (f64, f64, f64) {
-    swing_with(dt, 4)
+/// Joint springs (N·m/rad) about `Q0`, stiff enough that every joint swings at a few Hz.
+const K_SPRING: [f64; 8] = [400.0, 400.0, 200.0, 200.0, 100.0, 60.0, 40.0, 20.0];
+
+#[test]
+fn a_conservative_swing_keeps_its_energy_at_the_scenes_step() {
+    // Gravity compensated by edan-model (a torque command held over each step, as a
+    // controller applies it) and a conservative spring on every joint (a plant element): the
+    // total energy ½ q̇ᵀMq̇ + ½ Σ k (q − q0)² is a constant of the motion. Released from 0.3 rad
+    // off its springs' rest, at the scenes' 1 ms step, over 10 s.
+    let dt = 1e-3;
+    let q_start: Vec<f64> = Q0.iter().enumerate().map(|(k, q)| q + if k % 2 == 0 { 0.3 } else { -0.3 }).collect();
+    let mut b = ArmBench::new(&q_start, dt).unwrap();
+    // Gravity compensated exactly and continuously (the ideal compensator: the plant's
+    // gravity removed), so that what is measured is the integrator, not the hold of a
+    // torque command over a step.
+    b.robot.dynamics.model.gravity = nalgebra::Vector3::zeros();
+    b.robot.dynamics.spring.copy_from_slice(&K_SPRING);
+    b.robot.dynamics.spring_rest.copy_from_slice(&Q0);
+    let model = b.robot.model.clone();
+    let mut data = Data::new(&model);
+    let energy = |data: &mut Data, q: &[f64], v: &[f64]| {
+        kinetic(&model, data, q, v) + (0..8).map(|k| 0.5 * K_SPRING[k] * (q[k] - Q0[k]).powi(2)).sum::<f64>()
+    };
+    let (q, v) = b.state();
+    let e0 = energy(&mut data, &q, &v);
+    let (mut worst, mut kmax) = (0.0f64, 0.0f64);
+    let tau = [0.0; 8];
+    for _ in 0..(10.0 / dt).round() as usize {
+        b.step(&tau);
+        let (q, v) = b.state();
+        worst = worst.max((energy(&mut data, &q, &v) - e0).abs());
+        assert!(b.robot.dynamics.constraint_tau.iter().all(|t| *t == 0.0), "the swing should stay inside the joint limits: {q:?}");
+        kmax = kmax.max(kinetic(&model, &mut data, &q, &v));
+    }
+    println!("conservative swing, 10 s at 1 ms: energy {e0:.2} J, worst deviation {worst:.4} J ({:.3} %), peak kinetic {kmax:.1} J", 100.0 * worst / e0);
+    assert!(kmax > 0.3 * e0, "the arm should swing (peak kinetic {kmax} J of {e0} J)");
+    assert!(worst < 0.005 * e0, "energy drifted by {worst} J of {e0} J");
 }
 
-fn swing_with(dt: f64, substeps: usize) -> (f64, f64, f64) {
-    let mut b = ArmBench::with_substeps(&Q0, dt, substeps).unwrap();
+/// The unforced, frictionless arm dropped from `q_start` for `secs`: (largest energy gain,
+/// peak kinetic energy, joint-limit contact seen).
+fn drop_swing(q_start: &[f64], secs: f64) -> (f64, f64, bool) {
+    let dt = 1e-3;
+    let mut b = ArmBench::new(q_start, dt).unwrap();
     let model = b.robot.model.clone();
     let mut data = Data::new(&model);
     let (q, v) = b.state();
-    let e0 = energy(&model, &mut data, &q, &v);
-    let (mut gain, mut loss, mut kmax) = (0.0f64, 0.0f64, 0.0f64);
-    for _ in 0..(2.0 / dt).round() as usize {
+    let e0 = kinetic(&model, &mut data, &q, &v) + potential(&model, &mut data, &q);
+    let (mut gain, mut kmax, mut at_limit) = (0.0f64, 0.0f64, false);
+    for _ in 0..(secs / dt).round() as usize {
         b.step(&[0.0; 8]);
         let (q, v) = b.state();
-        let e = energy(&model, &mut data, &q, &v);
+        let e = kinetic(&model, &mut data, &q, &v) + potential(&model, &mut data, &q);
         gain = gain.max(e - e0);
-        loss = loss.max(e0 - e);
-        let m = crba(&model, &mut data, &q).clone();
-        let vv = nalgebra::DVector::from_column_slice(&v);
-        kmax = kmax.max(0.5 * vv.dot(&(&m * &vv)));
+        kmax = kmax.max(kinetic(&model, &mut data, &q, &v));
+        at_limit |= b.robot.dynamics.constraint_tau.iter().any(|t| *t != 0.0);
+        for k in 0..8 {
+            let j = &model.joints[k + 1];
+            assert!(q[k] >= j.lower - 1e-9 && q[k] <= j.upper + 1e-9, "joint {k} at {} passed its limits [{}, {}]", q[k], j.lower, j.upper);
+        }
     }
-    (gain, loss, kmax)
+    (gain, kmax, at_limit)
 }
 
 #[test]
-fn unforced_frictionless_arm_conserves_energy_within_the_integrators_dissipation() {
-    // Rapier integrates multibodies semi-implicitly (implicit Coriolis terms), which is
-    // dissipative: energy may only decrease, and less so as the step shrinks. Stated
-    // tolerance for a 2 s free swing from Q0 (peak kinetic energy ≈ 180 J): gain < 0.5 % and
-    // loss < 25 % of the peak kinetic energy at 1 ms; the loss at 0.5 ms under half of it.
-    let (gain, loss, kmax) = swing(1e-3);
-    let (_, loss_half, _) = swing(5e-4);
-    println!("1 ms: gain {gain:.3} J, loss {loss:.2} J of peak kinetic {kmax:.1} J; 0.5 ms: loss {loss_half:.2} J");
-    assert!(kmax > 50.0, "the arm should swing");
-    assert!(gain < 0.005 * kmax, "the simulator injected {gain} J");
-    assert!(loss < 0.25 * kmax, "energy lost {loss} J of {kmax} J");
-    assert!(loss_half < 0.5 * loss, "dissipation should shrink with the step: {loss_half} vs {loss}");
+fn joint_limit_impacts_never_gain_energy_and_hold_the_limits() {
+    // Dropped without torque, the arm falls onto its joint limits again and again: each
+    // impact is perfectly inelastic at the limit (energy may only be lost), and no joint
+    // passes its limit.
+    let (gain, kmax, at_limit) = drop_swing(&Q0, 3.0);
+    println!("unforced drop onto the limits, 3 s: energy gain {gain:.2e} J, peak kinetic {kmax:.1} J");
+    assert!(at_limit, "the drop should reach a joint limit");
+    assert!(kmax > 20.0, "the arm should fall");
+    assert!(gain < 1e-6 * kmax.max(1.0), "a limit impact injected {gain} J");
 }
 
-#[test]
-fn dissipation_per_solver_substep_setting_is_reported() {
-    // The scenes run 1 substep (3× faster); this records what that costs in energy.
-    for n in [1usize, 2, 4] {
-        let (gain, loss, kmax) = swing_with(1e-3, n);
-        println!(
-            "{n} substep(s) at 1 ms: energy gain {gain:.3} J, loss {loss:.1} J of peak kinetic {kmax:.1} J ({:.0} %)",
-            100.0 * loss / kmax
-        );
-        assert!(gain < 0.005 * kmax, "{n} substeps injected {gain} J");
-    }
-}
+

@@ -166,7 +166,7 @@ fn the_hand_grasps_the_handle_only_when_closed_on_it_and_lets_go_when_opened() {
     for k in 0..8 {
         q_all[w.map.arm[k] - 1] = q[k];
     }
-    let xi = w.robot.root_state(&w.world).0;
+    let xi = w.robot.root_state().0;
     w.robot.set_state(&mut w.world, xi, &q_all);
     let ee = w.ee_pose().trans;
     assert!(((ee.x - grip.x).powi(2) + (ee.y - grip.y).powi(2) + (ee.z - grip.z).powi(2)).sqrt() < 0.01, "IK reached the grip");
@@ -175,7 +175,7 @@ fn the_hand_grasps_the_handle_only_when_closed_on_it_and_lets_go_when_opened() {
     r.activate().unwrap();
     r.write_hand(&HandCommand { stamp: Stamp::default(), grasp: GraspCommand::Close as u8, reserved: [0; 7] }).unwrap();
     assert_eq!(GraspState::from_u8(r.read_hand().unwrap().state), Some(GraspState::Holding));
-    // Held: the grasp is a ball joint at the tcp. The arm in gravity compensation (from
+    // Held: the grasp is a compliant hold at the tcp. The arm in gravity compensation (from
     // edan-model) with light joint damping, a 30 N downward push on the hand presses the
     // lever through the grasp past the latch's release angle.
     let mut d = Data::new(&arm);
@@ -199,10 +199,12 @@ fn the_hand_grasps_the_handle_only_when_closed_on_it_and_lets_go_when_opened() {
     let gt = r.sim.ground_truth();
     println!("lever pressed to {:.1}°, latched {}", lever_max.to_degrees(), gt.latched);
     assert!(lever_max.to_degrees() > 31.0 && gt.latched == 0, "the lever reached only {:.1}°", lever_max.to_degrees());
-    let joints_held = r.sim.world.impulse_joints.iter().count();
+    assert!(r.sim.grasp_anchors().is_some(), "held: the hold has its anchors");
     r.write_hand(&HandCommand { stamp: Stamp::default(), grasp: GraspCommand::Open as u8, reserved: [0; 7] }).unwrap();
     assert_eq!(GraspState::from_u8(r.read_hand().unwrap().state), Some(GraspState::Open));
-    assert_eq!(r.sim.world.impulse_joints.iter().count(), joints_held - 1, "opening removes the grasp joint");
+    assert!(r.sim.grasp_anchors().is_none(), "opening lets go of the lever");
+    r.step();
+    assert_eq!(r.sim.grasp_force, rapier3d_f64::math::Vector::ZERO, "an open hand carries no hold force");
     // Closing with the hand away from the handle grasps nothing.
     let mut cmd = ArmCommand::default();
     cmd.tau[2] = 30.0;

@@ -1,0 +1,175 @@
+//! Compliant contact between the robot and the world.
+//!
+//! Rapier's narrow phase finds the contact points (its manifolds between the robot's
+//! kinematic colliders and the world's); the force at each point is computed here and
+//! applied to both sides (the robot through its bodies' Jacobians, the world body through
+//! Rapier as an external force):
+//!
+//! - normal, Hunt–Crossley: `F_n = k δ (1 + c δ̇)`, `F_n ≥ 0`, with penetration `δ` and its
+//!   rate `δ̇`; it is zero at first touch and its dissipation grows with the penetration, so an
+//!   impact at speed `v` keeps a coefficient of restitution `e ≈ 1 − ⅔ c v` [Hunt & Crossley
+//!   1975; Marhefka & Orin 1999];
+//! - friction, regularized Coulomb: `F_t = −μ F_n tanh(|v_t| / v_s) v_t / |v_t|`.
+//!
+//! Each collider has a material; a pair's stiffness is the two in series, its dissipation
+//! the mean, its friction the smaller. The world side feels the force of this step in the
+//! next Rapier step (the world is stepped before the robot): equal and opposite impulses one
+//! period apart.
+
+use crate::robot::{RobotBodies, tag_body, tag_material};
+use crate::scene::{ContactConfig, Material};
+use rapier3d_f64::prelude::*;
+
+/// Contact materials, the index stored in a collider's tag.
+pub mod material {
+    /// Walls and door frame.
+    pub const WALL: u32 = 0;
+    /// Door leaf.
+    pub const DOOR: u32 = 1;
+    /// Door lever.
+    pub const LEVER: u32 = 2;
+    /// Chair frame, seat and upholstery.
+    pub const CHAIR: u32 = 3;
+    /// Arm links.
+    pub const ARM: u32 = 4;
+    /// The hand's pads.
+    pub const HAND: u32 = 5;
+    /// Tyres.
+    pub const TYRE: u32 = 6;
+    /// Number of materials.
+    pub const COUNT: usize = 7;
+}
+
+/// What a step's contacts add up to (force magnitudes, N).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ContactSummary {
+    /// Every robot–world contact, wheels included.
+    pub robot_world: f64,
+    /// Robot–door leaf (a part of `robot_world`).
+    pub door: f64,
+    /// Hand–door leaf (a part of `door`).
+    pub hand_door: f64,
+    /// Largest single contact point force of the step.
+    pub peak_point: f64,
+    /// Deepest penetration of the step, m.
+    pub max_penetration: f64,
+}
+
+/// The contact model and its per-step buffers.
+#[derive(Clone, Debug)]
+pub struct Contacts {
+    mats: [Material; material::COUNT],
+    slip_velocity: f64,
+    /// Forces on world bodies to apply in the next world step: (body, force, world point).
+    pub world_forces: Vec<(RigidBodyHandle, Vector, Vector)>,
+    /// The last step's summary.
+    pub summary: ContactSummary,
+}
+
+/// Who is who for the summary and for the grasp.
+#[derive(Clone, Copy, Debug)]
+pub struct Parties {
+    /// The door leaf.
+    pub leaf: Option<RigidBodyHandle>,
+    /// The lever.
+    pub lever: Option<RigidBodyHandle>,
+    /// The robot body carrying the hand.
+    pub hand: usize,
+    /// The hand holds the lever: their contact is the grasp's, not this model's.
+    pub holding: bool,
+}
+
+impl Contacts {
+    /// From the scene's contact table.
+    pub fn new(c: &ContactConfig) -> Contacts {
+        let mut mats = [c.wall; material::COUNT];
+        mats[material::WALL as usize] = c.wall;
+        mats[material::DOOR as usize] = c.door;
+        mats[material::LEVER as usize] = c.lever;
+        mats[material::CHAIR as usize] = c.chair;
+        mats[material::ARM as usize] = c.arm;
+        mats[material::HAND as usize] = c.hand;
+        mats[material::TYRE as usize] = c.tyre;
+        Contacts { mats, slip_velocity: c.slip_velocity, world_forces: Vec::with_capacity(64), summary: ContactSummary::default() }
+    }
+
+    fn pair(&self, a: u32, b: u32) -> (f64, f64, f64) {
+        let (ma, mb) = (&self.mats[(a as usize).min(material::COUNT - 1)], &self.mats[(b as usize).min(material::COUNT - 1)]);
+        let k = ma.stiffness * mb.stiffness / (ma.stiffness + mb.stiffness);
+        (k, 0.5 * (ma.dissipation + mb.dissipation), ma.friction.min(mb.friction))
+    }
+
+    /// The forces of the current contact manifolds: added to the robot's generalized forces,
+    /// queued for the world bodies.
+    pub fn compute(&mut self, world: &PhysicsWorld, robot: &mut RobotBodies, who: Parties) {
+        self.world_forces.clear();
+        let mut sum = ContactSummary::default();
+        for pair in world.narrow_phase.contact_pairs() {
+            let (Some(c1), Some(c2)) = (world.colliders.get(pair.collider1), world.colliders.get(pair.collider2)) else {
+                continue;
+            };
+            let (b1, b2) = (tag_body(c1.user_data), tag_body(c2.user_data));
+            // One side robot, the other world (robot–robot pairs are filtered out by the
+            // collision groups; world–world contacts are Rapier's own).
+            let (rb, rc, wc, flip) = match (b1, b2) {
+                (Some(b), None) => (b, c1, c2, false),
+                (None, Some(b)) => (b, c2, c1, true),
+                _ => continue,
+            };
+            let world_body = wc.parent();
+            if who.holding && rb == who.hand && world_body.is_some() && world_body == who.lever {
+                continue;
+            }
+            let (k, c, mu) = self.pair(tag_material(rc.user_data), tag_material(wc.user_data));
+            let wb = world_body.and_then(|h| world.bodies.get(h));
+            let (p1, p2) = (c1.position(), c2.position());
+            for m in pair.manifolds() {
+                // Normal from collider 1 toward collider 2, in the world.
+                let n12 = p1.rotation * m.local_n1;
+                // Orient: `n` points from the robot into the world body.
+                let n = if flip { -n12 } else { n12 };
+                for pt in &m.points {
+                    if pt.dist >= 0.0 {
+                        continue;
+                    }
+                    let depth = -pt.dist;
+                    let x1 = *p1 * pt.local_p1;
+                    let x2 = *p2 * pt.local_p2;
+                    let x = 0.5 * (x1 + x2);
+                    let xn = nalgebra::Vector3::new(x.x, x.y, x.z);
+                    let vr = robot.point_velocity(rb, &xn);
+                    let vw = wb.map_or(Vector::ZERO, |b| b.velocity_at_point(x));
+                    // Velocity of the world side relative to the robot side.
+                    let dv = vw - Vector::new(vr.x, vr.y, vr.z);
+                    let approach = -dv.dot(n); // penetration rate
+                    let fn_ = (k * depth * (1.0 + c * approach)).max(0.0);
+                    if fn_ == 0.0 {
+                        continue;
+                    }
+                    let vt = dv - n * dv.dot(n);
+                    let s = vt.length();
+                    let ft = if s > 1e-12 { vt * (-mu * fn_ * (s / self.slip_velocity).tanh() / s) } else { Vector::ZERO };
+                    // Force on the world body; the robot feels the opposite.
+                    let f_w = n * fn_ + ft;
+                    robot.apply_point_force(rb, &xn, &nalgebra::Vector3::new(-f_w.x, -f_w.y, -f_w.z));
+                    if let Some(h) = world_body {
+                        if world.bodies.get(h).is_some_and(|b| b.is_dynamic()) {
+                            self.world_forces.push((h, f_w, x));
+                        }
+                    }
+                    let mag = f_w.length();
+                    sum.robot_world += mag;
+                    sum.peak_point = sum.peak_point.max(mag);
+                    sum.max_penetration = sum.max_penetration.max(depth);
+                    if who.leaf.is_some() && world_body == who.leaf {
+                        sum.door += mag;
+                        if rb == who.hand {
+                            sum.hand_door += mag;
+                        }
+                    }
+                }
+            }
+        }
+        self.summary = sum;
+    }
+}
