@@ -332,11 +332,12 @@ pub struct GroundTruth {
     pub door_angle: f64,
     /// Handle lever angle, rad (0 at rest).
     pub handle_angle: f64,
-    /// Sum of contact force magnitudes between the robot and the world (walls, door), N.
+    /// Sum of contact force magnitudes between the robot (wheels included) and the world
+    /// (walls, door), N.
     pub contact_force: f64,
-    /// The part of it between the robot and the door leaf, N.
+    /// The part of it between the robot and the door (its leaf and its lever), N.
     pub door_contact_force: f64,
-    /// The part of that between the hand (the last arm body: flange and hand) and the leaf, N.
+    /// The part of that between the hand (the last arm body: flange and hand) and the door, N.
     pub hand_door_contact_force: f64,
     /// Force the hand transmits to the handle through the grasp, N (0 when not holding).
     pub hand_force: f64,

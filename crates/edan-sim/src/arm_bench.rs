@@ -36,6 +36,7 @@ impl ArmBench {
             drive_wheel_links: vec![],
             materials: vec![],
             default_material: material::ARM,
+            capsule_links: vec![],
         };
         let mut robot = build_robot(&mut world, model, &urdf, &spec)?;
         robot.set_configuration(&mut world, q0);

@@ -12,7 +12,9 @@
 //! - friction, regularized Coulomb: `F_t = −μ F_n tanh(|v_t| / v_s) v_t / |v_t|`.
 //!
 //! Each collider has a material; a pair's stiffness is the two in series, its dissipation
-//! the mean, its friction the smaller. The world side feels the force of this step in the
+//! the mean, its friction the smaller. A manifold (one contact patch) shares its stiffness
+//! among its penetrating points, so a face contact is as stiff as an edge contact of the same
+//! depth. The world side feels the force of this step in the
 //! next Rapier step (the world is stepped before the robot): equal and opposite impulses one
 //! period apart.
 
@@ -45,14 +47,20 @@ pub mod material {
 pub struct ContactSummary {
     /// Every robot–world contact, wheels included.
     pub robot_world: f64,
-    /// Robot–door leaf (a part of `robot_world`).
+    /// Robot–door, leaf and lever (a part of `robot_world`).
     pub door: f64,
-    /// Hand–door leaf (a part of `door`).
+    /// Hand–door (a part of `door`).
     pub hand_door: f64,
     /// Largest single contact point force of the step.
     pub peak_point: f64,
     /// Deepest penetration of the step, m.
     pub max_penetration: f64,
+    /// The hand's colliders overlap the lever's.
+    pub hand_lever_overlap: bool,
+}
+
+fn m_penetrating(pair: &ContactPair) -> bool {
+    pair.manifolds().iter().any(|m| m.points.iter().any(|p| p.dist < 0.0))
 }
 
 /// The contact model and its per-step buffers.
@@ -75,8 +83,9 @@ pub struct Parties {
     pub lever: Option<RigidBodyHandle>,
     /// The robot body carrying the hand.
     pub hand: usize,
-    /// The hand holds the lever: their contact is the grasp's, not this model's.
-    pub holding: bool,
+    /// The lever is in the hand (held, or just released and not yet out of the open
+    /// fingers): their contact is the grasp's, not this model's.
+    pub lever_in_hand: bool,
 }
 
 impl Contacts {
@@ -117,8 +126,13 @@ impl Contacts {
                 _ => continue,
             };
             let world_body = wc.parent();
-            if who.holding && rb == who.hand && world_body.is_some() && world_body == who.lever {
-                continue;
+            if rb == who.hand && world_body.is_some() && world_body == who.lever {
+                if m_penetrating(pair) {
+                    sum.hand_lever_overlap = true;
+                }
+                if who.lever_in_hand {
+                    continue;
+                }
             }
             let (k, c, mu) = self.pair(tag_material(rc.user_data), tag_material(wc.user_data));
             let wb = world_body.and_then(|h| world.bodies.get(h));
@@ -128,6 +142,13 @@ impl Contacts {
                 let n12 = p1.rotation * m.local_n1;
                 // Orient: `n` points from the robot into the world body.
                 let n = if flip { -n12 } else { n12 };
+                // The manifold is one contact patch: its stiffness is shared by its
+                // penetrating points (a face contact reported as 4 points is not 4 springs).
+                let n_pen = m.points.iter().filter(|p| p.dist < 0.0).count();
+                if n_pen == 0 {
+                    continue;
+                }
+                let k = k / n_pen as f64;
                 for pt in &m.points {
                     if pt.dist >= 0.0 {
                         continue;
@@ -161,7 +182,9 @@ impl Contacts {
                     sum.robot_world += mag;
                     sum.peak_point = sum.peak_point.max(mag);
                     sum.max_penetration = sum.max_penetration.max(depth);
-                    if who.leaf.is_some() && world_body == who.leaf {
+                    // The door is its leaf and its lever.
+                    let on_door = world_body.is_some() && (world_body == who.leaf || world_body == who.lever);
+                    if on_door {
                         sum.door += mag;
                         if rb == who.hand {
                             sum.hand_door += mag;

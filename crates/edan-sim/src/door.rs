@@ -13,6 +13,9 @@ use rapier3d_f64::prelude::*;
 /// leaf shut through the hinge limit in one step, an impulse that a real latch does not give.
 pub const CLOSED_ANGLE: f64 = 0.004;
 
+/// Half the lever's square section, m (a 24 mm lever).
+pub const LEVER_HALF_WIDTH: f64 = 0.012;
+
 /// Handles and state of the door.
 #[derive(Clone, Debug)]
 pub struct Door {
@@ -112,7 +115,7 @@ impl Door {
                 .can_sleep(false),
         );
         world.colliders.insert_with_parent(
-            ColliderBuilder::cuboid(0.5 * d.handle_length, 0.012, 0.012)
+            ColliderBuilder::cuboid(0.5 * d.handle_length, LEVER_HALF_WIDTH, LEVER_HALF_WIDTH)
                 .translation(Vector::new(-0.5 * d.handle_length, 0.0, 0.0))
                 .density(0.0)
                 .collision_groups(InteractionGroups::new(groups::WORLD, groups::ROBOT, InteractionTestMode::And))

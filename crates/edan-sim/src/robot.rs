@@ -74,6 +74,8 @@ pub struct RobotSpec {
     pub materials: Vec<(String, u32)>,
     /// Material of links not named in `materials`.
     pub default_material: u32,
+    /// Links whose URDF cylinders are taken as capsules of the same radius and length.
+    pub capsule_links: Vec<String>,
 }
 
 fn shape_of(link: &str, g: &urdf_rs::Geometry, radius_scale: f64) -> Result<(SharedShape, Se3)> {
@@ -121,7 +123,15 @@ pub fn build_robot(world: &mut PhysicsWorld, model: Model, urdf: &urdf_rs::Robot
         let scale = if spec.drive_wheel_links.iter().any(|w| w == &f.name) { spec.drive_wheel_radius_scale } else { 1.0 };
         let material = spec.materials.iter().find(|(n, _)| n == &f.name).map_or(spec.default_material, |(_, m)| *m);
         for c in &link.collision {
-            let (shape, align) = shape_of(&link.name, &c.geometry, scale)?;
+            let (mut shape, align) = shape_of(&link.name, &c.geometry, scale)?;
+            if spec.capsule_links.iter().any(|n| n == &f.name) {
+                // A round-ended link: the cylinder becomes the capsule of the same radius and
+                // overall length (its contact depth is a smooth function of the pose; a
+                // cylinder's rim contact jumps by millimetres as the contact feature changes).
+                if let urdf_rs::Geometry::Cylinder { radius, length } = &c.geometry {
+                    shape = SharedShape::capsule_y((0.5 * length - radius).max(0.0), *radius);
+                }
+            }
             let x_coll_in_link = Se3::from_xyz_rpy(c.origin.xyz.0, c.origin.rpy.0).mul(&align);
             let x = f.placement.mul(&x_coll_in_link);
             let member = if is_wheel { groups::WHEELS } else { groups::ROBOT };

@@ -107,8 +107,9 @@ impl Default for ContactConfig {
 #[derive(Clone, Copy, Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct GraspConfig {
-    /// Largest distance from the tcp to the lever's centre line at which closing the hand
-    /// holds the lever, m (the fingers' capture range around a 24 mm lever).
+    /// Largest distance from the tcp (the palm's face) to the lever's centre line at which
+    /// closing the hand holds the lever, m: 25 mm, the palm within 13 mm of a 24 mm lever's
+    /// face, what the fingers' sweep captures.
     pub position_tolerance: f64,
     /// Largest angle between the hand's closing axis (its y axis) and the lever's axis that
     /// still lets the fingers wrap it, degrees (beyond it they close on the lever's edge).
@@ -123,7 +124,7 @@ pub struct GraspConfig {
 
 impl Default for GraspConfig {
     fn default() -> Self {
-        GraspConfig { position_tolerance: 0.015, orientation_tolerance_deg: 90.0, stiffness: 5000.0, damping: 30.0, breakaway_force: 250.0 }
+        GraspConfig { position_tolerance: 0.025, orientation_tolerance_deg: 90.0, stiffness: 5000.0, damping: 30.0, breakaway_force: 250.0 }
     }
 }
 

@@ -77,6 +77,8 @@ pub struct SimWorld {
     pub grasp_force: Vector,
     /// Edan-model body carrying the hand (the tcp's body).
     pub hand_body: usize,
+    /// The lever is in the hand: held, or released and not yet out of the open fingers.
+    pub lever_in_hand: bool,
     tau_all: Vec<f64>,
     saved: Vec<(RigidBodyHandle, Vector, Vector)>,
 }
@@ -118,6 +120,11 @@ impl SimWorld {
         world.integration_parameters.num_solver_iterations = scene.sim.solver_iterations;
         world.integration_parameters.num_internal_pgs_iterations = scene.sim.pgs_iterations;
         world.integration_parameters.normalized_allowed_linear_error = scene.sim.allowed_penetration;
+        // Rapier by default keeps a pair's contact points while the pair's relative pose drifted
+        // less than 5 cm since its last full update: the depth of a slowly closing contact then
+        // stays stale until it is centimetres deep, and the compliant force jumps. Every pair
+        // is updated every step.
+        world.integration_parameters.contact_recycling = false;
         // Floor: its top face is z = 0.
         let floor = world.bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, -0.05)));
         let floor_col = ColliderBuilder::cuboid(50.0, 50.0, 0.05)
@@ -169,6 +176,8 @@ impl SimWorld {
             drive_wheel_links: vec!["wheel_right".into(), "wheel_left".into()],
             materials,
             default_material: material::CHAIR,
+            // The LWR's links are round-ended tubes.
+            capsule_links: urdf.links.iter().filter(|l| l.name.starts_with("arm_link")).map(|l| l.name.clone()).collect(),
         };
         let mut robot = build_robot(&mut world, model, &urdf, &spec)?;
         let mut q0 = vec![0.0; robot.model.nv()];
@@ -265,6 +274,7 @@ impl SimWorld {
             grasp_anchor: None,
             grasp_force: Vector::ZERO,
             hand_body,
+            lever_in_hand: false,
             tau_all: vec![0.0; nv],
             saved: Vec::with_capacity(64),
         })
@@ -333,9 +343,14 @@ impl SimWorld {
             leaf: self.door.as_ref().map(|d| d.leaf),
             lever: self.door.as_ref().map(|d| d.handle),
             hand: self.hand_body,
-            holding: self.grasp == GraspState::Holding,
+            lever_in_hand: self.lever_in_hand,
         };
         self.contacts.compute(&self.world, &mut self.robot, who);
+        // Released, the lever leaves the open fingers; from the first step the hand and the
+        // lever no longer overlap, they collide again.
+        if self.grasp != GraspState::Holding && !self.contacts.summary.hand_lever_overlap {
+            self.lever_in_hand = false;
+        }
         self.hold();
         // A degenerate inertia cannot come from a validated URDF; should it, the robot keeps
         // its state rather than integrate garbage.
@@ -407,8 +422,8 @@ impl SimWorld {
         self.contact_forces().0
     }
 
-    /// Contact force magnitudes robot–world (wheels included), robot–door leaf (a part of
-    /// the first) and hand–door leaf (a part of the second) of the last step, N.
+    /// Contact force magnitudes robot–world (wheels included), robot–door (leaf and lever, a
+    /// part of the first) and hand–door (a part of the second) of the last step, N.
     pub fn contact_forces(&self) -> (f64, f64, f64) {
         let s = &self.contacts.summary;
         (s.robot_world, s.door, s.hand_door)
@@ -443,9 +458,11 @@ impl SimWorld {
                     let tilt = (z.x * axis_w.x + z.y * axis_w.y + z.z * axis_w.z).abs().min(1.0).asin();
                     let inside = local.x <= 0.0 && -local.x <= d.cfg.handle_length + g.position_tolerance;
                     if inside && radial <= g.position_tolerance && tilt <= g.orientation_tolerance_deg.to_radians() {
-                        let x_lever = lp * on_axis;
-                        let hand = pose(&self.robot.body_pose(self.hand_body));
-                        Some((hand.inverse() * x_lever, on_axis))
+                        // The fingers pull the lever against the palm: the hold's anchor in the
+                        // hand is a lever half-width in front of the palm face (the tcp).
+                        let f = &self.robot.model.frames[self.ee_frame];
+                        let x_hand = f.placement.mul(&Se3::new(nalgebra::Matrix3::identity(), nalgebra::Vector3::new(0.0, 0.0, crate::door::LEVER_HALF_WIDTH)));
+                        Some((Vector::new(x_hand.trans.x, x_hand.trans.y, x_hand.trans.z), on_axis))
                     } else {
                         None
                     }
@@ -454,6 +471,7 @@ impl SimWorld {
                     Some(a) => {
                         self.grasp_anchor = Some(a);
                         self.grasp = GraspState::Holding;
+                        self.lever_in_hand = true;
                     }
                     None => self.grasp = GraspState::ClosedEmpty,
                 }
