@@ -28,6 +28,8 @@ fn main() {
                 let q: Vec<String> = w.map.arm.iter().map(|&j| format!("{:.3}", w.joint(j).0)).collect();
                 let ct: Vec<String> = w.map.arm.iter().map(|&j| format!("{:.1}", w.robot.dynamics.constraint_tau[j - 1])).collect();
                 let gt = w.ground_truth();
+                let cp = ex.ctl.state.chair_pose;
+                println!("odo [{:.4} {:.4} {:.4}] truth [{:.4} {:.4} {:.4}] eta {:?} wheels slip {:?}", cp[0], cp[1], cp[2], gt.chair[0], gt.chair[1], gt.chair[2], gt.chair_eta, w.tyres.state.slip_long);
                 println!("t {:.2} state {} ee [{:.3} {:.3} {:.3}] chair [{:.3} {:.3} {:.3}] q [{}] ctau [{}] tau {:?} contact {:.1} hand {:.1} grasp {:?}",
                     k as f64 * 1e-3, ex.ctl.task().map(|t| t.state_name().to_string()).unwrap_or_default(),
                     gt.ee[0], gt.ee[1], gt.ee[2], gt.chair[0], gt.chair[1], gt.chair[2], q.join(" "), ct.join(" "),

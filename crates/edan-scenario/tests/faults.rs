@@ -190,11 +190,11 @@ fn a_jammed_door_bounds_the_hand_force() {
     // The task waits in `open` (the user may cancel). The hand's force peaks at the instant
     // the hinge seizes under the moving leaf (109 N measured), then stays at ≈ 44 N while the
     // user keeps pushing (the target leads the hand by at most 8 cm); the chair does not push
-    // into the leaf or the frame.
+    // into the leaf or the frame (the door's contacts are the hand's: the palm on the lever).
     assert_eq!(states(&o).last(), Some(&"open"));
     assert!(m(&o, "door_angle_max_rad") < 0.7);
     assert!(m(&o, "max_hand_force_n") <= 150.0);
-    assert_eq!(m(&o, "max_door_contact_force_n"), 0.0);
+    assert_eq!(m(&o, "max_body_leaf_force_10ms_n"), 0.0);
     assert_eq!(m(&o, "max_frame_contact_force_n"), 0.0);
     assert_eq!(m(&o, "fault"), 0.0);
 }

@@ -147,6 +147,24 @@ impl Door {
         Ok(door)
     }
 
+    /// Put the leaf (with its lever) open at `angle` rad, at rest, the latch free: a door
+    /// left open.
+    pub fn set_open(&mut self, world: &mut PhysicsWorld, angle: f64) {
+        let hinge = *world.bodies[self.frame].position();
+        let now = self.angle(world);
+        let turn = Pose::from_parts(Vector::ZERO, Rotation::from_rotation_z((angle - now) * self.cfg.opening_sign));
+        let about = |p: Pose| Pose::from_translation(hinge.translation) * turn * Pose::from_translation(-hinge.translation) * p;
+        for b in [self.leaf, self.handle] {
+            let p = about(*world.bodies[b].position());
+            let body = &mut world.bodies[b];
+            body.set_position(p, true);
+            body.set_linvel(Vector::ZERO, true);
+            body.set_angvel(Vector::ZERO, true);
+        }
+        self.latched = false;
+        self.apply_latch(world);
+    }
+
     /// Set the hinge's dry friction, N·m (a jammed hinge: a large one).
     pub fn set_hinge_friction(&mut self, world: &mut PhysicsWorld, friction: f64) {
         if let Some(j) = world.impulse_joints.get_mut(self.hinge, true) {

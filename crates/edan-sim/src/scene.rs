@@ -111,8 +111,9 @@ pub struct GraspConfig {
     /// closing the hand holds the lever, m: 25 mm, the palm within 13 mm of a 24 mm lever's
     /// face, what the fingers' sweep captures.
     pub position_tolerance: f64,
-    /// Largest angle between the hand's closing axis (its y axis) and the lever's axis that
-    /// still lets the fingers wrap it, degrees (beyond it they close on the lever's edge).
+    /// Largest tilt of the hand's approach axis (the tcp's z) out of the plane perpendicular
+    /// to the lever at which the fingers still wrap it, degrees (beyond it they close across
+    /// the lever's end or edge, not around it).
     pub orientation_tolerance_deg: f64,
     /// Stiffness of the hold (fingers, pads and the hand's wrist compliance), N/m.
     pub stiffness: f64,
@@ -124,7 +125,7 @@ pub struct GraspConfig {
 
 impl Default for GraspConfig {
     fn default() -> Self {
-        GraspConfig { position_tolerance: 0.025, orientation_tolerance_deg: 90.0, stiffness: 5000.0, damping: 30.0, breakaway_force: 250.0 }
+        GraspConfig { position_tolerance: 0.025, orientation_tolerance_deg: 20.0, stiffness: 5000.0, damping: 30.0, breakaway_force: 250.0 }
     }
 }
 
