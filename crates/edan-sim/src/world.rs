@@ -296,6 +296,14 @@ impl SimWorld {
     /// contact and grasp forces of those contacts act on the robot (and on the world bodies in
     /// the next world step); edan-model integrates the robot; its bodies are placed.
     pub fn step(&mut self) {
+        self.prepare();
+        self.advance_world();
+        self.advance_robot();
+    }
+
+    /// The first part of [`Self::step`]: the power module, joint torques, tyres, the door's
+    /// own torques and this step's external and contact forces on the world bodies.
+    pub fn prepare(&mut self) {
         let dt = self.scene.sim.dt;
         let rates = [self.joint(self.map.wheels[0]).1, self.joint(self.map.wheels[1]).1];
         let wheel_tau = self.power.update(self.analog_volts, rates, dt);
@@ -330,7 +338,18 @@ impl SimWorld {
                 body.add_force_at_point(*f, *p, true);
             }
         }
+    }
+
+    /// The second part of [`Self::step`]: Rapier steps the world (and finds the robot's
+    /// contacts at its current pose).
+    pub fn advance_world(&mut self) {
         self.world.step();
+    }
+
+    /// The last part of [`Self::step`]: the world bodies' forces restored, the contact and
+    /// grasp forces on the robot, edan-model's integration, the robot's bodies placed.
+    pub fn advance_robot(&mut self) {
+        let dt = self.scene.sim.dt;
         for (b, f, t) in self.saved.iter().rev() {
             if let Some(body) = self.world.bodies.get_mut(*b) {
                 body.reset_forces(false);
