@@ -49,6 +49,7 @@ fn no_allocation_in_any_per_tick_call() {
         // The separate algorithms.
         rnea(&arm, &mut data, &q, &v, &a);
         crba(&arm, &mut data, &q);
+        forward_dynamics(&arm, &mut data, &q, &v, &a).unwrap();
         coriolis_matrix(&arm, &mut data, &q, &v);
         gravity(&arm, &mut data, &q);
         nonlinear_effects(&arm, &mut data, &q, &v);
