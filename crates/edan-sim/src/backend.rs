@@ -1,6 +1,8 @@
 //! The simulated EDAN behind edan-hw's traits: exactly what a real driver provides, with
 //! the real devices' raw units and limits — encoder counts, analog-port volts, link-side
-//! angles quantized to the encoder resolution, joint torque sensor noise, torque limits
+//! angles quantized to the encoder resolution, joint velocities from the motor encoders'
+//! differences (filtered), joint torque sensors that measure what the drive transmits (with
+//! friction and brakes, and noise), torque limits
 //! (clamped) and non-finite commands (rejected: brakes engage until released).
 
 use crate::faults::{FaultKind, Faults, FrozenFrames};
@@ -26,7 +28,14 @@ pub struct SimRobot {
     last: FrozenFrames,
     /// Brakes engaged by a command's brake flag (not by a rejected command).
     brake_cmd: bool,
+    /// Motor-side angle of each arm joint at the last step, quantized (link-side rad).
+    motor_prev: [f64; ARM_DOF],
+    /// Joint velocity from the motor encoders' differences, low-pass filtered, rad/s.
+    dq_est: [f64; ARM_DOF],
 }
+
+/// Cut-off of the joint velocity filter, Hz (the drive electronics' differentiating filter).
+pub const VELOCITY_FILTER_HZ: f64 = 200.0;
 
 const NAME: &str = "sim EDAN";
 
@@ -49,6 +58,36 @@ impl SimRobot {
             faults: Faults::default(),
             last: FrozenFrames::default(),
             brake_cmd: false,
+            motor_prev: [0.0; ARM_DOF],
+            dq_est: [0.0; ARM_DOF],
+        }
+        .with_velocity_estimate()
+    }
+
+    fn motor_angle(&self, k: usize) -> f64 {
+        let res = self.sim.scene.robot.motor_encoder_resolution_deg.to_radians();
+        let q = self.sim.joint(self.sim.map.arm[k]).0;
+        if res > 0.0 { (q / res).round() * res } else { q }
+    }
+
+    fn with_velocity_estimate(mut self) -> SimRobot {
+        for k in 0..ARM_DOF {
+            self.motor_prev[k] = self.motor_angle(k);
+            self.dq_est[k] = self.sim.joint(self.sim.map.arm[k]).1;
+        }
+        self
+    }
+
+    /// The drive's velocity estimate after a step: the motor encoder's difference over the
+    /// period, through a first-order low-pass.
+    fn update_velocity_estimate(&mut self) {
+        let dt = self.sim.scene.sim.dt;
+        let a = 1.0 - (-2.0 * std::f64::consts::PI * VELOCITY_FILTER_HZ * dt).exp();
+        for k in 0..ARM_DOF {
+            let m = self.motor_angle(k);
+            let raw = (m - self.motor_prev[k]) / dt;
+            self.motor_prev[k] = m;
+            self.dq_est[k] += a * (raw - self.dq_est[k]);
         }
     }
 
@@ -67,6 +106,7 @@ impl SimRobot {
             self.apply_world_faults();
         }
         self.sim.step();
+        self.update_velocity_estimate();
     }
 
     /// Stamp of the current tick.
@@ -209,11 +249,16 @@ impl TorqueArm for SimRobot {
         let sigma = self.sim.scene.robot.torque_noise_std;
         let mut s = ArmState { stamp: self.stamp(), status: self.arm_status, ..Default::default() };
         for k in 0..ARM_DOF {
-            let (q, dq) = self.sim.joint(self.sim.map.arm[k]);
+            let (q, _) = self.sim.joint(self.sim.map.arm[k]);
             s.q[k] = if res > 0.0 { (q / res).round() * res } else { q };
-            s.dq[k] = dq;
+            s.dq[k] = self.dq_est[k];
+            // The joint torque sensor sits between the drive (motor, gear, brake) and the link:
+            // it measures what the drive transmits, the motor's torque plus the gear's
+            // friction and the brake's holding torque (external loads and the arm's dynamics
+            // reach it through them), with noise.
             let applied = if self.braked { 0.0 } else { self.applied_tau[k] };
-            s.tau_sensed[k] = applied + sigma * self.sim.rng.gaussian();
+            let drive = self.sim.robot.dynamics.drive_tau[self.sim.map.arm[k] - 1];
+            s.tau_sensed[k] = applied + drive + sigma * self.sim.rng.gaussian();
             if let Some(f) = self.faults.active(FaultKind::TorqueSpike, k, self.sim.steps) {
                 s.tau_sensed[k] += f.value.unwrap_or(400.0);
             }

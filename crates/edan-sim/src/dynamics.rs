@@ -79,6 +79,8 @@ pub struct RobotDynamics {
     pub upper: Vec<f64>,
     /// Constraint torque of the last step per DoF (friction, brake, limit), N·m.
     pub constraint_tau: Vec<f64>,
+    /// The part of it from friction and brakes (the drive side of a joint), N·m.
+    pub drive_tau: Vec<f64>,
     rhs: DVector<f64>,
     col: DVector<f64>,
     qs: DVector<f64>,
@@ -117,6 +119,7 @@ impl RobotDynamics {
             lower,
             upper,
             constraint_tau: vec![0.0; n],
+            drive_tau: vec![0.0; n],
             rhs: DVector::zeros(n),
             col: DVector::zeros(n),
             qs: DVector::zeros(n),
@@ -281,6 +284,7 @@ impl RobotDynamics {
             }
         }
         self.constraint_tau.fill(0.0);
+        self.drive_tau.fill(0.0);
         if self.rows.is_empty() {
             for w in &mut self.warm {
                 *w = [0.0; 2];
@@ -304,6 +308,9 @@ impl RobotDynamics {
         for (r, row) in self.rows.iter().enumerate() {
             self.warm[row.dof][self.kinds[r] as usize] = self.lambda[r];
             self.constraint_tau[row.dof] += self.lambda[r] / h;
+            if self.kinds[r] == 0 {
+                self.drive_tau[row.dof] += self.lambda[r] / h;
+            }
         }
     }
 

@@ -170,6 +170,9 @@ pub struct RobotConfig {
     pub torque_noise_std: f64,
     /// Link-side encoder resolution, degrees (0.01).
     pub encoder_resolution_deg: f64,
+    /// Motor-side encoder resolution in link-side degrees (a 14-bit motor encoder behind a
+    /// 160:1 gear: 1.4e-4°); the joint velocities are this encoder's differences, filtered.
+    pub motor_encoder_resolution_deg: f64,
     /// Rolling resistance of each drive wheel, N·m (Coulomb, in the wheel bearing/motor).
     pub wheel_rolling_resistance: f64,
     /// Friction of the caster swivels, N·m.
@@ -190,6 +193,7 @@ impl Default for RobotConfig {
             joint_viscous: [0.5; 8],
             torque_noise_std: 0.1,
             encoder_resolution_deg: 0.01,
+            motor_encoder_resolution_deg: 360.0 / 16384.0 / 160.0,
             wheel_rolling_resistance: 1.5,
             caster_swivel_friction: 0.3,
             wheel_motor_inertia: 0.3,
@@ -476,6 +480,7 @@ impl Scene {
         }
         nonneg("robot.torque_noise_std", self.robot.torque_noise_std)?;
         nonneg("robot.encoder_resolution_deg", self.robot.encoder_resolution_deg)?;
+        nonneg("robot.motor_encoder_resolution_deg", self.robot.motor_encoder_resolution_deg)?;
         nonneg("robot.wheel_rolling_resistance", self.robot.wheel_rolling_resistance)?;
         nonneg("robot.caster_swivel_friction", self.robot.caster_swivel_friction)?;
         nonneg("robot.wheel_motor_inertia", self.robot.wheel_motor_inertia)?;
