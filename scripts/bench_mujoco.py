@@ -6,7 +6,9 @@ same run as `cargo bench -p edan-sim --bench sim`:
 - door scene: the same robot on a planar base (slide x, slide y, hinge z), its wheels and
   casters as joints, floor, walls and a door leaf on a hinge with a lever on a hinge.
 
-Prints `name median_us` lines. Usage: python scripts/bench_mujoco.py
+Each scene is timed with MuJoCo's default (semi-implicit Euler) through the Python `mj_step`
+loop and through the C rollout loop (the C-API step), and with its RK4 (edan-sim integrates the
+robot by RK4) through the C loop. Prints `name median_us` lines. Usage: python scripts/bench_mujoco.py
 """
 import pathlib
 import statistics
@@ -15,6 +17,7 @@ import time
 import xml.etree.ElementTree as ET
 
 import mujoco
+import numpy as np
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 WHEELS = ["wheel_right_joint", "wheel_left_joint", "caster_right_swivel_joint",
@@ -89,10 +92,36 @@ def time_steps(model, n=20000, batches=7):
     return statistics.median(per), model.nv
 
 
+def time_rollout(model, n=20000, batches=7):
+    """Steps timed inside MuJoCo's C rollout loop (`mujoco.rollout`, one thread): the
+    C-API step without Python's per-step overhead. Applied joint forces 0.5 as above."""
+    from mujoco import rollout
+    data = mujoco.MjData(model)
+    data.qfrc_applied[:] = 0.5
+    for _ in range(1000):
+        mujoco.mj_step(model, data)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, state, spec)
+    ctrl_spec = mujoco.mjtState.mjSTATE_QFRC_APPLIED
+    control = np.full((1, n // batches, model.nv), 0.5)
+    per = []
+    for _ in range(batches):
+        t0 = time.perf_counter()
+        rollout.rollout(model, data, state[None, :], control, control_spec=ctrl_spec)
+        per.append((time.perf_counter() - t0) / (n // batches) * 1e6)
+    return statistics.median(per)
+
+
 def main():
     for name, build in [("arm_alone_step", arm_alone), ("door_scene_step", door_scene)]:
-        us, nv = time_steps(build())
+        m = build()
+        us, nv = time_steps(m)
         print(f"{name} {us:.2f} nv={nv}")
+        print(f"{name}_c {time_rollout(m):.2f} nv={nv}")
+        # The same scene with MuJoCo's RK4, the integrator class of edan-sim's robot.
+        m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+        print(f"{name}_rk4_c {time_rollout(m):.2f} nv={nv}")
     sys.stdout.flush()
 
 

@@ -94,6 +94,38 @@ pub fn mass_matrix_and_bias(model: &Model, data: &mut Data, q: &[f64], v: &[f64]
     mass_matrix_from_composites(model, data);
 }
 
+/// Column `j` of `(M + diag(extra))⁻¹` into `out` with the factor of the last
+/// [`factorize_mass`]: the first triangular solve touches only `j`'s ancestors.
+pub fn mass_inverse_column(data: &Data, j: usize, out: &mut DVector<f64>) {
+    let n = data.mfac.nrows();
+    let l = data.mfac.as_slice();
+    let par = &data.parent_dof;
+    let b = out.as_mut_slice();
+    b.fill(0.0);
+    b[j] = 1.0;
+    // Lᵀ y = e_j: y is non-zero on j's ancestors only, visited from j up.
+    let mut k = j;
+    while k != NO_DOF {
+        let y = b[k] / l[k + k * n];
+        b[k] = y;
+        let mut i = par[k];
+        while i != NO_DOF {
+            b[i] -= l[k + i * n] * y;
+            i = par[i];
+        }
+        k = par[k];
+    }
+    for i in 0..n {
+        let mut s = b[i];
+        let mut jj = par[i];
+        while jj != NO_DOF {
+            s -= l[i + jj * n] * b[jj];
+            jj = par[jj];
+        }
+        b[i] = s / l[i + i * n];
+    }
+}
+
 /// Forward dynamics at `(q, v)` under joint torques `tau`; result in `data.ddq` (also
 /// leaves `M` in `data.m`, `C q̇ + g` in `data.nle` and the factor in `data.mfac`).
 pub fn forward_dynamics<'a>(model: &Model, data: &'a mut Data, q: &[f64], v: &[f64], tau: &[f64]) -> Result<&'a DVector<f64>> {

@@ -35,7 +35,7 @@ pub use coriolis::{compute_all_terms, coriolis_matrix};
 pub use crba::crba;
 pub use data::Data;
 pub use error::{ModelError, Result};
-pub use forward_dynamics::{factorize_mass, forward_dynamics, mass_matrix_and_bias, solve_mass};
+pub use forward_dynamics::{factorize_mass, forward_dynamics, mass_inverse_column, mass_matrix_and_bias, solve_mass};
 pub use kinematics::{
     ReferenceFrame, compute_frame_jacobian, compute_frame_jacobian_time_variation, forward_kinematics, forward_kinematics_vel,
     frame_velocity, update_frame_placement, update_frame_placements,

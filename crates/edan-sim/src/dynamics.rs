@@ -23,7 +23,7 @@
 //!
 //! Nothing here allocates after construction.
 
-use edan_model::{Data, Model, ModelError, factorize_mass, mass_matrix_and_bias, solve_mass};
+use edan_model::{Data, Model, ModelError, factorize_mass, mass_inverse_column, mass_matrix_and_bias, solve_mass};
 use nalgebra::{DMatrix, DVector, Vector3, Vector6};
 
 /// Projected Gauss–Seidel sweeps per step (warm-started from the last step's impulses), when
@@ -294,9 +294,7 @@ impl RobotDynamics {
         // Columns of M̃⁻¹ for the constrained DoFs.
         let nr = self.rows.len();
         for r in 0..nr {
-            self.col.fill(0.0);
-            self.col[self.rows[r].dof] = 1.0;
-            solve_mass(&self.model, &self.data, &mut self.col);
+            mass_inverse_column(&self.data, self.rows[r].dof, &mut self.col);
             self.w.column_mut(r).copy_from(&self.col);
         }
         if !self.solve_exact(nr) {

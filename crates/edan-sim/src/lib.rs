@@ -1,11 +1,15 @@
 //! The simulated EDAN and its world, on Rapier (rapier3d-f64), behind the same hardware
 //! traits a real driver implements.
 //!
-//! The robot is one Rapier multibody built from `assets/edan.urdf` with edan-model's body
-//! structure ([`robot`]), so the simulator and the controller's model agree on every mass
-//! and frame by construction, and disagree only where physics does (contacts, friction,
-//! integration). The tests check that agreement against physics: model gravity torques hold
-//! the simulated arm still, the unforced arm conserves energy, odometry matches ground truth.
+//! The robot's articulated dynamics are edan-model's ([`dynamics`]: RK4 on CRBA and the
+//! sparse factor of the joint-space inertia, joint friction, brakes and limits as impulses),
+//! built from `assets/edan.urdf` with the same body structure the controller's model has, so
+//! the two agree on every mass and frame by construction and disagree only where physics does.
+//! The world (floor, walls, door leaf and lever, their joints) is Rapier's; the robot is in it
+//! as kinematic bodies carrying its colliders ([`robot`]), and robot–world contacts are
+//! compliant forces applied to both sides ([`contact`]). The tests check it against physics
+//! and other simulators: Pinocchio's forward dynamics, MuJoCo's RK4 on the same swing, energy
+//! of a conservative swing, limit impacts, statics of a door resting on the chair, odometry.
 
 #![warn(missing_docs)]
 

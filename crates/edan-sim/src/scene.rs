@@ -137,8 +137,8 @@ pub struct SimConfig {
     pub dt: f64,
     /// Seed of every noise source.
     pub seed: u64,
-    /// Rapier solver substeps per step (1–4). Rapier rebuilds every multibody's dense mass
-    /// matrix at each substep, which dominates the step time: 1 substep is 3× faster than 4.
+    /// Rapier solver substeps per step for the world's bodies (the door's leaf and lever and
+    /// their joints; the robot is integrated by edan-model, see `dynamics`).
     pub solver_iterations: usize,
     /// Projected Gauss–Seidel iterations inside each substep (4–8).
     pub pgs_iterations: usize,
