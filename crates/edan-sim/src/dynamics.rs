@@ -203,6 +203,14 @@ impl RobotDynamics {
     /// the step; see the module doc); clears `tau`. Fails only on a degenerate inertia (a bad
     /// URDF), leaving the state unchanged.
     pub fn step(&mut self, h: f64) -> Result<(), ModelError> {
+        let r = self.integrate(h);
+        // This step's forces are spent either way (a failed step leaves the state as it was).
+        self.tau.fill(0.0);
+        r
+    }
+
+    /// The step itself; `q` and `q̇` change only once every stage has succeeded.
+    fn integrate(&mut self, h: f64) -> Result<(), ModelError> {
         let n = self.v.len();
         self.accel(Stage::Start, 0)?;
         // Predicted velocity, then the constraint impulses on it (with the factor at q).
