@@ -162,7 +162,7 @@ pub fn demo(scenario_path: Option<PathBuf>, seed: Option<u64>, record: Option<Pa
     println!("  hand–handle force    {:6.1} N peak", g("max_hand_force_n"));
     println!("  contact robot–frame  {:6.1} N peak (walls, door frame)", g("max_frame_contact_force_n"));
     println!(
-        "  contact robot–leaf   {:6.1} N peak, 10 ms mean: hand {:.1} N (pushing it shut), rest of the robot {:.1} N",
+        "  contact robot–door   {:6.1} N peak, 10 ms mean: hand {:.1} N (lever, pushing it shut), rest of the robot {:.1} N",
         g("max_door_contact_force_n"),
         g("max_hand_leaf_force_10ms_n"),
         g("max_body_leaf_force_10ms_n")
