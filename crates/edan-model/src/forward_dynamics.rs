@@ -73,6 +73,12 @@ pub fn solve_mass(_model: &Model, data: &Data, b: &mut DVector<f64>) {
             i = par[i];
         }
     }
+    root_down(l, par, n, b);
+}
+
+/// `L x = y` in place, from the root down (the factor's second triangular solve).
+#[inline]
+fn root_down(l: &[f64], par: &[usize], n: usize, b: &mut [f64]) {
     for i in 0..n {
         let mut s = b[i];
         let mut j = par[i];
@@ -115,15 +121,7 @@ pub fn mass_inverse_column(data: &Data, j: usize, out: &mut DVector<f64>) {
         }
         k = par[k];
     }
-    for i in 0..n {
-        let mut s = b[i];
-        let mut jj = par[i];
-        while jj != NO_DOF {
-            s -= l[i + jj * n] * b[jj];
-            jj = par[jj];
-        }
-        b[i] = s / l[i + i * n];
-    }
+    root_down(l, par, n, b);
 }
 
 /// Forward dynamics at `(q, v)` under joint torques `tau`; result in `data.ddq` (also
