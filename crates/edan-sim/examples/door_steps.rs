@@ -14,16 +14,5 @@ fn main() {
     for _ in 0..n {
         w.step();
     }
-    if std::env::var("PAIRS").is_ok() { pairs(&w); }
     println!("{n} steps, {:.1} us/step", t.elapsed().as_secs_f64() * 1e6 / n as f64);
-}
-
-#[allow(dead_code)]
-fn pairs(w: &SimWorld) {
-    for p in w.world.narrow_phase.contact_pairs() {
-        let c1 = &w.world.colliders[p.collider1];
-        let c2 = &w.world.colliders[p.collider2];
-        let pts: usize = p.manifolds().iter().map(|m| m.points.len()).sum();
-        println!("pair {:?} {:?} tags {} {} points {pts}", c1.shape().shape_type(), c2.shape().shape_type(), c1.user_data, c2.user_data);
-    }
 }

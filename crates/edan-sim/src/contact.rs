@@ -91,8 +91,7 @@ pub struct Parties {
 impl Contacts {
     /// From the scene's contact table.
     pub fn new(c: &ContactConfig) -> Contacts {
-        let mut mats = [c.wall; material::COUNT];
-        mats[material::WALL as usize] = c.wall;
+        let mut mats = [c.wall; material::COUNT]; // WALL
         mats[material::DOOR as usize] = c.door;
         mats[material::LEVER as usize] = c.lever;
         mats[material::CHAIR as usize] = c.chair;

@@ -2,8 +2,8 @@
 //! spring, a latch that holds the leaf closed until the lever passes its release angle, and
 //! an optional closer. The door opens away from the side the handle is on (a push door).
 
-use crate::error::Result;
 use crate::contact::material;
+use crate::error::Result;
 use crate::robot::{collider_tag, groups};
 use crate::scene::DoorConfig;
 use rapier3d_f64::prelude::*;

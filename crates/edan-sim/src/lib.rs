@@ -14,12 +14,12 @@
 #![warn(missing_docs)]
 
 pub mod arm_bench;
-pub mod contact;
-pub mod dynamics;
 pub mod backend;
 pub mod camera;
+pub mod contact;
 pub mod convert;
 pub mod door;
+pub mod dynamics;
 pub mod error;
 pub mod faults;
 pub mod power_module;

@@ -442,15 +442,9 @@ impl Scene {
             return err("sim.dt", self.sim.dt, "a step in (0, 0.01] s");
         }
         let c = &self.contact;
-        for (name, m) in [
-            ("wall", c.wall),
-            ("door", c.door),
-            ("lever", c.lever),
-            ("chair", c.chair),
-            ("arm", c.arm),
-            ("hand", c.hand),
-            ("tyre", c.tyre),
-        ] {
+        for (name, m) in
+            [("wall", c.wall), ("door", c.door), ("lever", c.lever), ("chair", c.chair), ("arm", c.arm), ("hand", c.hand), ("tyre", c.tyre)]
+        {
             pos(&format!("contact.{name}.stiffness"), m.stiffness)?;
             nonneg(&format!("contact.{name}.dissipation"), m.dissipation)?;
             nonneg(&format!("contact.{name}.friction"), m.friction)?;

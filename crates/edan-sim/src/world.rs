@@ -3,12 +3,12 @@
 //! period.
 
 use crate::camera::DepthCameraSim;
+use crate::contact::{Contacts, Parties, material};
 use crate::convert::pose;
 use crate::door::Door;
 use crate::error::{Result, SimError};
 use crate::power_module::PowerModule;
 use crate::rng::SimRng;
-use crate::contact::{Contacts, Parties, material};
 use crate::robot::{RobotBodies, RobotSpec, build_robot, collider_tag, groups};
 use crate::scene::Scene;
 use crate::tyre::{TyreParams, Tyres};
@@ -82,7 +82,6 @@ pub struct SimWorld {
     tau_all: Vec<f64>,
     saved: Vec<(RigidBodyHandle, Vector, Vector)>,
 }
-
 
 impl SimWorld {
     /// Build from a scene file.
@@ -480,7 +479,9 @@ impl SimWorld {
                         // The fingers pull the lever against the palm: the hold's anchor in the
                         // hand is a lever half-width in front of the palm face (the tcp).
                         let f = &self.robot.model.frames[self.ee_frame];
-                        let x_hand = f.placement.mul(&Se3::new(nalgebra::Matrix3::identity(), nalgebra::Vector3::new(0.0, 0.0, crate::door::LEVER_HALF_WIDTH)));
+                        let x_hand = f
+                            .placement
+                            .mul(&Se3::new(nalgebra::Matrix3::identity(), nalgebra::Vector3::new(0.0, 0.0, crate::door::LEVER_HALF_WIDTH)));
                         Some((Vector::new(x_hand.trans.x, x_hand.trans.y, x_hand.trans.z), on_axis))
                     } else {
                         None

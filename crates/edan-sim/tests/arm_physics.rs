@@ -79,7 +79,10 @@ fn a_conservative_swing_keeps_its_energy_at_the_scenes_step() {
         assert!(b.robot.dynamics.constraint_tau.iter().all(|t| *t == 0.0), "the swing should stay inside the joint limits: {q:?}");
         kmax = kmax.max(kinetic(&model, &mut data, &q, &v));
     }
-    println!("conservative swing, 10 s at 1 ms: energy {e0:.2} J, worst deviation {worst:.4} J ({:.3} %), peak kinetic {kmax:.1} J", 100.0 * worst / e0);
+    println!(
+        "conservative swing, 10 s at 1 ms: energy {e0:.2} J, worst deviation {worst:.4} J ({:.3} %), peak kinetic {kmax:.1} J",
+        100.0 * worst / e0
+    );
     assert!(kmax > 0.3 * e0, "the arm should swing (peak kinetic {kmax} J of {e0} J)");
     assert!(worst < 0.005 * e0, "energy drifted by {worst} J of {e0} J");
 }
@@ -120,5 +123,3 @@ fn joint_limit_impacts_never_gain_energy_and_hold_the_limits() {
     assert!(kmax > 20.0, "the arm should fall");
     assert!(gain < 1e-6 * kmax.max(1.0), "a limit impact injected {gain} J");
 }
-
-

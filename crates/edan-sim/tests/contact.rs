@@ -49,7 +49,9 @@ fn a_closer_presses_the_leaf_on_the_chair_with_its_torque_over_the_lever_arm() {
     let expected = torque / arm;
     let f = f_hist[f_hist.len() - 500..].iter().sum::<f64>() / 500.0;
     let peak = f_hist.iter().copied().fold(0.0, f64::max);
-    println!("leaf at rest at {theta:.3} rad on the chair: contact {f:.2} N (single-tick peak {peak:.1} N), closer {torque:.2} N·m over {arm:.3} m = {expected:.2} N");
+    println!(
+        "leaf at rest at {theta:.3} rad on the chair: contact {f:.2} N (single-tick peak {peak:.1} N), closer {torque:.2} N·m over {arm:.3} m = {expected:.2} N"
+    );
     assert!((theta - theta_c).abs() < 0.05, "the leaf should rest on the chair's edge near {theta_c} rad, at {theta}");
     assert!((f - expected).abs() < 0.1 * expected, "contact {f} N against {expected} N");
     // The single-tick impact: the leaf arrives at most at the hydraulics' terminal speed under
