@@ -36,6 +36,9 @@ pub struct ControlConfig {
     pub supervisor: SupervisorConfig,
     /// Following mode, Eq. (24).
     pub following: FollowingConfig,
+    /// Protection of the user and the chair from the arm (defaults: a standard adult, 5 cm).
+    #[serde(default)]
+    pub protection: ProtectionConfig,
 }
 
 /// A value of the configuration that is out of its range: the dotted key (under `control.`),
@@ -135,6 +138,22 @@ impl ControlConfig {
         pos("following.pinv_damping", f.pinv_damping)?;
         nonneg("following.deadband[0]", f.deadband[0])?;
         nonneg("following.deadband[1]", f.deadband[1])?;
+        let p = &self.protection;
+        nonneg("protection.user_margin", p.user_margin)?;
+        nonneg("protection.chair_margin", p.chair_margin)?;
+        pos("protection.influence", p.influence)?;
+        pos("protection.chair_influence", p.chair_influence)?;
+        pos("protection.force_at_margin", p.force_at_margin)?;
+        nonneg("protection.damping", p.damping)?;
+        pos("protection.gamma", p.gamma)?;
+        if p.gamma * 1e-3 > 1.0 {
+            return err("protection.gamma", p.gamma, "at most 1000 1/s (γ dt ≤ 1 at 1 kHz)");
+        }
+        edan_model::body::SeatedUser::new(&p.user_size()).map_err(|e| ConfigError {
+            key: "protection.user_stature_m".into(),
+            value: format!("{} m, girth {}", p.user_stature_m, p.user_girth),
+            expected: e.to_string(),
+        })?;
         Ok(())
     }
 }

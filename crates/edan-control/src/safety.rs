@@ -91,7 +91,8 @@ impl SafetyFilter {
 
     /// Filter `eta_d` given the last commanded `eta_prev`, the hand position `p_hand` and the
     /// user position `p_user` in the chair frame C (x, y), and whether the hand is held in
-    /// the world (then the chair's motion moves the user relative to the hand).
+    /// the world (then the chair's motion moves the user relative to the hand): the barrier
+    /// on the horizontal distance between the two points (the paper's check).
     pub fn filter(
         &mut self,
         eta_d: [f64; 2],
@@ -101,22 +102,40 @@ impl SafetyFilter {
         hand_held_in_world: bool,
         dt: f64,
     ) -> ([f64; 2], FilterOutcome) {
+        let (dx, dy) = (p_hand[0] - p_user[0], p_hand[1] - p_user[1]);
+        let d = dx.hypot(dy).max(1e-9);
+        self.filter_distance(eta_d, eta_prev, p_hand, d, [dx / d, dy / d], hand_held_in_world, dt)
+    }
+
+    /// [`Self::filter`] on a distance `d` between the hand and the user's body whose gradient
+    /// with respect to the hand's position (in C, x and y) is `n`, with the witness point on
+    /// the hand at `p_hand`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn filter_distance(
+        &mut self,
+        eta_d: [f64; 2],
+        eta_prev: [f64; 2],
+        p_hand: [f64; 2],
+        d: f64,
+        n: [f64; 2],
+        hand_held_in_world: bool,
+        dt: f64,
+    ) -> ([f64; 2], FilterOutcome) {
         let c = self.cfg;
-        let inputs_ok = eta_d.iter().chain(&eta_prev).chain(&p_hand).chain(&p_user).all(|x| x.is_finite()) && dt > 0.0;
+        let inputs_ok = eta_d.iter().chain(&eta_prev).chain(&p_hand).chain(&n).all(|x| x.is_finite()) && !d.is_nan() && dt > 0.0;
         if !inputs_ok {
             self.eta = [0.0; 2];
             return (self.eta, FilterOutcome::Failed);
         }
-        // Barrier: d = |p_hand − p_user|; with the hand fixed in the world the hand moves in C
-        // at −(v x̂ + ω ẑ × p): ḋ = n·ṗ = a·η, a = (−n_x, n_x p_y − n_y p_x).
-        let (dx, dy) = (p_hand[0] - p_user[0], p_hand[1] - p_user[1]);
-        let d = dx.hypot(dy).max(1e-9);
-        let (nx, ny) = (dx / d, dy / d);
-        let (a0, a1) = if hand_held_in_world { (-nx, nx * p_hand[1] - ny * p_hand[0]) } else { (0.0, 0.0) };
+        // Barrier on d; with the hand fixed in the world the hand moves in C at
+        // −(v x̂ + ω ẑ × p): ḋ = n·ṗ = a·η, a = (−n_x, n_x p_y − n_y p_x).
+        let (nx, ny) = (n[0], n[1]);
+        let held = hand_held_in_world && d.is_finite();
+        let (a0, a1) = if held { (-nx, nx * p_hand[1] - ny * p_hand[0]) } else { (0.0, 0.0) };
         // −ḋ ≤ γ (d − d_min)  ⇔  −a·η ≤ γ (d − d_min)
         self.a_vals[4] = -a0;
         self.a_vals[9] = -a1;
-        let margin = if hand_held_in_world { c.gamma * (d - c.user_distance_min) } else { 1e3 };
+        let margin = if held { c.gamma * (d - c.user_distance_min) } else { 1e3 };
         let b = [
             c.eta_max[0],
             c.eta_max[0],

@@ -213,18 +213,17 @@ impl Shape {
     }
 }
 
-/// The collision volumes of `model`'s links, from the URDF text it was built from, each in
-/// its body's frame: boxes stay boxes, cylinders become the capsules that contain them (the
-/// same radius, the axis over the cylinder's length), spheres are capsules of zero length.
-/// Meshes are refused (named).
-pub fn collision_volumes(model: &Model, urdf: &urdf_rs::Robot) -> Result<Vec<BodyVolume>> {
+/// The collision volumes of `model`'s links, from the URDF it was built from, each in its
+/// body's frame: boxes stay boxes, cylinders become the capsules that contain them (the same
+/// radius, the axis over the cylinder's length), spheres are capsules of zero length. Links
+/// whose geometry is a mesh (or degenerate) are returned by name instead.
+pub fn collision_volumes(model: &Model, urdf: &urdf_rs::Robot) -> (Vec<BodyVolume>, Vec<String>) {
     use urdf_rs::Geometry as G;
-    let mut out = Vec::new();
+    let (mut out, mut skipped) = (Vec::new(), Vec::new());
     for f in model.frames.iter().filter(|f| f.kind == FrameKind::Link) {
         let Some(link) = urdf.links.iter().find(|l| l.name == f.name) else { continue };
         for c in &link.collision {
             let x = f.placement.mul(&Se3::from_xyz_rpy(c.origin.xyz.0, c.origin.rpy.0));
-            let bad = |what: String| ModelError::Link { link: link.name.clone(), what };
             let ok = |v: f64| v.is_finite() && v > 0.0;
             let shape = match &c.geometry {
                 G::Box { size } if size.0.iter().all(|s| ok(*s)) => {
@@ -235,13 +234,15 @@ pub fn collision_volumes(model: &Model, urdf: &urdf_rs::Robot) -> Result<Vec<Bod
                     Shape::Capsule(Capsule { a: x.act_point(&(-h)), b: x.act_point(&h), radius: *radius })
                 }
                 G::Sphere { radius } if ok(*radius) => Shape::Capsule(Capsule { a: x.trans, b: x.trans, radius: *radius }),
-                G::Mesh { filename, .. } => return Err(bad(format!("mesh '{filename}': distance checks need primitive shapes"))),
-                g => return Err(bad(format!("{g:?}: sizes must be finite and positive"))),
+                _ => {
+                    skipped.push(link.name.clone());
+                    continue;
+                }
             };
             out.push(BodyVolume { body: f.parent, link: link.name.clone(), shape });
         }
     }
-    Ok(out)
+    (out, skipped)
 }
 
 /// The seated user's size: a standard adult by default.

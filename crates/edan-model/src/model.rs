@@ -104,6 +104,11 @@ pub struct Model {
     pub root_joint: RootJoint,
     /// Name of the URDF's root link.
     pub root_link: String,
+    /// The links' collision primitives, each in its body's frame (distance checks; see
+    /// [`crate::body`]).
+    pub collision: Vec<crate::body::BodyVolume>,
+    /// Links with collision geometry the distance checks cannot use (meshes), by name.
+    pub collision_skipped: Vec<String>,
 }
 
 impl Model {

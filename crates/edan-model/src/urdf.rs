@@ -263,6 +263,8 @@ fn build(robot: &urdf_rs::Robot, opts: &LoadOptions) -> Result<Model> {
         gravity: Vector3::new(0.0, 0.0, -STANDARD_GRAVITY),
         root_joint: opts.root_joint,
         root_link: robot.links[root].name.clone(),
+        collision: Vec::new(),
+        collision_skipped: Vec::new(),
     };
     model.frames.push(Frame { name: "universe".into(), kind: FrameKind::Joint, parent: 0, placement: Se3::identity() });
     let mut root_body = 0;
@@ -380,5 +382,8 @@ fn build(robot: &urdf_rs::Robot, opts: &LoadOptions) -> Result<Model> {
             ));
         }
     }
+    let (collision, skipped) = crate::body::collision_volumes(&model, robot);
+    model.collision = collision;
+    model.collision_skipped = skipped;
     Ok(model)
 }

@@ -31,9 +31,19 @@ impl Controller {
         let dt = self.hw.dt;
         let (q, dq) = (&s.arm.q, &s.arm.dq);
         let held = s.hand.state == GraspState::Holding as u8;
-        let p_hand = [est.x_ee.trans.x, est.x_ee.trans.y];
-        let p_user = [self.p_user_in_chair.x, self.p_user_in_chair.y];
-        let (eta_cmd, outcome) = self.safety.filter(platform.eta_ref, self.state.eta_cmd, p_hand, p_user, held, dt);
+        // The chair stops before the hand comes too close to the user (paper Sec. IV-C) while the
+        // hand is held in the world: grasping, or its target kept in the floor frame (whole-body
+        // mode; a task holds the hand in the world by grasping).
+        let in_world = held || self.mode == Mode::WholeBody;
+        let (eta_cmd, outcome) = if self.protection.cfg.enabled {
+            let h = &self.protection.out.hand_user.sep;
+            let p = [h.on_a.x, h.on_a.y];
+            self.safety.filter_distance(platform.eta_ref, self.state.eta_cmd, p, h.distance, [h.normal.x, h.normal.y], in_world, dt)
+        } else {
+            let p_hand = [est.x_ee.trans.x, est.x_ee.trans.y];
+            let p_user = [self.p_user_in_chair.x, self.p_user_in_chair.y];
+            self.safety.filter(platform.eta_ref, self.state.eta_cmd, p_hand, p_user, held, dt)
+        };
         if outcome == FilterOutcome::Failed {
             self.supervisor.qp_failed(tick);
         }
@@ -45,6 +55,7 @@ impl Controller {
             self.enter(Mode::Hold);
             self.impedance.update(&self.model, q, dq, &self.target);
             tau.copy_from_slice(self.impedance.out.tau.as_slice());
+            self.add_protection(tau);
         }
         let stop = !ok || self.estop || self.mode == Mode::Hold;
         // Velocity PI, Eq. (8) → the chair's inverted input map → analog volts.

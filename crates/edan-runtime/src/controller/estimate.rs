@@ -1,5 +1,6 @@
 //! Stage 1, estimation: the wheel encoders → wheel angles → odometry, Eq. (6), and the
-//! chair's velocity η; the encoder checks of the supervisor; the arm's forward kinematics.
+//! chair's velocity η; the encoder checks of the supervisor; the arm's forward kinematics and
+//! its distances to the user's body and the chair (the protection).
 
 use super::Controller;
 use edan_control::PlatformCheck;
@@ -62,6 +63,8 @@ impl Controller {
         let arm_ok = q.iter().chain(dq).all(|x| x.is_finite());
         if arm_ok {
             forward_kinematics(&self.model, &mut self.data, q);
+            // The arm's distances to the user's body and to the chair, and the barrier.
+            self.protection.update(&self.model, &self.data, dq);
         }
         let x_ee = if arm_ok { update_frame_placement(&self.model, &mut self.data, self.ee) } else { self.target.x_ee_d };
         if !self.started {

@@ -94,6 +94,8 @@ pub struct Controller {
     admittance: Admittance,
     velocity_pi: VelocityController,
     safety: SafetyFilter,
+    /// The user's and the chair's protection from the arm.
+    protection: Protection,
     supervisor: Supervisor,
     manual: ManualMode,
     head_switch: Debouncer,
@@ -143,7 +145,10 @@ impl Controller {
         let mut data = Data::new(&model);
         forward_kinematics(&model, &mut data, &[0.0; ARM_DOF]);
         let x_mount_in_chair = update_frame_placement(&model, &mut data, w);
-        let p_user_in_chair = update_frame_placement(&model, &mut data, user).trans;
+        let x_seat_in_chair = update_frame_placement(&model, &mut data, user);
+        let p_user_in_chair = x_seat_in_chair.trans;
+        let protection =
+            Protection::new(&model, cfg.protection, &x_seat_in_chair, edan::FRAME_USER, ee).map_err(|e| robot(e.to_string()))?;
         let params = PlatformParams::from_model(&model).map_err(|e| robot(e.to_string()))?;
         let impedance = WholeBodyImpedance::new(&model, cfg.impedance, ee, elbow);
         let observer = MomentumObserver::new(&model, cfg.following.observer_gain);
@@ -167,6 +172,7 @@ impl Controller {
             admittance: Admittance::new(cfg.admittance),
             velocity_pi: VelocityController::new(cfg.velocity),
             safety,
+            protection,
             supervisor: Supervisor::new(cfg.supervisor),
             manual: ManualMode::new(cfg.manual),
             head_switch: Debouncer::new(head_debounce_ticks.max(1)),
@@ -242,6 +248,11 @@ impl Controller {
     /// The platform parameters (from the URDF: wheel radius, track, casters).
     pub fn platform_params(&self) -> PlatformParams {
         self.odometry.params
+    }
+
+    /// The protection's last distances and barrier (the user's body and the chair).
+    pub fn protection(&self) -> &Protection {
+        &self.protection
     }
 
     /// The current mode.

@@ -44,7 +44,11 @@ impl Controller {
             tau_cmd: *tau,
             tau_ext,
             h: platform.h,
-            user_distance: (est.x_ee.trans - self.p_user_in_chair).xy().norm(),
+            user_distance: if self.protection.cfg.enabled {
+                self.protection.out.user.sep.distance
+            } else {
+                (est.x_ee.trans - self.p_user_in_chair).xy().norm()
+            },
             fault_tick: if self.supervisor.fault.is_some() { self.supervisor.fault_tick } else { 0 },
             head_switch_presses: self.head_switch_presses,
             mode: self.mode as u8,

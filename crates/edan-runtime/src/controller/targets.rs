@@ -1,7 +1,8 @@
 //! Stage 3, the arm's target: what the mode makes of the user's command — hold,
 //! manual-arm (the input twist integrated in C), whole-body (translation integrated in the
 //! floor frame F through the odometry pose), or the running task's fixture — never leading
-//! the measured hand by more than [`super::TARGET_LEAD_MAX`].
+//! the measured hand by more than [`super::TARGET_LEAD_MAX`], and never toward the user's body
+//! or the chair past the protection's stop distance.
 
 use super::{Controller, Estimate, TARGET_LEAD_MAX, UserCommand};
 use crate::messages::Mode;
@@ -37,6 +38,7 @@ impl Controller {
         let x_cf = &user.x_chair_in_floor;
         let twist = &user.manual.ee_twist;
         let mut out = TargetOutput { platform: PlatformCmd::Stop, boundaries: None };
+        let before = self.target.x_ee_d;
         match self.mode {
             Mode::ManualArm => {
                 integrate_target(&mut self.target.x_ee_d, twist, dt);
@@ -94,6 +96,11 @@ impl Controller {
                 }
             }
             Mode::Hold | Mode::ManualBase | Mode::Following => {}
+        }
+        // The protection's barrier on the hand's target, whatever moved it (the user, a task,
+        // the chair under a target held in the floor).
+        if self.protection.limit_target(&before, &mut self.target.x_ee_d, dt) && matches!(self.mode, Mode::WholeBody | Mode::Task) {
+            self.target_in_floor = x_cf.mul(&self.target.x_ee_d);
         }
         out
     }
