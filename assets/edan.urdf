@@ -224,6 +224,9 @@
     <limit lower="-1.5708" upper="1.5708" effort="176" velocity="0.698132"/>
   </joint>
   <!-- LWR base, 1.21 kg: solid cylinder r 0.06 m, length 0.1105 m. -->
+  <!-- Arm collision volumes: the LWR's links are round-ended tubes, capsules of the visual
+       cylinder's radius and overall length (a capsule's length is its cylindrical part;
+       links shorter than their diameter are spheres). -->
   <link name="arm_link_0">
     <inertial>
       <origin xyz="0 0 0.055" rpy="0 0 0"/>
@@ -232,7 +235,7 @@
     </inertial>
     <collision>
       <origin xyz="0 0 0.055" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.06" length="0.1105"/></geometry>
+      <geometry><sphere radius="0.06"/></geometry>
     </collision>
     <visual>
       <origin xyz="0 0 0.055" rpy="0 0 0"/>
@@ -256,7 +259,7 @@
     </inertial>
     <collision>
       <origin xyz="0 0 0.1" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.06" length="0.2"/></geometry>
+      <geometry><capsule radius="0.06" length="0.08"/></geometry>
     </collision>
     <visual>
       <origin xyz="0 0 0.1" rpy="0 0 0"/>
@@ -280,7 +283,7 @@
     </inertial>
     <collision>
       <origin xyz="0 0 0.1" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.06" length="0.2"/></geometry>
+      <geometry><capsule radius="0.06" length="0.08"/></geometry>
     </collision>
     <visual>
       <origin xyz="0 0 0.1" rpy="0 0 0"/>
@@ -304,7 +307,7 @@
     </inertial>
     <collision>
       <origin xyz="0 0 0.1" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.06" length="0.2"/></geometry>
+      <geometry><capsule radius="0.06" length="0.08"/></geometry>
     </collision>
     <visual>
       <origin xyz="0 0 0.1" rpy="0 0 0"/>
@@ -336,7 +339,7 @@
     </inertial>
     <collision>
       <origin xyz="0 0 0.095" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.06" length="0.19"/></geometry>
+      <geometry><capsule radius="0.06" length="0.07"/></geometry>
     </collision>
     <visual>
       <origin xyz="0 0 0.095" rpy="0 0 0"/>
@@ -360,7 +363,7 @@
     </inertial>
     <collision>
       <origin xyz="0 0 0.1" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.055" length="0.2"/></geometry>
+      <geometry><capsule radius="0.055" length="0.09"/></geometry>
     </collision>
     <visual>
       <origin xyz="0 0 0.1" rpy="0 0 0"/>
@@ -384,7 +387,7 @@
     </inertial>
     <collision>
       <origin xyz="0 0 0.039" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.05" length="0.078"/></geometry>
+      <geometry><sphere radius="0.05"/></geometry>
     </collision>
     <visual>
       <origin xyz="0 0 0.039" rpy="0 0 0"/>
@@ -408,7 +411,7 @@
     </inertial>
     <collision>
       <origin xyz="0 0 -0.015" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.04" length="0.03"/></geometry>
+      <geometry><sphere radius="0.04"/></geometry>
     </collision>
     <visual>
       <origin xyz="0 0 -0.015" rpy="0 0 0"/>

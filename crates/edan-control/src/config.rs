@@ -36,8 +36,9 @@ pub struct ControlConfig {
     pub supervisor: SupervisorConfig,
     /// Following mode, Eq. (24).
     pub following: FollowingConfig,
-    /// Protection of the user and the chair from the arm (defaults: a standard adult, 5 cm).
-    #[serde(default)]
+    /// Protection of the user and the chair from the arm. The table is required (its keys
+    /// default: a standard adult, 5 cm), so a configuration written before it existed is
+    /// refused rather than run without it, and a recording without it is known to be older.
     pub protection: ProtectionConfig,
 }
 

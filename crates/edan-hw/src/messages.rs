@@ -348,6 +348,13 @@ pub struct GroundTruth {
     pub latched: u8,
     /// Padding (zero).
     pub reserved: [u8; 7],
+    /// Smallest signed distance between the arm and the person in the seat, m (+∞ with
+    /// nobody in it; NaN in recordings made before the seated body existed).
+    pub user_distance: f64,
+    /// Sum of contact force magnitudes between the arm and the person, N.
+    pub user_contact_force: f64,
+    /// Sum of contact force magnitudes between the arm and the chair's own volumes, N.
+    pub chair_contact_force: f64,
 }
 
 #[cfg(test)]

@@ -43,6 +43,12 @@ pub trait Fields: Copy + Default {
     const TYPE: &'static str;
     /// Visit every field in order.
     fn visit(&mut self, v: &mut dyn Visitor);
+    /// The first of the fields appended to this message after recordings of it were made:
+    /// a buffer that ends exactly where this field would start is the older version of the
+    /// message, and decodes with the appended fields set by [`Fields::mark_missing`].
+    const APPENDED: Option<&'static str> = None;
+    /// Mark the appended fields as not recorded (NaN for measurements).
+    fn mark_missing(&mut self) {}
 }
 
 /// The `.msg` text of `T`.
@@ -166,11 +172,16 @@ struct Reader<'a> {
     buf: &'a [u8],
     pos: usize,
     err: Option<DecodeError>,
+    /// The buffer ended exactly before this field (no partial field).
+    clean_end: bool,
 }
 impl Reader<'_> {
     fn take(&mut self, name: &str, n: usize, align: usize) -> Option<&[u8]> {
         if self.err.is_some() {
             return None;
+        }
+        if self.pos == self.buf.len() {
+            self.clean_end = true;
         }
         while (self.pos - 4) % align != 0 {
             self.pos += 1;
@@ -218,9 +229,14 @@ pub fn decode<T: Fields>(buf: &[u8]) -> Result<T, DecodeError> {
         return Err(DecodeError::Header([buf.first().copied().unwrap_or(0), buf.get(1).copied().unwrap_or(0)]));
     }
     let mut m = T::default();
-    let mut r = Reader { buf, pos: 4, err: None };
+    let mut r = Reader { buf, pos: 4, err: None, clean_end: false };
     m.visit(&mut r);
     match r.err {
+        // An older version of the message, recorded before fields were appended.
+        Some(DecodeError::Short(f)) if r.clean_end && T::APPENDED == Some(f.as_str()) => {
+            m.mark_missing();
+            Ok(m)
+        }
         Some(e) => Err(e),
         None => Ok(m),
     }
@@ -383,6 +399,16 @@ impl Fields for edan_hw::GroundTruth {
         v.f64("hand_force", &mut self.hand_force);
         v.f64("chair_past_door", &mut self.chair_past_door);
         v.u8("latched", &mut self.latched);
+        v.f64("user_distance", &mut self.user_distance);
+        v.f64("user_contact_force", &mut self.user_contact_force);
+        v.f64("chair_contact_force", &mut self.chair_contact_force);
+    }
+    // Recordings before the seated user's body end after `latched`.
+    const APPENDED: Option<&'static str> = Some("user_distance");
+    fn mark_missing(&mut self) {
+        self.user_distance = f64::NAN;
+        self.user_contact_force = f64::NAN;
+        self.chair_contact_force = f64::NAN;
     }
 }
 

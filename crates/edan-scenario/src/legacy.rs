@@ -10,23 +10,51 @@ use edan_runtime::record::RunInfo;
 use edan_sim::scene::Scene;
 use std::path::Path;
 
-/// Whether `info` is of a recording made before the URDF was recorded.
+/// Whether `info` is of a recording made before the URDF was recorded, or before the
+/// configuration had its `[control.protection]` table (the seated user's body model).
 pub fn is_legacy(info: &RunInfo) -> bool {
+    pre_urdf(info) || pre_protection(info)
+}
+
+fn pre_urdf(info: &RunInfo) -> bool {
     info.urdf.is_empty() && !info.scene_toml.is_empty() && !info.config_toml.is_empty()
+}
+
+fn pre_protection(info: &RunInfo) -> bool {
+    let Ok(cfg) = toml::from_str::<toml::Table>(&info.config_toml) else { return false };
+    cfg.get("control").and_then(|c| c.as_table()).is_some_and(|c| !c.contains_key("protection"))
+}
+
+/// A configuration from before the protection existed: its controller had only the paper's
+/// check (the chair stops on the hand's horizontal distance to the seat point).
+fn without_protection(config_toml: &str) -> crate::Result<String> {
+    let mut cfg: toml::Table = toml::from_str(config_toml).map_err(|e| err(format!("recorded configuration: {e}")))?;
+    if let Some(toml::Value::Table(c)) = cfg.get_mut("control") {
+        let mut p = toml::Table::new();
+        p.insert("enabled".into(), toml::Value::Boolean(false));
+        c.insert("protection".into(), toml::Value::Table(p));
+    }
+    toml::to_string(&cfg).map_err(|e| err(format!("recorded configuration: {e}")))
 }
 
 fn err(what: String) -> crate::Error {
     crate::Error::Scenario { path: "recorded metadata (an older recording)".into(), what }
 }
 
-/// The metadata of an old recording in today's form: `[hardware]` from the recorded scene
-/// (what that controller used), `daemon.scene` moved to `[backend.sim]`, and the URDF the
-/// scene named read from this checkout (the packaged one when the recorded path is gone).
-/// A recording that is not old comes back unchanged.
+/// The metadata of an old recording in today's form: `[control.protection]` with
+/// `enabled = false` when it had none (the controller it ran with had no body model);
+/// `[hardware]` from the recorded scene (what that controller used), `daemon.scene` moved to
+/// `[backend.sim]`, and the URDF the scene named read from this checkout (the packaged one
+/// when the recorded path is gone). A recording that is not old comes back unchanged.
 pub fn upgrade(info: &RunInfo) -> crate::Result<RunInfo> {
-    if !is_legacy(info) {
-        return Ok(info.clone());
+    let mut info = info.clone();
+    if pre_protection(&info) {
+        info.config_toml = without_protection(&info.config_toml)?;
     }
+    if !pre_urdf(&info) {
+        return Ok(info);
+    }
+    let info = &info;
     let mut scene = Scene::parse(&info.scene_toml, "recorded scene")?;
     scene.dir = Path::new(&info.scene_path).parent().map(Path::to_path_buf).unwrap_or_default();
     let mut cfg: toml::Table = toml::from_str(&info.config_toml).map_err(|e| err(format!("recorded configuration: {e}")))?;

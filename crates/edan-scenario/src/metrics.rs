@@ -44,6 +44,9 @@ pub struct Metrics {
     fault_at: Option<(u64, [f64; 3])>,
     moving_after_fault: Option<u64>,
     hand_drift_after_fault: f64,
+    /// Ground truth of the seated person: smallest arm–user distance, largest arm–user and
+    /// arm–chair contact forces (`None` until a tick carried them: old recordings do not).
+    user_truth: Option<[f64; 3]>,
 }
 
 /// Ticks of the window over which the robot–leaf contact force is also averaged (10 ms at
@@ -53,7 +56,7 @@ const DOOR_WINDOW: usize = 10;
 
 impl Metrics {
     /// Every metric's name (what scenarios' `expect` may name).
-    pub const NAMES: [&'static str; 35] = [
+    pub const NAMES: [&'static str; 38] = [
         "duration_s",
         "chair_travel_m",
         "chair_path_m",
@@ -89,6 +92,9 @@ impl Metrics {
         "fault_latency_ticks",
         "stop_after_fault_s",
         "hand_drift_after_fault_m",
+        "min_arm_user_distance_m",
+        "max_user_contact_force_n",
+        "max_chair_contact_force_n",
     ];
 
     /// Empty.
@@ -160,6 +166,10 @@ impl Metrics {
                 *peak = peak.max(mean);
             }
             self.max_hand_force = self.max_hand_force.max(g.hand_force);
+            if !g.user_distance.is_nan() {
+                let t = self.user_truth.get_or_insert([f64::INFINITY, 0.0, 0.0]);
+                *t = [t[0].min(g.user_distance), t[1].max(g.user_contact_force), t[2].max(g.chair_contact_force)];
+            }
             self.odo_err_max = self.odo_err_max.max(self.odo_error(s, g).0);
             self.last = Some(*g);
         }
@@ -237,6 +247,11 @@ impl Metrics {
         m.insert("fault_latency_ticks".into(), latency);
         m.insert("stop_after_fault_s".into(), stop);
         m.insert("hand_drift_after_fault_m".into(), drift);
+        // The person in the seat (ground truth; NaN with nobody in it or in old recordings).
+        let t = self.user_truth.unwrap_or([nan; 3]);
+        m.insert("min_arm_user_distance_m".into(), if t[0].is_finite() { t[0] } else { nan });
+        m.insert("max_user_contact_force_n".into(), if t[0].is_finite() { t[1] } else { nan });
+        m.insert("max_chair_contact_force_n".into(), t[2]);
         m
     }
 }

@@ -36,7 +36,8 @@ impl ArmBench {
             drive_wheel_links: vec![],
             materials: vec![],
             default_material: material::ARM,
-            capsule_links: vec![],
+            arm_links: vec![],
+            chair_links: vec![],
         };
         let mut robot = build_robot(&mut world, model, &urdf, &spec)?;
         robot.set_configuration(&mut world, q0);

@@ -38,8 +38,10 @@ pub mod material {
     pub const HAND: u32 = 5;
     /// Tyres.
     pub const TYRE: u32 = 6;
+    /// The seated person.
+    pub const USER: u32 = 7;
     /// Number of materials.
-    pub const COUNT: usize = 7;
+    pub const COUNT: usize = 8;
 }
 
 /// What a step's contacts add up to (force magnitudes, N).
@@ -57,6 +59,10 @@ pub struct ContactSummary {
     pub max_penetration: f64,
     /// The hand's colliders overlap the lever's.
     pub hand_lever_overlap: bool,
+    /// Arm–user contact (any arm body and the person in the seat).
+    pub arm_user: f64,
+    /// Arm–chair contact (the arm and the chair's own volumes).
+    pub arm_chair: f64,
 }
 
 fn m_penetrating(pair: &ContactPair) -> bool {
@@ -98,6 +104,7 @@ impl Contacts {
         mats[material::ARM as usize] = c.arm;
         mats[material::HAND as usize] = c.hand;
         mats[material::TYRE as usize] = c.tyre;
+        mats[material::USER as usize] = c.user;
         Contacts { mats, slip_velocity: c.slip_velocity, world_forces: Vec::with_capacity(64), summary: ContactSummary::default() }
     }
 
@@ -117,8 +124,15 @@ impl Contacts {
                 continue;
             };
             let (b1, b2) = (tag_body(c1.user_data), tag_body(c2.user_data));
-            // One side robot, the other world (robot–robot pairs are filtered out by the
-            // collision groups; world–world contacts are Rapier's own).
+            // The arm against the chair or the person in it (the collision groups admit no
+            // other robot–robot pair).
+            if let (Some(r1), Some(r2)) = (b1, b2) {
+                if r1 != r2 {
+                    self.self_contact(pair, robot, (r1, c1), (r2, c2), &mut sum);
+                }
+                continue;
+            }
+            // One side robot, the other world (world–world contacts are Rapier's own).
             let (rb, rc, wc, flip) = match (b1, b2) {
                 (Some(b), None) => (b, c1, c2, false),
                 (None, Some(b)) => (b, c2, c1, true),
@@ -193,5 +207,56 @@ impl Contacts {
             }
         }
         self.summary = sum;
+    }
+
+    /// A contact between two robot bodies (the arm and the chair or the seated person): the
+    /// same law, applied to both through their Jacobians.
+    fn self_contact(
+        &self,
+        pair: &ContactPair,
+        robot: &mut RobotBodies,
+        (r1, c1): (usize, &Collider),
+        (r2, c2): (usize, &Collider),
+        sum: &mut ContactSummary,
+    ) {
+        let (m1, m2) = (tag_material(c1.user_data), tag_material(c2.user_data));
+        let (k, c, mu) = self.pair(m1, m2);
+        let (p1, p2) = (c1.position(), c2.position());
+        for m in pair.manifolds() {
+            let n = p1.rotation * m.local_n1; // from 1 toward 2
+            let n_pen = m.points.iter().filter(|p| p.dist < 0.0).count();
+            if n_pen == 0 {
+                continue;
+            }
+            let k = k / n_pen as f64;
+            for pt in m.points.iter().filter(|p| p.dist < 0.0) {
+                let depth = -pt.dist;
+                let x = 0.5 * (*p1 * pt.local_p1 + *p2 * pt.local_p2);
+                let xn = nalgebra::Vector3::new(x.x, x.y, x.z);
+                let (v1, v2) = (robot.point_velocity(r1, &xn), robot.point_velocity(r2, &xn));
+                let dv = crate::convert::v3(&(v2 - v1));
+                let approach = -dv.dot(n);
+                let fn_ = (k * depth * (1.0 + c * approach)).max(0.0);
+                if fn_ == 0.0 {
+                    continue;
+                }
+                let vt = dv - n * dv.dot(n);
+                let s = vt.length();
+                let ft = if s > 1e-12 { vt * (-mu * fn_ * (s / self.slip_velocity).tanh() / s) } else { Vector::ZERO };
+                // Force on body 2; body 1 feels the opposite.
+                let f2 = n * fn_ + ft;
+                let f2n = nalgebra::Vector3::new(f2.x, f2.y, f2.z);
+                robot.apply_point_force(r2, &xn, &f2n);
+                robot.apply_point_force(r1, &xn, &(-f2n));
+                let mag = f2.length();
+                sum.peak_point = sum.peak_point.max(mag);
+                sum.max_penetration = sum.max_penetration.max(depth);
+                if m1 == material::USER || m2 == material::USER {
+                    sum.arm_user += mag;
+                } else {
+                    sum.arm_chair += mag;
+                }
+            }
+        }
     }
 }

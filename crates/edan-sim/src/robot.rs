@@ -25,6 +25,12 @@ pub mod groups {
     pub const ROBOT: Group = Group::GROUP_3;
     /// Walls, door frame, door leaf and handle.
     pub const WORLD: Group = Group::GROUP_4;
+    /// The arm's bodies (also `ROBOT`).
+    pub const ARM: Group = Group::GROUP_5;
+    /// The chair's own volumes the arm can hit (also `ROBOT`).
+    pub const CHAIR: Group = Group::GROUP_6;
+    /// The person in the seat.
+    pub const BODY: Group = Group::GROUP_7;
 }
 
 /// A collider's `user_data`: the robot body it belongs to (`body + 1`, 0 for the world) in
@@ -57,6 +63,9 @@ pub struct RobotBodies {
     pub bodies: Vec<RigidBodyHandle>,
     /// Pose of edan-model's universe in the world (the chair's pose for a fixed root).
     pub root_pose: Se3,
+    /// The arm's collision shapes: (body, pose in the body, shape), for the ground truth's
+    /// distances.
+    pub arm_volumes: Vec<(usize, Se3, SharedShape)>,
 }
 
 /// How to build.
@@ -74,8 +83,11 @@ pub struct RobotSpec {
     pub materials: Vec<(String, u32)>,
     /// Material of links not named in `materials`.
     pub default_material: u32,
-    /// Links whose URDF cylinders are taken as capsules of the same radius and length.
-    pub capsule_links: Vec<String>,
+    /// The arm's links: they collide with the world, with `chair_links` and with the person
+    /// in the seat.
+    pub arm_links: Vec<String>,
+    /// The chair's links the arm collides with (the seat's keep-out volume is not one).
+    pub chair_links: Vec<String>,
 }
 
 fn shape_of(link: &str, g: &urdf_rs::Geometry, radius_scale: f64) -> Result<(SharedShape, Se3)> {
@@ -112,6 +124,7 @@ pub fn build_robot(world: &mut PhysicsWorld, model: Model, urdf: &urdf_rs::Robot
     let mut d0 = edan_model::Data::new(&model);
     edan_model::forward_kinematics(&model, &mut d0, &vec![0.0; model.nv()]);
     let mut bodies = Vec::with_capacity(nb);
+    let mut volumes = Vec::new();
     for i in 0..nb {
         let b = if i == 0 { RigidBodyBuilder::fixed() } else { RigidBodyBuilder::kinematic_position_based() };
         let x = if i == 0 { spec.root_pose } else { spec.root_pose.mul(&d0.o_mi[i]) };
@@ -123,22 +136,26 @@ pub fn build_robot(world: &mut PhysicsWorld, model: Model, urdf: &urdf_rs::Robot
         let scale = if spec.drive_wheel_links.iter().any(|w| w == &f.name) { spec.drive_wheel_radius_scale } else { 1.0 };
         let material = spec.materials.iter().find(|(n, _)| n == &f.name).map_or(spec.default_material, |(_, m)| *m);
         for c in &link.collision {
-            let (mut shape, align) = shape_of(&link.name, &c.geometry, scale)?;
-            if spec.capsule_links.iter().any(|n| n == &f.name) {
-                // A round-ended link: the cylinder becomes the capsule of the same radius and
-                // overall length (its contact depth is a smooth function of the pose; a
-                // cylinder's rim contact jumps by millimetres as the contact feature changes).
-                if let urdf_rs::Geometry::Cylinder { radius, length } = &c.geometry {
-                    shape = SharedShape::capsule_y((0.5 * length - radius).max(0.0), *radius);
-                }
-            }
+            let (shape, align) = shape_of(&link.name, &c.geometry, scale)?;
             let x_coll_in_link = Se3::from_xyz_rpy(c.origin.xyz.0, c.origin.rpy.0).mul(&align);
             let x = f.placement.mul(&x_coll_in_link);
-            let member = if is_wheel { groups::WHEELS } else { groups::ROBOT };
+            let named = |l: &Vec<String>| l.iter().any(|n| n == &f.name);
+            let (member, filter) = if is_wheel {
+                (groups::WHEELS, groups::WORLD)
+            } else if named(&spec.arm_links) {
+                (groups::ROBOT | groups::ARM, groups::WORLD | groups::CHAIR | groups::BODY)
+            } else if named(&spec.chair_links) {
+                (groups::ROBOT | groups::CHAIR, groups::WORLD | groups::ARM)
+            } else {
+                (groups::ROBOT, groups::WORLD)
+            };
+            if named(&spec.arm_links) {
+                volumes.push((f.parent, x, shape.clone()));
+            }
             let col = ColliderBuilder::new(shape)
                 .position(pose(&x))
                 .density(0.0)
-                .collision_groups(InteractionGroups::new(member, groups::WORLD, InteractionTestMode::And))
+                .collision_groups(InteractionGroups::new(member, filter, InteractionTestMode::And))
                 .solver_groups(InteractionGroups::new(Group::NONE, Group::NONE, InteractionTestMode::And))
                 .active_collision_types(ActiveCollisionTypes::all())
                 .user_data(collider_tag(Some(f.parent), material))
@@ -146,7 +163,7 @@ pub fn build_robot(world: &mut PhysicsWorld, model: Model, urdf: &urdf_rs::Robot
             world.colliders.insert_with_parent(col, bodies[f.parent], &mut world.bodies);
         }
     }
-    Ok(RobotBodies { model, dynamics, bodies, root_pose: spec.root_pose })
+    Ok(RobotBodies { model, dynamics, bodies, root_pose: spec.root_pose, arm_volumes: volumes })
 }
 
 impl RobotBodies {

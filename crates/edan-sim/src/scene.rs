@@ -43,6 +43,9 @@ pub struct Scene {
     /// The depth camera.
     #[serde(default)]
     pub camera: CameraConfig,
+    /// The person in the seat.
+    #[serde(default)]
+    pub user: UserConfig,
     /// Directory of the scene file (for relative paths); set by the loader.
     #[serde(skip)]
     pub dir: PathBuf,
@@ -84,6 +87,9 @@ pub struct ContactConfig {
     pub hand: Material,
     /// The tyres (against walls and door; the floor is the tyre model's).
     pub tyre: Material,
+    /// The seated person (clothing over soft tissue: 25 N/mm, the chest's effective spring
+    /// constant of ISO/TS 15066, Table A.2; the most compliant region the arm can reach).
+    pub user: Material,
     /// Slip speed of the regularized Coulomb friction, m/s (below it friction is viscous).
     pub slip_velocity: f64,
 }
@@ -98,6 +104,7 @@ impl Default for ContactConfig {
             arm: mat(2e5, 0.5, 0.3),
             hand: mat(2e4, 1.0, 0.8),
             tyre: mat(1e5, 0.8, 0.8),
+            user: mat(2.5e4, 1.0, 0.5),
             slip_velocity: 0.05,
         }
     }
@@ -149,6 +156,27 @@ pub struct SimConfig {
 impl Default for SimConfig {
     fn default() -> Self {
         SimConfig { dt: 0.001, seed: 1, solver_iterations: 1, pgs_iterations: 4, allowed_penetration: 0.001 }
+    }
+}
+
+/// The person in the seat: a body of capsules (`edan_model::body::SeatedUser`) in the URDF's
+/// seat frame, colliding with the arm.
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct UserConfig {
+    /// Whether someone sits in the chair.
+    pub present: bool,
+    /// Standing height, m.
+    pub stature_m: f64,
+    /// Girth factor (1 standard).
+    pub girth: f64,
+    /// Where the person sits relative to the seat frame (x forward, y left, z up), m.
+    pub offset: [f64; 3],
+}
+
+impl Default for UserConfig {
+    fn default() -> Self {
+        UserConfig { present: true, stature_m: 1.75, girth: 1.0, offset: [0.0; 3] }
     }
 }
 
@@ -442,14 +470,35 @@ impl Scene {
             return err("sim.dt", self.sim.dt, "a step in (0, 0.01] s");
         }
         let c = &self.contact;
-        for (name, m) in
-            [("wall", c.wall), ("door", c.door), ("lever", c.lever), ("chair", c.chair), ("arm", c.arm), ("hand", c.hand), ("tyre", c.tyre)]
-        {
+        for (name, m) in [
+            ("wall", c.wall),
+            ("door", c.door),
+            ("lever", c.lever),
+            ("chair", c.chair),
+            ("arm", c.arm),
+            ("hand", c.hand),
+            ("tyre", c.tyre),
+            ("user", c.user),
+        ] {
             pos(&format!("contact.{name}.stiffness"), m.stiffness)?;
             nonneg(&format!("contact.{name}.dissipation"), m.dissipation)?;
             nonneg(&format!("contact.{name}.friction"), m.friction)?;
         }
         pos("contact.slip_velocity", c.slip_velocity)?;
+        let u = &self.user;
+        for (k, o) in u.offset.iter().enumerate() {
+            if !(o.is_finite() && o.abs() <= 0.3) {
+                return err(&format!("user.offset[{k}]"), *o, "a shift within ±0.3 m of the seat");
+            }
+        }
+        if let Err(e) = edan_model::body::SeatedUser::new(&edan_model::body::UserSize { stature_m: u.stature_m, girth: u.girth }) {
+            return Err(SimError::Invalid {
+                path: name.into(),
+                key: "user.stature_m".into(),
+                value: format!("{} m, girth {}", u.stature_m, u.girth),
+                expected: e.to_string(),
+            });
+        }
         let g = &self.grasp;
         pos("grasp.position_tolerance", g.position_tolerance)?;
         if !(g.orientation_tolerance_deg.is_finite() && g.orientation_tolerance_deg > 0.0 && g.orientation_tolerance_deg <= 90.0) {

@@ -13,6 +13,7 @@ use crate::robot::{RobotBodies, RobotSpec, build_robot, collider_tag, groups};
 use crate::scene::Scene;
 use crate::tyre::{TyreParams, Tyres};
 use edan_hw::{GraspState, GroundTruth};
+use edan_model::body::{Capsule, Cuboid, SeatedUser, Shape, UserSize, capsule_box, capsule_capsule};
 use edan_model::{Model, Se3, edan};
 use rapier3d_f64::prelude::*;
 
@@ -81,6 +82,28 @@ pub struct SimWorld {
     pub lever_in_hand: bool,
     tau_all: Vec<f64>,
     saved: Vec<(RigidBodyHandle, Vector, Vector)>,
+    /// The person in the seat: the chair's body and the parts in its frame.
+    pub user: Option<(usize, SeatedUser)>,
+}
+
+/// The person of the scene's `[user]` in the seat: capsules on the chair's body that collide
+/// with the arm.
+fn add_user(world: &mut PhysicsWorld, robot: &RobotBodies, scene: &Scene) -> Result<(usize, SeatedUser)> {
+    let u = &scene.user;
+    let seat = &robot.model.frames[robot.model.frame_id(edan::FRAME_USER)?];
+    let x = seat.placement.mul(&Se3::from_xyz_rpy(u.offset, [0.0; 3]));
+    let body = SeatedUser::new(&UserSize { stature_m: u.stature_m, girth: u.girth })?.transformed(&x);
+    for p in &body.parts {
+        let c = ColliderBuilder::new(SharedShape::capsule(crate::convert::v3(&p.a), crate::convert::v3(&p.b), p.radius))
+            .density(0.0)
+            .collision_groups(InteractionGroups::new(groups::BODY, groups::ARM, InteractionTestMode::And))
+            .solver_groups(InteractionGroups::new(Group::NONE, Group::NONE, InteractionTestMode::And))
+            .active_collision_types(ActiveCollisionTypes::all())
+            .user_data(collider_tag(Some(seat.parent), material::USER))
+            .build();
+        world.colliders.insert_with_parent(c, robot.bodies[seat.parent], &mut world.bodies);
+    }
+    Ok((seat.parent, body))
 }
 
 impl SimWorld {
@@ -175,8 +198,13 @@ impl SimWorld {
             drive_wheel_links: vec!["wheel_right".into(), "wheel_left".into()],
             materials,
             default_material: material::CHAIR,
-            // The LWR's links are round-ended tubes.
-            capsule_links: urdf.links.iter().filter(|l| l.name.starts_with("arm_link")).map(|l| l.name.clone()).collect(),
+            arm_links: urdf
+                .links
+                .iter()
+                .filter(|l| l.name.starts_with("arm_link") || hand_links.contains(&l.name.as_str()))
+                .map(|l| l.name.clone())
+                .collect(),
+            chair_links: vec![edan::FRAME_CHAIR.to_string()],
         };
         let mut robot = build_robot(&mut world, model, &urdf, &spec)?;
         let mut q0 = vec![0.0; robot.model.nv()];
@@ -250,6 +278,7 @@ impl SimWorld {
         } else {
             None
         };
+        let user = if scene.user.present { Some(add_user(&mut world, &robot, &scene)?) } else { None };
         let neutral = scene.analog_port.reference_volts;
         let scene_contact = scene.contact;
         Ok(SimWorld {
@@ -276,6 +305,7 @@ impl SimWorld {
             lever_in_hand: false,
             tau_all: vec![0.0; nv],
             saved: Vec::with_capacity(64),
+            user,
         })
     }
 
@@ -432,6 +462,9 @@ impl SimWorld {
             hand_force,
             chair_past_door: past,
             reserved: [0; 7],
+            user_distance: self.user_distance(),
+            user_contact_force: self.contacts.summary.arm_user,
+            chair_contact_force: self.contacts.summary.arm_chair,
         }
     }
 
@@ -445,6 +478,43 @@ impl SimWorld {
     pub fn contact_forces(&self) -> (f64, f64, f64) {
         let s = &self.contacts.summary;
         (s.robot_world, s.door, s.hand_door)
+    }
+
+    /// The smallest signed distance between the arm's colliders (their exact shapes: capsules
+    /// and the hand's box) and the person in the seat, m (+∞ with nobody in it).
+    pub fn user_distance(&self) -> f64 {
+        let Some((b, body)) = &self.user else { return f64::INFINITY };
+        let body = body.transformed(&self.robot.body_pose(*b));
+        let spheres = body.parts.map(|p| (0.5 * (p.a + p.b), 0.5 * (p.b - p.a).norm() + p.radius));
+        let mut best = f64::INFINITY;
+        for (bi, x_local, shape) in &self.robot.arm_volumes {
+            let x = self.robot.body_pose(*bi).mul(x_local);
+            let vol = if let Some(c) = shape.as_capsule() {
+                let (a, b) = (crate::convert::nv3(c.segment.a), crate::convert::nv3(c.segment.b));
+                Shape::Capsule(Capsule { a: x.act_point(&a), b: x.act_point(&b), radius: c.radius })
+            } else if let Some(c) = shape.as_cuboid() {
+                Shape::Cuboid(Cuboid { pose: x, half: crate::convert::nv3(c.half_extents) })
+            } else if let Some(s) = shape.as_ball() {
+                Shape::Capsule(Capsule { a: x.trans, b: x.trans, radius: s.radius })
+            } else {
+                continue; // a cylinder not taken as a capsule: none on the arm
+            };
+            let (mid, rad) = match &vol {
+                Shape::Capsule(c) => (0.5 * (c.a + c.b), 0.5 * (c.b - c.a).norm() + c.radius),
+                Shape::Cuboid(c) => (c.pose.trans, c.half.norm()),
+            };
+            for (p, (pm, pr)) in body.parts.iter().zip(&spheres) {
+                if (mid - pm).norm() - rad - pr >= best {
+                    continue;
+                }
+                let d = match &vol {
+                    Shape::Capsule(c) => capsule_capsule(c, p).distance,
+                    Shape::Cuboid(bx) => capsule_box(p, bx).distance,
+                };
+                best = best.min(d);
+            }
+        }
+        best
     }
 
     /// World pose of the end-effector frame (tcp).
