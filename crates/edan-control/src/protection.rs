@@ -61,9 +61,9 @@ impl Default for ProtectionConfig {
         ProtectionConfig {
             enabled: true,
             user_margin: 0.05,
-            chair_margin: 0.005,
+            chair_margin: 0.002,
             influence: 0.05,
-            chair_influence: 0.01,
+            chair_influence: 0.005,
             force_at_margin: 200.0,
             damping: 150.0,
             gamma: 5.0,

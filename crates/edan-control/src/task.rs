@@ -506,6 +506,17 @@ impl TaskSpec {
                 }
             }
         }
+        // A task that cannot finish must still end: every state that is not an end leaves
+        // after a time or when its progress stalls.
+        for (i, s) in self.state.iter().enumerate() {
+            if s.end.is_none() && !s.transition.iter().any(|t| matches!(t.when, Condition::After(_) | Condition::Stalled(_))) {
+                return Err(format!(
+                    "state[{i}] ({}).transition: a state that is not an end needs a timeout (`when = {{ after = s }}`) or a progress condition (`when = {{ stalled = s }}`), so that a task that cannot finish ends",
+                    s.name
+                )
+                .into());
+            }
+        }
         let start = self.state_index(&self.initial).ok_or_else(|| format!("initial = {:?}: no such state", self.initial))?;
         let mut seen = vec![false; self.state.len()];
         let mut todo = vec![start];

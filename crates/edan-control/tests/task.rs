@@ -41,6 +41,9 @@ hand = "open"
 [[state.transition]]
 to = "end"
 when = {when}
+[[state.transition]]
+to = "end"
+when = {{ after = 1000.0 }}
 [[state]]
 name = "end"
 fixture = {{ kind = "hold" }}
@@ -117,6 +120,13 @@ fn malformed_tasks_are_refused_naming_the_key() {
     // at_goal needs a goal; aligned needs the approach.
     has(err(one_state(r#"{ kind = "free" }"#, "project", r#"{ kind = "stop" }"#, "{ at_goal = 0.01 }")), &["at_goal"]);
     has(err(one_state(r#"{ kind = "free" }"#, "project", r#"{ kind = "stop" }"#, "{ aligned = [0.03, 0.02] }")), &["aligned"]);
+    // A state that could wait forever: no timeout, no progress condition.
+    let waits = one_state(r#"{ kind = "free" }"#, "project", r#"{ kind = "stop" }"#, r#""holding""#);
+    TaskSpec::parse(&waits, "t.toml").unwrap();
+    has(
+        err(waits.replace("[[state.transition]]\nto = \"end\"\nwhen = { after = 1000.0 }\n", "")),
+        &["state[0] (s).transition", "timeout", "stalled"],
+    );
     // A state no transition leads to.
     let unreachable = format!(
         "{ok}[[state]]\nname = \"island\"\nfixture = {{ kind = \"hold\" }}\nplatform = {{ kind = \"stop\" }}\nhand = \"open\"\nend = \"failure\"\n"

@@ -105,6 +105,63 @@ fn bench(c: &mut Criterion) {
             black_box(ctl.tick(black_box(&s2), &i2, &ev));
         })
     });
+    // The protection's cost: the same tick with the body model and the barrier off (the
+    // paper's check only), and a tick where the barrier binds (manual-arm, the hand driven
+    // at the chest for 20 s: the target held at the stop distance, the torque barrier active).
+    let mut sc_off = sc.clone();
+    sc_off.config.control.protection.enabled = false;
+    let mut off = sc_off.controller().unwrap();
+    {
+        let mut be = SimBackend::new(sc.scene.clone(), 1).unwrap();
+        let (mut s, mut i) = (SensorFrame::default(), InputFrame::default());
+        be.robot.set_input([1.0, 0.0, 0.0]);
+        for k in 0..2000 {
+            be.read(&mut s, &mut i).unwrap();
+            let mut ev = EventFrame::default();
+            if k == 1 {
+                ev.push(Event::new(EventKind::SetMode, Mode::WholeBody as u8));
+            }
+            let cmd = *off.tick(&s, &i, &ev);
+            be.write(&cmd).unwrap();
+            be.step();
+        }
+    }
+    let mut s3 = frame;
+    c.bench_function("controller tick (whole-body mode), protection off", |b| {
+        b.iter(|| {
+            s3.stamp.tick += 1;
+            let mut i3 = input;
+            i3.stamp = s3.stamp;
+            black_box(off.tick(black_box(&s3), &i3, &ev));
+        })
+    });
+    let chest =
+        LoadedScenario::load(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenarios/protect_chest.toml")).unwrap();
+    let mut bound = chest.controller().unwrap();
+    let (mut sb, mut ib) = (SensorFrame::default(), InputFrame::default());
+    {
+        let mut be = SimBackend::new(chest.scene.clone(), 1).unwrap();
+        be.robot.set_input([-1.0, 1.0, 0.0]);
+        for k in 0..20_000 {
+            be.read(&mut sb, &mut ib).unwrap();
+            let mut ev = EventFrame::default();
+            if k == 1 {
+                ev.push(Event::new(EventKind::SetMode, Mode::ManualArm as u8));
+            }
+            let cmd = *bound.tick(&sb, &ib, &ev);
+            be.write(&cmd).unwrap();
+            be.step();
+        }
+    }
+    assert!(bound.protection().out.active > 0 || bound.protection().out.target_limited, "the barrier binds");
+    c.bench_function("controller tick (manual-arm mode), protection binding", |b| {
+        b.iter(|| {
+            sb.stamp.tick += 1;
+            let mut i4 = ib;
+            i4.stamp = sb.stamp;
+            black_box(bound.tick(black_box(&sb), &i4, &ev));
+        })
+    });
     let mut ex = Executor::new(ctl2, Fixed(frame, input), None);
     let state_pub = services::publisher::<RobotState>(&node, &ns, topic::STATE).unwrap();
     let sensor_pub = services::publisher::<SensorFrame>(&node, &ns, topic::SENSOR).unwrap();

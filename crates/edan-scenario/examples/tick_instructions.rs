@@ -1,6 +1,7 @@
 //! The cost of one tick in instructions, which a noisy shared machine does not change: after
 //! 2 s of whole-body motion on the simulator (as `benches/loop.rs` warms up), N ticks of the
-//! controller (`ctl`) or of the executor on a fixed frame (`exe`). Under callgrind the
+//! controller (`ctl`; `ctl-off` without the protection) or of the executor on a fixed frame
+//! (`exe`). Under callgrind the
 //! difference of N = 3000 and N = 0 over 3000 is the instructions per tick:
 //!
 //! ```sh
@@ -26,10 +27,12 @@ impl Backend for Fixed {
     }
 }
 fn main() {
-    let n: u64 = std::env::args().nth(1).and_then(|a| a.parse().ok()).expect("usage: tick_instructions N ctl|exe");
+    let n: u64 = std::env::args().nth(1).and_then(|a| a.parse().ok()).expect("usage: tick_instructions N ctl|ctl-off|exe");
     let which = std::env::args().nth(2).unwrap_or_else(|| "ctl".into());
     let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenarios/whole_body_reach.toml");
-    let sc = LoadedScenario::load(p).unwrap();
+    let mut sc = LoadedScenario::load(p).unwrap();
+    // `ctl-off`: the controller without the body model and its barrier (the paper's check).
+    sc.config.control.protection.enabled = which != "ctl-off";
     let mut be = SimBackend::new(sc.scene.clone(), 1).unwrap();
     let mut ctl = sc.controller().unwrap();
     let (mut s, mut i) = (SensorFrame::default(), InputFrame::default());
@@ -44,7 +47,7 @@ fn main() {
         be.write(&cmd).unwrap();
         be.step();
     }
-    if which == "ctl" {
+    if which.starts_with("ctl") {
         let ev = EventFrame::default();
         let mut s2 = s;
         for _ in 0..n {

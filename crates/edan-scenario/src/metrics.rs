@@ -56,7 +56,7 @@ const DOOR_WINDOW: usize = 10;
 
 impl Metrics {
     /// Every metric's name (what scenarios' `expect` may name).
-    pub const NAMES: [&'static str; 38] = [
+    pub const NAMES: [&'static str; 39] = [
         "duration_s",
         "chair_travel_m",
         "chair_path_m",
@@ -95,6 +95,7 @@ impl Metrics {
         "min_arm_user_distance_m",
         "max_user_contact_force_n",
         "max_chair_contact_force_n",
+        "final_world_force_n",
     ];
 
     /// Empty.
@@ -252,6 +253,9 @@ impl Metrics {
         m.insert("min_arm_user_distance_m".into(), if t[0].is_finite() { t[0] } else { nan });
         m.insert("max_user_contact_force_n".into(), if t[0].is_finite() { t[1] } else { nan });
         m.insert("max_chair_contact_force_n".into(), t[2]);
+        // What the robot still presses on or holds at the end (contacts with the world and the
+        // grasp's force): zero once a task has let go and backed off.
+        m.insert("final_world_force_n".into(), self.last.map_or(nan, |g| g.contact_force + g.hand_force));
         m
     }
 }

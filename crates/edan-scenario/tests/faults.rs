@@ -175,28 +175,37 @@ fn losing_the_handle_while_opening_stops_the_chair_and_ends_the_task() {
 }
 
 #[test]
-fn a_jammed_door_bounds_the_hand_force() {
-    let o = door("[[fault]]\nkind = \"door_jam\"\nat = 23.0\n", 45.0);
+fn a_jammed_door_bounds_the_hand_force_and_the_task_gives_up_safely() {
+    let o = door("[[fault]]\nkind = \"door_jam\"\nat = 23.0\n", 100.0);
     println!(
-        "door_jam: states {:?}, door max {:.2} rad, hand force {:.1} N, leaf contact {:.1} N, frame contact {:.1} N, user distance {:.2} m, fault {}",
-        states(&o),
+        "door_jam: states {:?}, door max {:.2} rad, hand force {:.1} N, leaf contact {:.1} N, frame contact {:.1} N, user distance {:.2} m, fault {}, final force {:.2} N",
+        o.phases,
         m(&o, "door_angle_max_rad"),
         m(&o, "max_hand_force_n"),
         m(&o, "max_door_contact_force_n"),
         m(&o, "max_frame_contact_force_n"),
-        m(&o, "min_user_distance_m"),
-        m(&o, "fault")
+        m(&o, "min_arm_user_distance_m"),
+        m(&o, "fault"),
+        m(&o, "final_world_force_n")
     );
-    // The task waits in `open` (the user may cancel). The hand's force peaks at the instant
-    // the hinge seizes under the moving leaf (109 N measured), then stays at ≈ 44 N while the
-    // user keeps pushing (the target leads the hand by at most 8 cm); the chair does not push
-    // into the leaf or the frame (the door's contacts are the hand's: the palm on the lever).
-    assert_eq!(states(&o).last(), Some(&"open"));
+    // The task waits in `open` while the user keeps pushing. The hand's force peaks at the
+    // instant the hinge seizes under the moving leaf (109 N measured), then stays at ≈ 44 N
+    // (the target leads the hand by at most 8 cm); the chair does not push into the leaf or
+    // the frame (the door's contacts are the hand's: the palm on the lever).
     assert!(m(&o, "door_angle_max_rad") < 0.7);
     assert!(m(&o, "max_hand_force_n") <= 150.0);
     assert_eq!(m(&o, "max_body_leaf_force_10ms_n"), 0.0);
     assert_eq!(m(&o, "max_frame_contact_force_n"), 0.0);
     assert_eq!(m(&o, "fault"), 0.0);
+    // Then `open`'s timeout (60 s): the task ends in `no_progress`, the hand lets go of the
+    // handle and backs off, the chair stands, nothing is pressed or held at the end.
+    let at = |s: &str| o.phases.iter().find(|p| p.2 == s).map(|p| p.0);
+    let (open, gave_up) = (at("open").unwrap(), at("no_progress").expect("the task gave up"));
+    assert_eq!(states(&o).last(), Some(&"no_progress"));
+    assert!(gave_up - open <= 60.0 + 0.01, "ended within its bound: {:.2} s in open", gave_up - open);
+    assert_eq!(m(&o, "task_success"), 0.0);
+    assert!(m(&o, "final_speed") < 0.02);
+    assert!(m(&o, "final_world_force_n") < 0.5, "the robot still presses or holds: {} N", m(&o, "final_world_force_n"));
 }
 
 #[test]

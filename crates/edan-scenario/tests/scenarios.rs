@@ -39,6 +39,45 @@ fn packaged_scenarios_meet_their_expectations() {
     }
 }
 
+/// The person in the seat (RELIABILITY.md, protection): a user driving the hand at full
+/// input toward the chest, the head and the lap in manual-arm mode, and back toward the body in
+/// whole-body mode, and toward the chair's side, keeps every part of the arm outside the
+/// margin (ground truth) with no contact and no fault; without the protection the same
+/// commands end in contact, and the simulated person and chair stop the arm.
+#[test]
+fn protection_scenarios_keep_the_margin_and_without_it_the_arm_hits_the_user_and_the_chair() {
+    for name in ["protect_chest", "protect_head", "protect_lap", "protect_whole_body", "protect_chair"] {
+        let sc = LoadedScenario::load(asset(&format!("scenarios/{name}.toml"))).unwrap();
+        let out = scenario::run(&sc, None, None, &mut |_| {}).unwrap();
+        for c in &out.checks {
+            println!("{name}: {} = {:.5} ({})", c.metric, c.value, if c.passed { "ok" } else { "FAIL" });
+        }
+        assert!(out.passed, "{name} failed its expectations");
+        // The controller's own estimate (its conservative volumes) is never above the truth
+        // by more than the difference of the two geometries (the hand's bounding capsule).
+        let (own, truth) = (out.metrics["min_user_distance_m"], out.metrics["min_arm_user_distance_m"]);
+        println!("{name}: controller's estimate {own:.4} m, ground truth {truth:.4} m");
+        assert!(own <= truth + 1e-3, "{name}: the controller thinks the arm is farther than it is");
+    }
+    let off = |name: &str| {
+        let text = std::fs::read_to_string(asset(&format!("scenarios/{name}.toml"))).unwrap() + "\n[control.protection]\nenabled = false\n";
+        let sc = LoadedScenario::parse(&text, &asset(&format!("scenarios/{name}_off.toml"))).unwrap();
+        scenario::run(&sc, None, None, &mut |_| {}).unwrap()
+    };
+    let out = off("protect_chest");
+    let (d, f) = (out.metrics["min_arm_user_distance_m"], out.metrics["max_user_contact_force_n"]);
+    // The hand's impedance pushes at most k_trans times the target's lead (800 N/m · 0.08 m =
+    // 64 N); the person's tissue and the hand's pads in series (11.1 N/mm) stop it within
+    // 64 N / 11.1 N/mm = 5.8 mm: it does not pass through (twice that for the elbow's share).
+    println!("protection off, chest: arm–user {d:.4} m, contact {f:.1} N");
+    assert!(d < 0.0 && f > 10.0, "without the protection the hand reaches the person: {d} m, {f} N");
+    assert!(d > -0.0115, "the simulated person stops the arm: {d} m deep");
+    let out = off("protect_chair");
+    let f = out.metrics["max_chair_contact_force_n"];
+    println!("protection off, chair: arm–chair contact {f:.1} N");
+    assert!(f > 10.0, "without the protection the arm presses on the chair: {f} N");
+}
+
 #[test]
 fn same_seed_same_payloads_and_replay_is_bit_exact() {
     let sc = LoadedScenario::load(asset("scenarios/manual_drive.toml")).unwrap();
@@ -223,6 +262,10 @@ max = 0
     println!("phases {states:?}, perception failures {:?}", out.perception_failures);
     assert_eq!(states, ["detect", "no_door"]);
     assert!(out.perception_failures.0 > 10, "every image was tried: {:?}", out.perception_failures);
+    // ...while the task looked (its `detect` state, 3 s at the camera's rate), and not after
+    // it gave up: the retries are bounded.
+    let tries_max = (3.0 * sc.scene.camera.rate_hz).ceil() as u64 + 2;
+    assert!(out.perception_failures.0 <= tries_max, "retried after the task ended: {:?} > {tries_max}", out.perception_failures);
     assert!(
         out.perception_failures.1.contains("no door plane") || out.perception_failures.1.contains("no vertical door plane"),
         "{:?}",

@@ -132,3 +132,55 @@ fn the_door_task_allocates_nothing_in_any_of_its_states() {
     }
     assert_eq!(n, 0, "the controller's tick allocated in the door task");
 }
+
+/// The protection's binding path: a user driving the hand at full input toward the person
+/// (manual-arm, then whole-body). The distance checks and the torque and target barriers
+/// allocate nothing; in whole-body mode the chair-stop barrier of the safety QP binds too,
+/// and clarabel allocates once per solve (its timers): counted and bounded here.
+#[test]
+fn the_protection_allocates_nothing_when_it_binds() {
+    let base = counter_works();
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenarios/protect_chest.toml");
+    let sc = LoadedScenario::load(p).unwrap();
+    let mut ctl = sc.controller().unwrap();
+    let mut be = SimBackend::new(sc.scene.clone(), 1).unwrap();
+    let (mut s, mut i) = (SensorFrame::default(), InputFrame::default());
+    let (mut binding, mut solves, mut allocs_whole_body) = (0u64, 0u64, 0usize);
+    let mut manual_allocs = 0usize;
+    for k in 0..30_000u64 {
+        be.robot.set_input([-1.0, 1.0, -0.3]);
+        be.read(&mut s, &mut i).unwrap();
+        let mut ev = EventFrame { stamp: s.stamp, ..Default::default() };
+        if k == 10 {
+            ev.push(Event::new(EventKind::SetMode, Mode::ManualArm as u8));
+        }
+        if k == 20_000 {
+            ev.push(Event::new(EventKind::SetMode, Mode::WholeBody as u8));
+        }
+        let before = edan_test_support::allocations();
+        edan_test_support::counting(k > 5);
+        let cmd = *ctl.tick(&s, &i, &ev);
+        edan_test_support::counting(false);
+        let n = edan_test_support::allocations() - before;
+        let o = &ctl.protection().out;
+        if o.active > 0 || o.target_limited {
+            binding += 1;
+        }
+        if k < 20_000 {
+            manual_allocs += n;
+        } else {
+            allocs_whole_body += n;
+            // A modified command whose barrier row bound: the QP was solved.
+            solves += (ctl.state.safety == edan_control::FilterOutcome::Modified as u8) as u64;
+        }
+        be.write(&cmd).unwrap();
+        be.step();
+    }
+    let _ = base;
+    println!(
+        "{binding} ticks with the protection binding; manual-arm: {manual_allocs} allocations; whole-body: {allocs_whole_body} allocations in {solves} modified commands"
+    );
+    assert!(binding > 1000, "the barrier bound ({binding} ticks)");
+    assert_eq!(manual_allocs, 0, "the distance checks and barriers allocated");
+    assert!(allocs_whole_body as u64 <= solves, "at most one allocation per safety QP solve");
+}

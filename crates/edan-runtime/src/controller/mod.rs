@@ -229,9 +229,13 @@ impl Controller {
     }
 
     /// Whether the running task waits for a door detection (perception then runs on the
-    /// next depth image and hands the result over with [`Self::set_door`]).
+    /// next depth image and hands the result over with [`Self::set_door`]); a task that has
+    /// ended waits for nothing, so failed detections are retried only until the task's
+    /// detection state gives up.
     pub fn wants_door(&self) -> bool {
-        self.mode == Mode::Task && self.active_task.is_some() && self.door_in_floor.is_none() && self.pending_door.is_none()
+        // Only while the task runs: one that has ended (no door found) retries nothing.
+        let running = self.active_task.is_some_and(|i| self.tasks[i].outcome.is_none());
+        self.mode == Mode::Task && running && self.door_in_floor.is_none() && self.pending_door.is_none()
     }
 
     /// A door detection in C, taken at the coming tick: the tick expresses it in F with the
