@@ -158,7 +158,13 @@ pub fn demo(scenario_path: Option<PathBuf>, seed: Option<u64>, record: Option<Pa
     println!("  door opened to       {:6.1}°", g("door_angle_max_rad").to_degrees());
     println!("  chair past the door  {:6.2} m (C, the drive-axle midpoint, beyond the door's plane)", g("chair_past_door_m"));
     println!("  chair travelled      {:6.2} m", g("chair_path_m"));
-    println!("  hand–user distance ≥ {:6.2} m", g("min_user_distance_m"));
+    println!(
+        "  arm–user distance ≥  {:6.2} m (the person in the seat, ground truth; the controller's own estimate {:.2} m), contact {:.1} N",
+        g("min_arm_user_distance_m"),
+        g("min_user_distance_m"),
+        g("max_user_contact_force_n")
+    );
+    println!("  contact arm–chair    {:6.1} N peak", g("max_chair_contact_force_n"));
     println!("  hand–handle force    {:6.1} N peak", g("max_hand_force_n"));
     println!("  contact robot–frame  {:6.1} N peak (walls, door frame)", g("max_frame_contact_force_n"));
     println!(

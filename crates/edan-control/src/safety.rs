@@ -51,6 +51,9 @@ pub struct SafetyFilter {
     /// Always solve with clarabel, even when the closed form applies (for tests comparing
     /// the two).
     pub always_solve: bool,
+    /// Number of clarabel solves so far (the barrier bound; each allocates once, in
+    /// clarabel's timers).
+    pub solves: u64,
 }
 
 const ROWS: usize = 9;
@@ -74,7 +77,16 @@ impl SafetyFilter {
             .map_err(|e| crate::Error::Safety { what: format!("{e:?}") })?;
         let solver = DefaultSolver::new(&p, &[0.0, 0.0], &a, &[1.0; ROWS], &[SupportedConeT::NonnegativeConeT(ROWS)], settings)
             .map_err(|e| crate::Error::Safety { what: format!("clarabel setup: {e}") })?;
-        Ok(SafetyFilter { cfg, solver, q: vec![0.0; 2], b: vec![0.0; ROWS], a_vals: a.nzval.clone(), eta: [0.0; 2], always_solve: false })
+        Ok(SafetyFilter {
+            cfg,
+            solver,
+            q: vec![0.0; 2],
+            b: vec![0.0; ROWS],
+            a_vals: a.nzval.clone(),
+            eta: [0.0; 2],
+            always_solve: false,
+            solves: 0,
+        })
     }
 
     fn a_matrix(barrier: [f64; 2]) -> CscMatrix<f64> {
@@ -178,6 +190,7 @@ impl SafetyFilter {
             return (self.eta, FilterOutcome::Failed);
         }
         self.solver.solve();
+        self.solves += 1;
         let x = &self.solver.solution.x;
         let solved =
             matches!(self.solver.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved) && x.iter().all(|v| v.is_finite());

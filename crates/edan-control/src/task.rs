@@ -370,9 +370,33 @@ pub fn resolve_extends(text: &str, origin: &str, base_text: &str, base_origin: &
 impl TaskSpec {
     /// Parse and check task text (`origin` names it in errors, with the key).
     pub fn parse(text: &str, origin: &str) -> crate::Result<TaskSpec> {
+        let t = Self::parse_recorded(text, origin)?;
+        t.check_ends().map_err(|e| e.in_origin(origin))?;
+        Ok(t)
+    }
+
+    /// [`Self::parse`] for a task recorded with a run: everything is checked but the rule that
+    /// every state ends ([`Self::check_ends`]), which is newer than some recordings; such a
+    /// task replays as it ran.
+    pub fn parse_recorded(text: &str, origin: &str) -> crate::Result<TaskSpec> {
         let t: TaskSpec = toml::from_str(text).map_err(|e| crate::Error::task(origin, e.to_string()))?;
         t.validate().map_err(|e| e.in_origin(origin))?;
         Ok(t)
+    }
+
+    /// A task that cannot finish must still end: every state that is not an end leaves after
+    /// a time (`after`) or when its progress stalls (`stalled`).
+    pub fn check_ends(&self) -> crate::Result<()> {
+        for (i, s) in self.state.iter().enumerate() {
+            if s.end.is_none() && !s.transition.iter().any(|t| matches!(t.when, Condition::After(_) | Condition::Stalled(_))) {
+                return Err(format!(
+                    "state[{i}] ({}).transition: a state that is not an end needs a timeout (`when = {{ after = s }}`) or a progress condition (`when = {{ stalled = s }}`), so that a task that cannot finish ends",
+                    s.name
+                )
+                .into());
+            }
+        }
+        Ok(())
     }
 
     /// Index of the state called `name`.
@@ -504,17 +528,6 @@ impl TaskSpec {
                 if matches!(t.when, Condition::Aligned(_)) && !matches!(s.platform, PlatformSpec::Approach { .. }) {
                     return Err(format!("{}.when: aligned needs an approach platform", key(&format!("transition[{j}]"))).into());
                 }
-            }
-        }
-        // A task that cannot finish must still end: every state that is not an end leaves
-        // after a time or when its progress stalls.
-        for (i, s) in self.state.iter().enumerate() {
-            if s.end.is_none() && !s.transition.iter().any(|t| matches!(t.when, Condition::After(_) | Condition::Stalled(_))) {
-                return Err(format!(
-                    "state[{i}] ({}).transition: a state that is not an end needs a timeout (`when = {{ after = s }}`) or a progress condition (`when = {{ stalled = s }}`), so that a task that cannot finish ends",
-                    s.name
-                )
-                .into());
             }
         }
         let start = self.state_index(&self.initial).ok_or_else(|| format!("initial = {:?}: no such state", self.initial))?;

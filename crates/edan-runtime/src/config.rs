@@ -203,10 +203,20 @@ impl EdanConfig {
 
     /// Parse the task files' `texts` (in `daemon.tasks` order); `name` is used in errors.
     pub fn set_tasks(&mut self, texts: Vec<String>, name: &str) -> Result<(), ConfigError> {
+        self.set_tasks_checked(texts, name, true)
+    }
+
+    /// [`Self::set_tasks`] for the tasks a recording ran with: they replay as they ran, even
+    /// where today's rules refuse them (`TaskSpec::parse_recorded`).
+    pub fn set_recorded_tasks(&mut self, texts: Vec<String>, name: &str) -> Result<(), ConfigError> {
+        self.set_tasks_checked(texts, name, false)
+    }
+
+    fn set_tasks_checked(&mut self, texts: Vec<String>, name: &str, today: bool) -> Result<(), ConfigError> {
         let mut specs = Vec::new();
         for (i, text) in texts.iter().enumerate() {
             let origin = self.daemon.tasks.get(i).cloned().unwrap_or_else(|| format!("task {i}"));
-            let spec = TaskSpec::parse(text, &origin)
+            let spec = if today { TaskSpec::parse(text, &origin) } else { TaskSpec::parse_recorded(text, &origin) }
                 .map_err(|e| ConfigError::Invalid { path: name.into(), what: format!("daemon.tasks[{i}]: {e}") })?;
             if specs.iter().any(|s: &TaskSpec| s.name == spec.name) {
                 return Err(ConfigError::Invalid {

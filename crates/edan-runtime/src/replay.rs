@@ -235,7 +235,7 @@ pub fn controller_for(info: &RunInfo) -> Result<Controller> {
         ));
     }
     let mut cfg = EdanConfig::parse(&info.config_toml, "recorded configuration")?;
-    cfg.set_tasks(info.tasks_toml.clone(), "recorded tasks")?;
+    cfg.set_recorded_tasks(info.tasks_toml.clone(), "recorded tasks")?;
     let urdf_name = if info.urdf_path.is_empty() { "recorded URDF".to_string() } else { format!("recorded URDF ({})", info.urdf_path) };
     Controller::from_config(&cfg, &info.urdf, &urdf_name)
 }

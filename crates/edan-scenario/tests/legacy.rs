@@ -42,10 +42,10 @@ fn an_old_recording_reports_what_it_reported() {
     let now = edan_scenario::report::report(&rec);
     let then: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(fixture("pre_issue16_door.report.json")).unwrap()).unwrap();
     let then = then["metrics"].as_object().unwrap();
-    // Every metric it had, the same; the ones added since (the seated person's ground truth)
+    // Every metric it had, the same; those of the seated person's ground truth, added since,
     // are unknown for it, never a made-up zero.
-    for k in now.keys().filter(|k| !then.contains_key(k.as_str())) {
-        assert!(!now[k].is_finite(), "{k}: {} for a recording that did not carry it", now[k]);
+    for k in ["min_arm_user_distance_m", "max_user_contact_force_n", "max_chair_contact_force_n"] {
+        assert!(!then.contains_key(k) && !now[k].is_finite(), "{k}: {} for a recording that did not carry it", now[k]);
     }
     assert!(now.len() > then.len());
     for (k, v) in then {

@@ -136,7 +136,8 @@ fn the_door_task_allocates_nothing_in_any_of_its_states() {
 /// The protection's binding path: a user driving the hand at full input toward the person
 /// (manual-arm, then whole-body). The distance checks and the torque and target barriers
 /// allocate nothing; in whole-body mode the chair-stop barrier of the safety QP binds too,
-/// and clarabel allocates once per solve (its timers): counted and bounded here.
+/// and clarabel allocates once per solve (its timers; twice on the first): counted and
+/// bounded here.
 #[test]
 fn the_protection_allocates_nothing_when_it_binds() {
     let base = counter_works();
@@ -145,9 +146,14 @@ fn the_protection_allocates_nothing_when_it_binds() {
     let mut ctl = sc.controller().unwrap();
     let mut be = SimBackend::new(sc.scene.clone(), 1).unwrap();
     let (mut s, mut i) = (SensorFrame::default(), InputFrame::default());
-    let (mut binding, mut solves, mut allocs_whole_body) = (0u64, 0u64, 0usize);
+    let (mut binding, mut allocs_whole_body) = (0u64, 0usize);
     let mut manual_allocs = 0usize;
+    let mut solves_before = 0;
+    let mut last_solves = 0;
     for k in 0..30_000u64 {
+        if k == 20_000 {
+            solves_before = ctl.safety_solves();
+        }
         be.robot.set_input([-1.0, 1.0, -0.3]);
         be.read(&mut s, &mut i).unwrap();
         let mut ev = EventFrame { stamp: s.stamp, ..Default::default() };
@@ -162,6 +168,10 @@ fn the_protection_allocates_nothing_when_it_binds() {
         let cmd = *ctl.tick(&s, &i, &ev);
         edan_test_support::counting(false);
         let n = edan_test_support::allocations() - before;
+        if k >= 20_000 && std::env::var("EDAN_DEBUG_ALLOC").is_ok() && n != (ctl.safety_solves() - last_solves) as usize {
+            println!("tick {k}: {n} allocations, {} solves", ctl.safety_solves() - last_solves);
+        }
+        last_solves = ctl.safety_solves();
         let o = &ctl.protection().out;
         if o.active > 0 || o.target_limited {
             binding += 1;
@@ -170,17 +180,18 @@ fn the_protection_allocates_nothing_when_it_binds() {
             manual_allocs += n;
         } else {
             allocs_whole_body += n;
-            // A modified command whose barrier row bound: the QP was solved.
-            solves += (ctl.state.safety == edan_control::FilterOutcome::Modified as u8) as u64;
         }
         be.write(&cmd).unwrap();
         be.step();
     }
     let _ = base;
+    let solves = ctl.safety_solves() - solves_before;
     println!(
-        "{binding} ticks with the protection binding; manual-arm: {manual_allocs} allocations; whole-body: {allocs_whole_body} allocations in {solves} modified commands"
+        "{binding} ticks with the protection binding; manual-arm: {manual_allocs} allocations; whole-body: {allocs_whole_body} allocations in {solves} safety QP solves"
     );
     assert!(binding > 1000, "the barrier bound ({binding} ticks)");
     assert_eq!(manual_allocs, 0, "the distance checks and barriers allocated");
-    assert!(allocs_whole_body as u64 <= solves, "at most one allocation per safety QP solve");
+    // One per solve (clarabel's timers), and one more on the controller's first solve.
+    assert!(solves > 1000, "the chair-stop barrier bound ({solves} solves)");
+    assert!(allocs_whole_body as u64 <= solves + 1, "at most one allocation per safety QP solve");
 }

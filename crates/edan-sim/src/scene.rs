@@ -128,11 +128,22 @@ pub struct GraspConfig {
     pub damping: f64,
     /// The force at which the lever slips out of the closed hand, N.
     pub breakaway_force: f64,
+    /// The fingers' closing time, s: the hold draws the lever from where the fingers caught
+    /// it into the palm over this time (a gripper closes at a finite speed; an instant hold
+    /// would snap at the stiffness times the catch offset).
+    pub close_time: f64,
 }
 
 impl Default for GraspConfig {
     fn default() -> Self {
-        GraspConfig { position_tolerance: 0.025, orientation_tolerance_deg: 20.0, stiffness: 5000.0, damping: 30.0, breakaway_force: 250.0 }
+        GraspConfig {
+            position_tolerance: 0.025,
+            orientation_tolerance_deg: 20.0,
+            stiffness: 5000.0,
+            damping: 30.0,
+            breakaway_force: 250.0,
+            close_time: 0.3,
+        }
     }
 }
 
@@ -507,6 +518,7 @@ impl Scene {
         pos("grasp.stiffness", g.stiffness)?;
         nonneg("grasp.damping", g.damping)?;
         pos("grasp.breakaway_force", g.breakaway_force)?;
+        nonneg("grasp.close_time", g.close_time)?;
         if !(1..=64).contains(&self.sim.solver_iterations) {
             return err("sim.solver_iterations", self.sim.solver_iterations as f64, "an iteration count in 1..=64");
         }

@@ -74,6 +74,9 @@ pub struct SimWorld {
     /// The hold, while the hand holds the lever: anchor in the hand body and on the lever
     /// (each in its body's frame).
     grasp_anchor: Option<(Vector, Vector)>,
+    /// While the fingers close: the lever's offset from the palm's anchor when they caught it
+    /// (in the hand body's frame) and the step they did.
+    grasp_closing: Option<(nalgebra::Vector3<f64>, u64)>,
     /// The force the hold puts on the hand this step, N (world).
     pub grasp_force: Vector,
     /// Edan-model body carrying the hand (the tcp's body).
@@ -300,6 +303,7 @@ impl SimWorld {
             external_forces: Vec::new(),
             contacts: Contacts::new(&scene_contact),
             grasp_anchor: None,
+            grasp_closing: None,
             grasp_force: Vector::ZERO,
             hand_body,
             lever_in_hand: false,
@@ -419,7 +423,19 @@ impl SimWorld {
         let xh = nalgebra::Vector3::new(x_hand.x, x_hand.y, x_hand.z);
         let vh = self.robot.point_velocity(self.hand_body, &xh);
         let vl = lever.velocity_at_point(x_lever);
-        let f_hand = (x_lever - x_hand) * g.stiffness + (vl - Vector::new(vh.x, vh.y, vh.z)) * g.damping;
+        // The fingers draw the lever from where they caught it into the palm over `close_time`.
+        let x_body = self.robot.body_pose(self.hand_body);
+        let rest = match self.grasp_closing {
+            Some((d0, at)) if g.close_time > 0.0 => {
+                let r = 1.0 - (self.steps - at) as f64 * self.scene.sim.dt / g.close_time;
+                if r <= 0.0 {
+                    self.grasp_closing = None;
+                }
+                crate::convert::v3(&(x_body.rot * d0 * r.max(0.0)))
+            }
+            _ => Vector::ZERO,
+        };
+        let f_hand = (x_lever - x_hand - rest) * g.stiffness + (vl - Vector::new(vh.x, vh.y, vh.z)) * g.damping;
         if f_hand.length() > g.breakaway_force {
             self.grasp_anchor = None;
             self.grasp = GraspState::ClosedEmpty;
@@ -559,6 +575,12 @@ impl SimWorld {
                 });
                 match anchor {
                     Some(a) => {
+                        let x_body = self.robot.body_pose(self.hand_body);
+                        let lp = self.door.as_ref().map(|d| *self.world.bodies[d.handle].position());
+                        if let Some(lp) = lp {
+                            let off = lp * a.1 - pose(&x_body) * a.0;
+                            self.grasp_closing = Some((x_body.rot.transpose() * crate::convert::nv3(off), self.steps));
+                        }
                         self.grasp_anchor = Some(a);
                         self.grasp = GraspState::Holding;
                         self.lever_in_hand = true;
@@ -568,6 +590,7 @@ impl SimWorld {
             }
             (false, GraspState::Holding | GraspState::ClosedEmpty) => {
                 self.grasp_anchor = None;
+                self.grasp_closing = None;
                 self.grasp = GraspState::Open;
             }
             (true, GraspState::Holding | GraspState::ClosedEmpty) | (false, GraspState::Open) => {}

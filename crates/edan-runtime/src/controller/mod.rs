@@ -254,6 +254,11 @@ impl Controller {
         self.odometry.params
     }
 
+    /// How many times the safety QP was solved by clarabel so far (the allocating path).
+    pub fn safety_solves(&self) -> u64 {
+        self.safety.solves
+    }
+
     /// The protection's last distances and barrier (the user's body and the chair).
     pub fn protection(&self) -> &Protection {
         &self.protection
