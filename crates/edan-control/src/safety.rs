@@ -4,7 +4,8 @@
 //! commanded platform velocity `η_d` so that velocity and acceleration limits hold and the
 //! chair stops before the end-effector comes closer to the user than a threshold (the
 //! paper's safety check on `η_d1`, Sec. IV-C), as a control-barrier constraint
-//! `ḋ ≥ −γ (d − d_min)` on the user–hand distance `d` while the hand is held in the world.
+//! `ḋ ≥ −γ (d − d_min)` on the user–hand distance `d` while the hand is held in the world
+//! (the distance from the protection's body model with its witness normal, or to a seat point).
 //! [`Supervisor`]: turns non-finite values, out-of-range readings, stale inputs, torque-limit
 //! violations and solver failures into a latched safe state with a reason.
 
@@ -20,7 +21,10 @@ pub struct SafetyConfig {
     pub eta_max: [f64; 2],
     /// |η̇| limits (m/s², rad/s²).
     pub accel_max: [f64; 2],
-    /// Smallest allowed distance between the hand and the user, m (typical 0.25–0.4).
+    /// Distance between the hand and the user below which the chair stops while the hand is
+    /// held in the world, m: with the protection, between the hand's volumes and the user's
+    /// body (typical 0.1–0.2); without it, the hand's horizontal distance to the seat point
+    /// (typical 0.25–0.4).
     pub user_distance_min: f64,
     /// Barrier rate γ, 1/s (how fast the distance margin may be used up). Keep
     /// `γ · eta_max[0] ≤ accel_max[0]`, or the stop needs more deceleration than allowed.
