@@ -20,7 +20,7 @@
 //! `γ (d − (m + ι)) dt` along the witness normal, a discrete control barrier, and a command
 //! away from the body always passes.
 
-use edan_model::body::{Capsule, SeatedUser, Separation, Shape, UserSize, capsule_box, capsule_capsule};
+use edan_model::body::{Capsule, SeatedUser, Separation, Shape, USER_PARTS, UserSize, capsule_box, capsule_capsule, point_box};
 use edan_model::{Data, FrameIndex, JointIndex, JointKind, Model, Se3};
 use nalgebra::Vector3;
 use serde::Deserialize;
@@ -80,6 +80,10 @@ impl ProtectionConfig {
     }
 }
 
+/// How far beyond its stop distance the hand's clearance is computed exactly, m: beyond it
+/// the barrier's allowance (γ h dt) exceeds any step of the target, and a lower bound serves.
+const TARGET_RANGE: f64 = 0.2;
+
 /// One arm volume's nearest obstacle.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Proximity {
@@ -98,7 +102,8 @@ pub struct ProtectionOutput {
     pub user: Proximity,
     /// The hand's (the end-effector body's) nearest approach to the user's body.
     pub hand_user: Proximity,
-    /// The arm's nearest approach to the chair's volumes.
+    /// The arm's nearest approach to the chair's volumes (exact inside the chair's zone;
+    /// beyond it, a lower bound).
     pub chair: Proximity,
     /// Repulsive joint torque this tick, N·m.
     pub tau: [f64; 8],
@@ -143,7 +148,14 @@ pub struct Protection {
     pub chair: Vec<Shape>,
     /// Bounding spheres of the chair's volumes (centre, radius).
     chair_spheres: Vec<(Vector3<f64>, f64)>,
+    /// Bounding spheres of the user's parts (centre, radius).
+    user_spheres: [(Vector3<f64>, f64); USER_PARTS],
     ee_body: JointIndex,
+    /// Up to this distance the hand's distance to the body is exact, m (beyond it a lower
+    /// bound with no gradient): at least the safety filter's chair-stop distance plus 0.1 m.
+    pub hand_exact_range: f64,
+    /// The last target checked and its clearance (the next tick starts from it).
+    last_target: Option<(Se3, f64)>,
     /// Output of the last update.
     pub out: ProtectionOutput,
 }
@@ -196,6 +208,7 @@ impl Protection {
                 Shape::Cuboid(b) => (b.pose.trans, b.half.norm()),
             })
             .collect();
+        let user_spheres = user.parts.map(|p| (0.5 * (p.a + p.b), 0.5 * (p.b - p.a).norm() + p.radius));
         let ee_frame = &model.frames[ee];
         let ee_body = ee_frame.parent;
         let ee_in_body_inv = ee_frame.placement.inverse();
@@ -207,7 +220,10 @@ impl Protection {
             user,
             chair,
             chair_spheres,
+            user_spheres,
             ee_body,
+            hand_exact_range: 0.3,
+            last_target: None,
             out: ProtectionOutput { user: far(), hand_user: far(), chair: far(), tau: [0.0; 8], active: 0, target_limited: false },
         })
     }
@@ -219,14 +235,19 @@ impl Protection {
         }
     }
 
-    /// The nearest user part and chair volume of capsule `c` (in C). A part whose bounding
-    /// sphere is farther than the best so far is not evaluated.
-    fn nearest(&self, c: &Capsule, check_chair: bool) -> (Proximity, Proximity) {
+    /// The nearest user part and chair volume of capsule `c` (in C), each evaluated exactly
+    /// only where its bounding-sphere lower bound is below both the best so far and the cut
+    /// (`user_cut`, `chair_cut`); one whose every bound is at or beyond its cut comes back
+    /// `far()` with that bound as its distance (a lower bound, never an underestimate).
+    fn nearest(&self, c: &Capsule, check_chair: bool, user_cut: f64, chair_cut: f64) -> (Proximity, Proximity) {
         let (mid, half) = (0.5 * (c.a + c.b), 0.5 * (c.b - c.a).norm() + c.radius);
         let mut user = far();
+        let mut user_lb = f64::INFINITY;
         for (k, p) in self.user.parts.iter().enumerate() {
-            let lb = (mid - 0.5 * (p.a + p.b)).norm() - half - 0.5 * (p.b - p.a).norm() - p.radius;
-            if lb >= user.sep.distance {
+            let (pm, pr) = self.user_spheres[k];
+            let lb = (mid - pm).norm() - half - pr;
+            if lb >= user.sep.distance.min(user_cut) {
+                user_lb = user_lb.min(lb);
                 continue;
             }
             let s = capsule_capsule(c, p);
@@ -234,17 +255,33 @@ impl Protection {
                 user = Proximity { volume: 0, obstacle: k, sep: s };
             }
         }
+        if !user.sep.distance.is_finite() {
+            user.sep.distance = user_lb;
+        }
         let mut chair = far();
         if check_chair {
+            let mut chair_lb = f64::INFINITY;
             for (k, o) in self.chair.iter().enumerate() {
-                let (oc, or) = self.chair_spheres[k];
-                if (mid - oc).norm() - half - or >= chair.sep.distance {
+                // A box's bound: its distance from the capsule's bounding sphere (tight for the
+                // large chair box); a capsule's: the two bounding spheres.
+                let lb = match o {
+                    Shape::Cuboid(b) => point_box(&mid, b).0 - half,
+                    Shape::Capsule(_) => {
+                        let (oc, or) = self.chair_spheres[k];
+                        (mid - oc).norm() - half - or
+                    }
+                };
+                if lb >= chair.sep.distance.min(chair_cut) {
+                    chair_lb = chair_lb.min(lb);
                     continue;
                 }
                 let s = Self::chair_sep(c, o);
                 if s.distance < chair.sep.distance {
                     chair = Proximity { volume: 0, obstacle: k, sep: s };
                 }
+            }
+            if !chair.sep.distance.is_finite() {
+                chair.sep.distance = chair_lb;
             }
         }
         (user, chair)
@@ -264,7 +301,12 @@ impl Protection {
         for vi in 0..self.volumes.len() {
             let v = &self.volumes[vi];
             let cap = v.capsule.transformed(&data.o_mi[v.body]);
-            let (mut u, mut ch) = self.nearest(&cap, v.chair_checked);
+            // Exact where it matters: inside a zone (the barrier), below the best so far (the
+            // reported distances), and always for the hand (the chair stop's distance).
+            let zone = c.user_margin + c.influence;
+            let user_cut = if v.body == self.ee_body { self.hand_exact_range.max(zone) } else { zone.max(best_user.sep.distance) };
+            let chair_cut = c.chair_margin + c.chair_influence;
+            let (mut u, mut ch) = self.nearest(&cap, v.chair_checked, user_cut, chair_cut);
             u.volume = vi;
             ch.volume = vi;
             if u.sep.distance < best_user.sep.distance {
@@ -302,7 +344,8 @@ impl Protection {
         let mut best = (f64::INFINITY, Vector3::z());
         for h in &self.hand_in_ee {
             let cap = h.transformed(x_ee);
-            let (u, ch) = self.nearest(&cap, true);
+            let (u, ch) =
+                self.nearest(&cap, true, c.user_margin + c.influence + TARGET_RANGE, c.chair_margin + c.chair_influence + TARGET_RANGE);
             for (p, stop) in [(u, c.user_margin + c.influence), (ch, c.chair_margin + c.chair_influence)] {
                 if p.sep.distance - stop < best.0 {
                     best = (p.sep.distance - stop, p.sep.normal);
@@ -320,25 +363,36 @@ impl Protection {
         if !self.cfg.enabled || self.hand_in_ee.is_empty() {
             return false;
         }
-        let (h_old, _) = self.hand_clearance(old);
+        let h_old = match self.last_target {
+            Some((x, h)) if x == *old => h,
+            _ => self.hand_clearance(old).0,
+        };
         // Outside the stop distance the clearance may shrink by γ h dt per tick (it then
         // never reaches zero); inside it (the hand was brought there by the rest of the
         // arm or by a start inside) it may not shrink at all.
         let floor = if h_old > 0.0 { h_old * (1.0 - (self.cfg.gamma * dt).min(1.0)) } else { h_old };
         let mut limited = false;
+        let mut h_new = f64::NAN;
         for _ in 0..3 {
-            let (h_new, n) = self.hand_clearance(new);
-            if h_new >= floor - 1e-12 {
+            let (h, n) = self.hand_clearance(new);
+            if h >= floor - 1e-12 {
+                h_new = h;
                 break;
             }
             // Back along the normal by the shortfall (the distance's gradient).
-            new.trans += n * (floor - h_new);
+            new.trans += n * (floor - h);
             limited = true;
         }
-        if limited && self.hand_clearance(new).0 < floor - 1e-6 {
-            // Still closer than allowed (a rotation brought it in): keep the old target.
-            *new = *old;
+        if limited {
+            h_new = self.hand_clearance(new).0;
+            if h_new < floor - 1e-6 {
+                // Still closer than allowed (a rotation brought it in): keep the old target.
+                *new = *old;
+                h_new = h_old;
+            }
         }
+        // The next tick's old target is this one (unless something else moves it).
+        self.last_target = Some((*new, h_new));
         self.out.target_limited |= limited;
         limited
     }

@@ -137,7 +137,7 @@ pub fn point_box(p: &Vector3<f64>, bx: &Cuboid) -> (f64, Vector3<f64>, Vector3<f
 
 /// Signed distance between a capsule (A) and a box (B), with witness points. The box's
 /// signed distance is convex along the capsule's axis; its minimum is found by golden-section
-/// search to 1e-7 of the axis length.
+/// search to 1e-5 of the axis length.
 pub fn capsule_box(c: &Capsule, bx: &Cuboid) -> Separation {
     let at = |t: f64| c.a + (c.b - c.a) * t;
     let f = |t: f64| point_box(&at(t), bx).0;
@@ -146,7 +146,7 @@ pub fn capsule_box(c: &Capsule, bx: &Cuboid) -> Separation {
     let mut x1 = hi - INV_PHI * (hi - lo);
     let mut x2 = lo + INV_PHI * (hi - lo);
     let (mut f1, mut f2) = (f(x1), f(x2));
-    for _ in 0..34 {
+    for _ in 0..24 {
         if f1 <= f2 {
             hi = x2;
             x2 = x1;
