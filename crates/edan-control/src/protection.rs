@@ -152,7 +152,8 @@ pub struct Protection {
     user_spheres: [(Vector3<f64>, f64); USER_PARTS],
     ee_body: JointIndex,
     /// Up to this distance the hand's distance to the body is exact, m (beyond it a lower
-    /// bound with no gradient): at least the safety filter's chair-stop distance plus 0.1 m.
+    /// bound with no gradient). The chair stop's barrier needs it wherever it can bind (its
+    /// allowed approach γ (d − d_min) against the chair's top speed and turn): +∞ by default.
     pub hand_exact_range: f64,
     /// The last target checked and its clearance (the next tick starts from it).
     last_target: Option<(Se3, f64)>,
@@ -222,7 +223,7 @@ impl Protection {
             chair_spheres,
             user_spheres,
             ee_body,
-            hand_exact_range: 0.3,
+            hand_exact_range: f64::INFINITY,
             last_target: None,
             out: ProtectionOutput { user: far(), hand_user: far(), chair: far(), tau: [0.0; 8], active: 0, target_limited: false },
         })
