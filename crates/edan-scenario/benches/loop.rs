@@ -71,25 +71,8 @@ fn bench(c: &mut Criterion) {
     // 2 s of whole-body motion).
     let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenarios/whole_body_reach.toml");
     let sc = LoadedScenario::load(p).unwrap();
-    let mk = || sc.controller().unwrap();
     // Whole-body mode for 2 s from the start pose: returns the controller and the last frames.
-    let warm = || {
-        let mut be = SimBackend::new(sc.scene.clone(), 1).unwrap();
-        let mut ctl = mk();
-        let (mut s, mut i) = (SensorFrame::default(), InputFrame::default());
-        be.robot.set_input([1.0, 0.0, 0.0]);
-        for k in 0..2000 {
-            be.read(&mut s, &mut i).unwrap();
-            let mut ev = EventFrame::default();
-            if k == 1 {
-                ev.push(Event::new(EventKind::SetMode, Mode::WholeBody as u8));
-            }
-            let cmd = *ctl.tick(&s, &i, &ev);
-            be.write(&cmd).unwrap();
-            be.step();
-        }
-        (ctl, s, i)
-    };
+    let warm = || warm_up(&sc.scene, sc.controller().unwrap(), [1.0, 0.0, 0.0], Mode::WholeBody, 2000);
     let (mut ctl, s, i) = warm();
     let frame = s;
     let input = i;
@@ -110,22 +93,7 @@ fn bench(c: &mut Criterion) {
     // at the chest for 20 s: the target held at the stop distance, the torque barrier active).
     let mut sc_off = sc.clone();
     sc_off.config.control.protection.enabled = false;
-    let mut off = sc_off.controller().unwrap();
-    {
-        let mut be = SimBackend::new(sc.scene.clone(), 1).unwrap();
-        let (mut s, mut i) = (SensorFrame::default(), InputFrame::default());
-        be.robot.set_input([1.0, 0.0, 0.0]);
-        for k in 0..2000 {
-            be.read(&mut s, &mut i).unwrap();
-            let mut ev = EventFrame::default();
-            if k == 1 {
-                ev.push(Event::new(EventKind::SetMode, Mode::WholeBody as u8));
-            }
-            let cmd = *off.tick(&s, &i, &ev);
-            be.write(&cmd).unwrap();
-            be.step();
-        }
-    }
+    let (mut off, _, _) = warm_up(&sc.scene, sc_off.controller().unwrap(), [1.0, 0.0, 0.0], Mode::WholeBody, 2000);
     let mut s3 = frame;
     c.bench_function("controller tick (whole-body mode), protection off", |b| {
         b.iter(|| {
@@ -137,22 +105,7 @@ fn bench(c: &mut Criterion) {
     });
     let chest =
         LoadedScenario::load(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenarios/protect_chest.toml")).unwrap();
-    let mut bound = chest.controller().unwrap();
-    let (mut sb, mut ib) = (SensorFrame::default(), InputFrame::default());
-    {
-        let mut be = SimBackend::new(chest.scene.clone(), 1).unwrap();
-        be.robot.set_input([-1.0, 1.0, 0.0]);
-        for k in 0..20_000 {
-            be.read(&mut sb, &mut ib).unwrap();
-            let mut ev = EventFrame::default();
-            if k == 1 {
-                ev.push(Event::new(EventKind::SetMode, Mode::ManualArm as u8));
-            }
-            let cmd = *bound.tick(&sb, &ib, &ev);
-            be.write(&cmd).unwrap();
-            be.step();
-        }
-    }
+    let (mut bound, mut sb, ib) = warm_up(&chest.scene, chest.controller().unwrap(), [-1.0, 1.0, 0.0], Mode::ManualArm, 20_000);
     assert!(bound.protection().out.active > 0 || bound.protection().out.target_limited, "the barrier binds");
     c.bench_function("controller tick (manual-arm mode), protection binding", |b| {
         b.iter(|| {
@@ -184,6 +137,31 @@ fn bench(c: &mut Criterion) {
     });
     drop(node);
     let _ = services::cleanup_namespace(&ns);
+}
+
+/// `ticks` ticks on the simulator of `scene` in `mode` (entered at the first tick) with the
+/// input device held at `axes`: the controller and the last frames.
+fn warm_up(
+    scene: &edan_sim::scene::Scene,
+    mut ctl: Controller,
+    axes: [f64; 3],
+    mode: Mode,
+    ticks: u64,
+) -> (Controller, SensorFrame, InputFrame) {
+    let mut be = SimBackend::new(scene.clone(), 1).unwrap();
+    let (mut s, mut i) = (SensorFrame::default(), InputFrame::default());
+    be.robot.set_input(axes);
+    for k in 0..ticks {
+        be.read(&mut s, &mut i).unwrap();
+        let mut ev = EventFrame::default();
+        if k == 1 {
+            ev.push(Event::new(EventKind::SetMode, mode as u8));
+        }
+        let cmd = *ctl.tick(&s, &i, &ev);
+        be.write(&cmd).unwrap();
+        be.step();
+    }
+    (ctl, s, i)
 }
 
 criterion_group!(benches, bench);

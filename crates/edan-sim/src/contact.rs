@@ -114,6 +114,21 @@ impl Contacts {
         (k, 0.5 * (ma.dissipation + mb.dissipation), ma.friction.min(mb.friction))
     }
 
+    /// The force on side 2 of a contact point at penetration `depth` whose side 2 moves at `dv`
+    /// relative to side 1, with the normal `n` from 1 toward 2: Hunt–Crossley normal force
+    /// and regularized Coulomb friction (`None` when the normal force vanishes).
+    fn point_force(&self, (k, c, mu): (f64, f64, f64), depth: f64, dv: Vector, n: Vector) -> Option<Vector> {
+        let approach = -dv.dot(n); // penetration rate
+        let fn_ = (k * depth * (1.0 + c * approach)).max(0.0);
+        if fn_ == 0.0 {
+            return None;
+        }
+        let vt = dv - n * dv.dot(n);
+        let s = vt.length();
+        let ft = if s > 1e-12 { vt * (-mu * fn_ * (s / self.slip_velocity).tanh() / s) } else { Vector::ZERO };
+        Some(n * fn_ + ft)
+    }
+
     /// The forces of the current contact manifolds: added to the robot's generalized forces,
     /// queued for the world bodies.
     pub fn compute(&mut self, world: &PhysicsWorld, robot: &mut RobotBodies, who: Parties) {
@@ -175,16 +190,8 @@ impl Contacts {
                     let vw = wb.map_or(Vector::ZERO, |b| b.velocity_at_point(x));
                     // Velocity of the world side relative to the robot side.
                     let dv = vw - Vector::new(vr.x, vr.y, vr.z);
-                    let approach = -dv.dot(n); // penetration rate
-                    let fn_ = (k * depth * (1.0 + c * approach)).max(0.0);
-                    if fn_ == 0.0 {
-                        continue;
-                    }
-                    let vt = dv - n * dv.dot(n);
-                    let s = vt.length();
-                    let ft = if s > 1e-12 { vt * (-mu * fn_ * (s / self.slip_velocity).tanh() / s) } else { Vector::ZERO };
                     // Force on the world body; the robot feels the opposite.
-                    let f_w = n * fn_ + ft;
+                    let Some(f_w) = self.point_force((k, c, mu), depth, dv, n) else { continue };
                     robot.apply_point_force(rb, &xn, &nalgebra::Vector3::new(-f_w.x, -f_w.y, -f_w.z));
                     if let Some(h) = world_body {
                         if world.bodies.get(h).is_some_and(|b| b.is_dynamic()) {
@@ -235,16 +242,8 @@ impl Contacts {
                 let xn = nalgebra::Vector3::new(x.x, x.y, x.z);
                 let (v1, v2) = (robot.point_velocity(r1, &xn), robot.point_velocity(r2, &xn));
                 let dv = crate::convert::v3(&(v2 - v1));
-                let approach = -dv.dot(n);
-                let fn_ = (k * depth * (1.0 + c * approach)).max(0.0);
-                if fn_ == 0.0 {
-                    continue;
-                }
-                let vt = dv - n * dv.dot(n);
-                let s = vt.length();
-                let ft = if s > 1e-12 { vt * (-mu * fn_ * (s / self.slip_velocity).tanh() / s) } else { Vector::ZERO };
                 // Force on body 2; body 1 feels the opposite.
-                let f2 = n * fn_ + ft;
+                let Some(f2) = self.point_force((k, c, mu), depth, dv, n) else { continue };
                 let f2n = nalgebra::Vector3::new(f2.x, f2.y, f2.z);
                 robot.apply_point_force(r2, &xn, &f2n);
                 robot.apply_point_force(r1, &xn, &(-f2n));
