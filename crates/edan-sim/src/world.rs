@@ -281,6 +281,16 @@ impl SimWorld {
         } else {
             None
         };
+        // The ground truth's arm–user distance takes capsules, boxes and spheres.
+        if let Some((b, _, _)) =
+            robot.arm_volumes.iter().find(|(_, _, s)| s.as_capsule().is_none() && s.as_cuboid().is_none() && s.as_ball().is_none())
+        {
+            return Err(SimError::Geometry {
+                link: robot.model.joints[*b].name.clone(),
+                what: "an arm body's collision geometry must be capsules, boxes or spheres (the arm–user distance of the ground truth)"
+                    .into(),
+            });
+        }
         let user = if scene.user.present { Some(add_user(&mut world, &robot, &scene)?) } else { None };
         let neutral = scene.analog_port.reference_volts;
         let scene_contact = scene.contact;
@@ -513,7 +523,7 @@ impl SimWorld {
             } else if let Some(s) = shape.as_ball() {
                 Shape::Capsule(Capsule { a: x.trans, b: x.trans, radius: s.radius })
             } else {
-                continue; // a cylinder not taken as a capsule: none on the arm
+                continue; // refused at build time (`SimWorld::new`): no other shape on the arm
             };
             let (mid, rad) = match &vol {
                 Shape::Capsule(c) => (0.5 * (c.a + c.b), 0.5 * (c.b - c.a).norm() + c.radius),

@@ -58,3 +58,25 @@ fn missing_files_name_the_path() {
     let e = SimWorld::new(s).err().expect("missing URDF").to_string();
     has(&e, &["missing.urdf"]);
 }
+
+#[test]
+fn an_arm_link_of_unsupported_geometry_is_named() {
+    // A URDF whose upper arm is a cylinder: the ground truth's arm–user distance takes
+    // capsules, boxes and spheres only, and the world says which body it cannot measure.
+    let urdf = std::fs::read_to_string(edan_model::edan::default_urdf_path()).unwrap();
+    let i = urdf.find("<link name=\"arm_link_2\">").unwrap();
+    let j = i + urdf[i..].find("<capsule radius=\"0.06\" length=\"0.08\"/>").unwrap();
+    let bad = format!(
+        "{}<cylinder radius=\"0.06\" length=\"0.2\"/>{}",
+        &urdf[..j],
+        &urdf[j + "<capsule radius=\"0.06\" length=\"0.08\"/>".len()..]
+    );
+    let dir = std::env::temp_dir().join(format!("edan-cyl-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("cyl.urdf"), bad).unwrap();
+    let mut s = Scene::parse("[robot]\nurdf = \"cyl.urdf\"\n", "x.toml").unwrap();
+    s.dir = dir.clone();
+    let e = SimWorld::new(s).err().expect("a cylinder on the arm").to_string();
+    has(&e, &["arm_joint_2", "capsules, boxes or spheres"]);
+    std::fs::remove_dir_all(&dir).ok();
+}
