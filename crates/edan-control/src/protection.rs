@@ -151,10 +151,6 @@ pub struct Protection {
     /// Bounding spheres of the user's parts (centre, radius).
     user_spheres: [(Vector3<f64>, f64); USER_PARTS],
     ee_body: JointIndex,
-    /// Up to this distance the hand's distance to the body is exact, m (beyond it a lower
-    /// bound with no gradient). The chair stop's barrier needs it wherever it can bind (its
-    /// allowed approach γ (d − d_min) against the chair's top speed and turn): +∞ by default.
-    pub hand_exact_range: f64,
     /// The last target checked and its clearance (the next tick starts from it).
     last_target: Option<(Se3, f64)>,
     /// Output of the last update.
@@ -223,7 +219,6 @@ impl Protection {
             chair_spheres,
             user_spheres,
             ee_body,
-            hand_exact_range: f64::INFINITY,
             last_target: None,
             out: ProtectionOutput { user: far(), hand_user: far(), chair: far(), tau: [0.0; 8], active: 0, target_limited: false },
         })
@@ -303,9 +298,10 @@ impl Protection {
             let v = &self.volumes[vi];
             let cap = v.capsule.transformed(&data.o_mi[v.body]);
             // Exact where it matters: inside a zone (the barrier), below the best so far (the
-            // reported distances), and always for the hand (the chair stop's distance).
+            // reported distances), and always for the hand (the chair stop's barrier can bind
+            // far from the body at the chair's top speed).
             let zone = c.user_margin + c.influence;
-            let user_cut = if v.body == self.ee_body { self.hand_exact_range.max(zone) } else { zone.max(best_user.sep.distance) };
+            let user_cut = if v.body == self.ee_body { f64::INFINITY } else { zone.max(best_user.sep.distance) };
             let chair_cut = c.chair_margin + c.chair_influence;
             let (mut u, mut ch) = self.nearest(&cap, v.chair_checked, user_cut, chair_cut);
             u.volume = vi;
