@@ -40,6 +40,9 @@ pub struct ControlConfig {
     /// default: a standard adult, 5 cm), so a configuration written before it existed is
     /// refused rather than run without it, and a recording without it is known to be older.
     pub protection: ProtectionConfig,
+    /// The stop on unexpected contact between the arm and the world. Required like the
+    /// protection (a recording without it is from before the check and replays without it).
+    pub contact: ContactConfig,
 }
 
 /// A value of the configuration that is out of its range: the dotted key (under `control.`),
@@ -149,6 +152,9 @@ impl ControlConfig {
         pos("protection.gamma", p.gamma)?;
         if p.gamma * 1e-3 > 1.0 {
             return err("protection.gamma", p.gamma, "at most 1000 1/s (γ dt ≤ 1 at 1 kHz)");
+        }
+        if let Some((key, value, expected)) = self.contact.check() {
+            return Err(ConfigError { key: format!("contact.{key}"), value: value.to_string(), expected: expected.into() });
         }
         edan_model::body::SeatedUser::new(&p.user_size()).map_err(|e| ConfigError {
             key: "protection.user_stature_m".into(),

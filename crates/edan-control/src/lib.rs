@@ -7,6 +7,7 @@
 pub mod admittance;
 pub mod boundaries;
 pub mod config;
+pub mod contact;
 pub mod error;
 pub mod estimation;
 pub mod impedance;
@@ -21,6 +22,7 @@ pub mod velocity_control;
 pub use admittance::{Admittance, AdmittanceConfig};
 pub use boundaries::{BoundaryConfig, h1, h2, platform_wrench};
 pub use config::{ConfigError, ControlConfig, FollowingConfig};
+pub use contact::{ContactCheck, ContactConfig, ContactMonitor};
 pub use error::{Error, Result};
 pub use estimation::WheelVelocity;
 pub use impedance::{ImpedanceConfig, ImpedanceTarget, WholeBodyImpedance};

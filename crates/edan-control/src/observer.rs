@@ -17,6 +17,12 @@ pub struct MomentumObserver {
     /// Estimated external joint torque `τ_ext`, N·m.
     pub r: DVector<f64>,
     integral: DVector<f64>,
+    /// Gain of a second, faster residual on the same terms, 1/s (0: none): the contact
+    /// check's, whose lag `1/K` is the detection's.
+    pub fast_gain: f64,
+    /// The fast residual, N·m.
+    pub r_fast: DVector<f64>,
+    integral_fast: DVector<f64>,
     p0: DVector<f64>,
     started: bool,
     data: Data,
@@ -30,6 +36,9 @@ impl MomentumObserver {
             gain,
             r: DVector::zeros(n),
             integral: DVector::zeros(n),
+            fast_gain: 0.0,
+            r_fast: DVector::zeros(n),
+            integral_fast: DVector::zeros(n),
             p0: DVector::zeros(n),
             started: false,
             data: Data::new(model),
@@ -55,10 +64,12 @@ impl MomentumObserver {
             // β = g − Cᵀ q̇ ; integrate τ − β + r
             let ct_v: f64 = (0..n).map(|k| d.c[(k, i)] * v[k]).sum();
             self.integral[i] += (tau[i] + ct_v - d.g[i] + self.r[i]) * dt;
+            self.integral_fast[i] += (tau[i] + ct_v - d.g[i] + self.r_fast[i]) * dt;
         }
         for i in 0..n {
             let p: f64 = (0..n).map(|k| d.m[(i, k)] * v[k]).sum();
             self.r[i] = self.gain * (p - self.integral[i] - self.p0[i]);
+            self.r_fast[i] = self.fast_gain * (p - self.integral_fast[i] - self.p0[i]);
         }
         &self.r
     }

@@ -248,6 +248,10 @@ pub struct StateSpec {
     /// Largest speed along the fixture in this state, m/s (default: the task's `speed`): a
     /// fixture that ends at a hard stop whose place is only estimated is driven slowly.
     pub speed: Option<f64>,
+    /// Largest hand force this state expects to exert on the world, N (default: the
+    /// configuration's `contact.force`): a state that pushes a lever or a leaf says how hard
+    /// it may push; a contact beyond it stops the robot and fails the task.
+    pub contact_force: Option<f64>,
     /// The task ends here.
     pub end: Option<Outcome>,
     /// Transitions, checked in order.
@@ -492,6 +496,9 @@ impl TaskSpec {
             if let Some(v) = s.speed.filter(|v| !(v.is_finite() && *v > 0.0)) {
                 return Err(format!("{} = {v}: expected a finite number > 0", key("speed")).into());
             }
+            if let Some(v) = s.contact_force.filter(|v| !(v.is_finite() && *v > 0.0)) {
+                return Err(format!("{} = {v}: expected a finite number > 0 (N)", key("contact_force")).into());
+            }
             if s.end.is_some() && !s.transition.is_empty() {
                 return Err(format!("{}: an end state has no transitions", key("transition")).into());
             }
@@ -634,6 +641,8 @@ pub struct TaskRun {
     /// The largest progress in this state and the tick it was reached (for `stalled`).
     best: (f64, u64),
     started: bool,
+    /// Ended by [`TaskRun::abort`]: the hand is open and free of the state's orientation.
+    aborted: bool,
 }
 
 /// Growth of the progress that counts as moving on (m along lines, rad along arcs).
@@ -662,6 +671,7 @@ impl TaskRun {
             line: None,
             best: (0.0, 0),
             started: false,
+            aborted: false,
         }
     }
 
@@ -674,6 +684,22 @@ impl TaskRun {
         self.goal = None;
         self.line = None;
         self.started = false;
+        self.aborted = false;
+    }
+
+    /// End the task now as a failure, for `reason`, its hand held at `at` (F) and open and
+    /// the chair stopped from the next update on (an unexpected contact stopped the robot).
+    pub fn abort(&mut self, reason: &'static str, at: Vector3<f64>) {
+        self.outcome = Some(Outcome::Failure);
+        self.error = Some(reason);
+        self.fixture = Fixture::Hold(at);
+        self.target = at;
+        self.aborted = true;
+    }
+
+    /// The hand force the current state expects to exert on the world, if it says.
+    pub fn contact_force(&self) -> Option<f64> {
+        self.spec.state[self.state].contact_force
     }
 
     /// The current state's name.
@@ -922,6 +948,16 @@ impl TaskRun {
             },
         };
         let platform = if self.outcome.is_some() && !matches!(platform, PlatformCmd::Stop) { PlatformCmd::Stop } else { platform };
+        if self.aborted {
+            return TaskOutput {
+                target: self.target,
+                hand: HandSpec::Open,
+                platform: PlatformCmd::Stop,
+                boundaries,
+                orient,
+                hand_axis: None,
+            };
+        }
         TaskOutput { target: self.target, hand, platform, boundaries, orient, hand_axis }
     }
 }

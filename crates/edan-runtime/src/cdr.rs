@@ -347,7 +347,10 @@ impl Fields for RobotState {
         v.u8("task_outcome", &mut self.task_outcome);
         v.f64("task_progress", &mut self.task_progress);
         v.f64s("door", &mut self.door);
+        v.u8("contact_stop", &mut self.contact_stop);
     }
+    // Recordings before the unexpected-contact stop end after `door`.
+    const APPENDED: Option<&'static str> = Some("contact_stop");
 }
 
 impl Fields for DoorMsg {

@@ -11,9 +11,26 @@ use edan_sim::scene::Scene;
 use std::path::Path;
 
 /// Whether `info` is of a recording made before the URDF was recorded, or before the
-/// configuration had its `[control.protection]` table (the seated user's body model).
+/// configuration had its `[control.protection]` table (the seated user's body model) or its
+/// `[control.contact]` table (the unexpected-contact stop).
 pub fn is_legacy(info: &RunInfo) -> bool {
-    pre_urdf(info) || pre_protection(info)
+    pre_urdf(info) || pre_protection(info) || pre_contact(info)
+}
+
+fn pre_contact(info: &RunInfo) -> bool {
+    let Ok(cfg) = toml::from_str::<toml::Table>(&info.config_toml) else { return false };
+    cfg.get("control").and_then(|c| c.as_table()).is_some_and(|c| !c.contains_key("contact"))
+}
+
+/// A configuration from before the contact stop existed: its controller had none.
+fn without_contact(config_toml: &str) -> crate::Result<String> {
+    let mut cfg: toml::Table = toml::from_str(config_toml).map_err(|e| err(format!("recorded configuration: {e}")))?;
+    if let Some(toml::Value::Table(c)) = cfg.get_mut("control") {
+        let mut p = toml::Table::new();
+        p.insert("enabled".into(), toml::Value::Boolean(false));
+        c.insert("contact".into(), toml::Value::Table(p));
+    }
+    toml::to_string(&cfg).map_err(|e| err(format!("recorded configuration: {e}")))
 }
 
 fn pre_urdf(info: &RunInfo) -> bool {
@@ -41,8 +58,8 @@ fn err(what: String) -> crate::Error {
     crate::Error::Scenario { path: "recorded metadata (an older recording)".into(), what }
 }
 
-/// The metadata of an old recording in today's form: `[control.protection]` with
-/// `enabled = false` when it had none (the controller it ran with had no body model);
+/// The metadata of an old recording in today's form: `[control.protection]` and
+/// `[control.contact]` with `enabled = false` when it had none (the controller it ran with had no body model);
 /// `[hardware]` from the recorded scene (what that controller used), `daemon.scene` moved to
 /// `[backend.sim]`, and the URDF the scene named read from this checkout (the packaged one
 /// when the recorded path is gone). A recording that is not old comes back unchanged.
@@ -50,6 +67,9 @@ pub fn upgrade(info: &RunInfo) -> crate::Result<RunInfo> {
     let mut info = info.clone();
     if pre_protection(&info) {
         info.config_toml = without_protection(&info.config_toml)?;
+    }
+    if pre_contact(&info) {
+        info.config_toml = without_contact(&info.config_toml)?;
     }
     if !pre_urdf(&info) {
         return Ok(info);

@@ -47,6 +47,15 @@ pub struct Metrics {
     /// Ground truth of the seated person: smallest arm–user distance, largest arm–user and
     /// arm–chair contact forces (`None` until a tick carried them: old recordings do not).
     user_truth: Option<[f64; 3]>,
+    /// The free modes' contact bound of the run's configuration (`control.contact.force`, N):
+    /// the stop's latency is measured from the first tick the ground-truth robot–world force
+    /// exceeds it.
+    pub contact_bound: f64,
+    /// That first tick, and the first contact stop (its tick and joint + 1).
+    first_world_contact: Option<u64>,
+    contact_stop: Option<(u64, u8)>,
+    /// The ground-truth robot–world force at the first contact stop, N.
+    contact_stop_force: Option<f64>,
 }
 
 /// Ticks of the window over which the robot–leaf contact force is also averaged (10 ms at
@@ -56,7 +65,7 @@ const DOOR_WINDOW: usize = 10;
 
 impl Metrics {
     /// Every metric's name (what scenarios' `expect` may name).
-    pub const NAMES: [&'static str; 39] = [
+    pub const NAMES: [&'static str; 43] = [
         "duration_s",
         "chair_travel_m",
         "chair_path_m",
@@ -96,11 +105,15 @@ impl Metrics {
         "max_user_contact_force_n",
         "max_chair_contact_force_n",
         "final_world_force_n",
+        "contact_stop_joint",
+        "contact_stop_time_s",
+        "contact_stop_latency_s",
+        "contact_stop_force_n",
     ];
 
     /// Empty.
     pub fn new() -> Metrics {
-        Metrics { min_user: f64::INFINITY, ..Default::default() }
+        Metrics { min_user: f64::INFINITY, contact_bound: f64::INFINITY, ..Default::default() }
     }
 
     /// Odometry error in the start frame: (position error, heading error).
@@ -131,6 +144,9 @@ impl Metrics {
             self.task_end = Some(self.ticks);
         }
         let k = self.ticks - 1;
+        if s.contact_stop != 0 && self.contact_stop.is_none() {
+            self.contact_stop = Some((k, s.contact_stop));
+        }
         if s.fault != 0 && self.fault_at.is_none() {
             self.fault_at = Some((k, [s.ee_pose[0], s.ee_pose[1], s.ee_pose[2]]));
         }
@@ -158,6 +174,12 @@ impl Metrics {
                 self.n_v += 1;
             }
             self.max_contact = self.max_contact.max(g.contact_force);
+            if self.contact_stop.is_some_and(|(t, _)| t == k) {
+                self.contact_stop_force = Some(g.contact_force);
+            }
+            if g.contact_force > self.contact_bound && self.first_world_contact.is_none() {
+                self.first_world_contact = Some(k);
+            }
             self.max_frame_contact = self.max_frame_contact.max(g.contact_force - g.door_contact_force);
             self.max_door_contact = self.max_door_contact.max(g.door_contact_force);
             let slot = (k as usize) % DOOR_WINDOW;
@@ -256,6 +278,16 @@ impl Metrics {
         // What the robot still presses on or holds at the end (contacts with the world and the
         // grasp's force): zero once a task has let go and backed off.
         m.insert("final_world_force_n".into(), self.last.map_or(nan, |g| g.contact_force + g.hand_force));
+        // The unexpected-contact stop: which joint, when, and how long after the ground-truth
+        // robot–world force first exceeded the configuration's bound (NaN without both).
+        m.insert("contact_stop_joint".into(), self.contact_stop.map_or(0.0, |(_, j)| j as f64));
+        m.insert("contact_stop_time_s".into(), self.contact_stop.map_or(nan, |(k, _)| k as f64 * self.dt));
+        let latency = match (self.first_world_contact, self.contact_stop) {
+            (Some(a), Some((b, _))) if b >= a => (b - a) as f64 * self.dt,
+            _ => nan,
+        };
+        m.insert("contact_stop_latency_s".into(), latency);
+        m.insert("contact_stop_force_n".into(), self.contact_stop_force.unwrap_or(nan));
         m
     }
 }

@@ -17,6 +17,13 @@ pub fn report(rec: &Recording) -> BTreeMap<String, f64> {
         m.tracking_from = (sc.measure_from / dt).round() as u64;
         m.injected_at = edan_sim::faults::Faults::new(&sc.fault, dt).ok().and_then(|f| f.first_tick());
     }
+    // The recorded configuration's contact bound (the stop's latency is measured from it).
+    if let Ok(cfg) = toml::from_str::<toml::Table>(&rec.info.config_toml) {
+        let c = cfg.get("control").and_then(|c| c.get("contact"));
+        if c.is_some() && c.and_then(|c| c.get("enabled")).and_then(|e| e.as_bool()) != Some(false) {
+            m.contact_bound = c.and_then(|c| c.get("force")).and_then(|f| f.as_float()).unwrap_or(f64::INFINITY);
+        }
+    }
     for (i, s) in rec.state.iter().enumerate() {
         m.update(s, rec.truth.get(i), dt);
     }

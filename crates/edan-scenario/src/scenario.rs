@@ -521,6 +521,7 @@ pub fn run_observed(
     let mut metrics = Metrics::new();
     metrics.injected_at = edan_sim::faults::Faults::new(&sc.scenario.fault, dt)?.first_tick();
     metrics.tracking_from = (sc.scenario.measure_from / dt).round() as u64;
+    metrics.contact_bound = if cfg.control.contact.enabled { cfg.control.contact.force } else { f64::INFINITY };
     let mut next_event = 0;
     let mut step_i = 0;
     let mut user = ScriptedUser::default();

@@ -57,7 +57,7 @@ impl Controller {
             tau.copy_from_slice(self.impedance.out.tau.as_slice());
             self.add_protection(tau);
         }
-        let stop = !ok || self.estop || self.mode == Mode::Hold;
+        let stop = !ok || self.estop || self.mode == Mode::Hold || self.contact_stop.is_some();
         // Velocity PI, Eq. (8) → the chair's inverted input map → analog volts.
         let u = if stop {
             self.velocity_pi.reset();

@@ -1,9 +1,14 @@
 //! Stage 4, the arm: the whole-body impedance torque τ_m = τ_imp + τ_null + g_m of
-//! Eq. (18), Eq. (19), Eq. (20) toward the stage-3 target plus the protection's barrier, and
-//! the momentum observer on it.
+//! Eq. (18), Eq. (19), Eq. (20) toward the stage-3 target plus the protection's barrier, the
+//! momentum observer on it, and the stop on unexpected contact that its fast residual shows.
 
-use super::{Controller, Estimate};
-use edan_hw::{ARM_DOF, SensorFrame};
+use super::{Controller, Estimate, UserCommand};
+use crate::messages::Mode;
+use edan_hw::{ARM_DOF, GraspCommand, SensorFrame};
+use nalgebra::Vector3;
+
+/// Why a task ended on a contact stop (the task's `error`).
+pub const CONTACT_STOP_REASON: &str = "an unexpected contact with the world stopped the robot";
 
 /// The arm's torque before supervision and saturation.
 #[derive(Clone, Copy, Debug)]
@@ -39,5 +44,55 @@ impl Controller {
             self.observer.update(&self.model, q, dq, &tau, self.hw.dt);
         }
         ArmTorque { tau, observed }
+    }
+}
+
+impl Controller {
+    /// The unexpected-contact check on this tick's fast residual (after [`Self::arm_torque`]):
+    /// a contact beyond what the mode or task state expects stops the chair, backs the hand's
+    /// target off along the push by `contact.retreat` and, in a task, fails the task with its
+    /// hand open; the arm's torque is recomputed toward the backed-off target in this tick.
+    /// Nothing runs in hold or while a stop is in force.
+    pub(super) fn check_contact(&mut self, s: &SensorFrame, est: &Estimate, user: &UserCommand, tau: &mut ArmTorque) {
+        let c = self.cfg.contact;
+        if !(c.enabled && tau.observed && self.contact_stop.is_none() && self.mode != Mode::Hold) {
+            return;
+        }
+        let task = self.active_task.filter(|_| self.mode == Mode::Task);
+        if task.is_some_and(|i| self.tasks[i].outcome.is_some()) {
+            return; // an ended task holds still; nothing of it moves into anything
+        }
+        let force = match (self.mode, task) {
+            (Mode::Following, _) => c.following_force,
+            (_, Some(i)) => self.tasks[i].contact_force().unwrap_or(c.force),
+            _ => c.force,
+        };
+        let q = &s.arm.q;
+        let r = self.observer.r_fast.as_slice();
+        let check = self.contact.check(q, r, self.impedance.jacobian(), force);
+        let Some(joint) = check.joint else { return };
+        // Back off: the hand's target moves along J dq for dq along the residual (the push).
+        let d = self.contact.retreat_direction(q, r);
+        let j = self.impedance.jacobian();
+        let dx = Vector3::from_fn(|row, _| (0..ARM_DOF).map(|k| j[(row, k)] * d[k]).sum::<f64>());
+        let step = if dx.norm() > 1e-9 { dx * (c.retreat / dx.norm()) } else { Vector3::zeros() };
+        let mut at = est.x_ee;
+        at.trans += step;
+        match task {
+            Some(i) => {
+                self.tasks[i].abort(CONTACT_STOP_REASON, user.x_chair_in_floor.act_point(&at.trans));
+                self.grasp_cmd = GraspCommand::Open as u8;
+                self.hold_here();
+            }
+            None => self.enter(Mode::Hold),
+        }
+        self.contact_stop = Some((s.stamp.tick, joint));
+        self.target.x_ee_d = at;
+        self.target_in_floor = user.x_chair_in_floor.mul(&at);
+        if est.arm_ok {
+            self.impedance.update(&self.model, q, &s.arm.dq, &self.target);
+            tau.tau.copy_from_slice(self.impedance.out.tau.as_slice());
+            self.add_protection(&mut tau.tau);
+        }
     }
 }

@@ -106,6 +106,8 @@ impl Controller {
 
     pub(super) fn enter(&mut self, mode: Mode) {
         self.mode = mode;
+        self.contact_stop = None; // the user chose what comes next
+        self.contact.reset();
         match mode {
             Mode::ManualArm => self.manual.target = ManualTarget::ArmTranslation,
             Mode::ManualBase => self.manual.target = ManualTarget::Chair,

@@ -96,6 +96,11 @@ pub struct Controller {
     safety: SafetyFilter,
     /// The user's and the chair's protection from the arm.
     protection: Protection,
+    /// The check for unexpected contact with the world.
+    contact: ContactMonitor,
+    /// The contact stop in force: its tick and the joint that tripped it (cleared by entering
+    /// a mode or a task).
+    contact_stop: Option<(u64, usize)>,
     supervisor: Supervisor,
     manual: ManualMode,
     head_switch: Debouncer,
@@ -151,7 +156,14 @@ impl Controller {
             Protection::new(&model, cfg.protection, &x_seat_in_chair, edan::FRAME_USER, ee).map_err(|e| robot(e.to_string()))?;
         let params = PlatformParams::from_model(&model).map_err(|e| robot(e.to_string()))?;
         let impedance = WholeBodyImpedance::new(&model, cfg.impedance, ee, elbow);
-        let observer = MomentumObserver::new(&model, cfg.following.observer_gain);
+        let mut observer = MomentumObserver::new(&model, cfg.following.observer_gain);
+        observer.fast_gain = cfg.contact.observer_gain;
+        let (lower, upper) = (model.lower_limits(), model.upper_limits());
+        let mut limits = [[f64::NEG_INFINITY, f64::INFINITY]; ARM_DOF];
+        for (k, l) in limits.iter_mut().enumerate() {
+            *l = [lower[k], upper[k]];
+        }
+        let contact = ContactMonitor::new(cfg.contact, limits);
         let mut following = FollowingMap::new(&model, ee, cfg.following.pinv_damping);
         following.deadband = cfg.following.deadband;
         let safety = SafetyFilter::new(cfg.safety).map_err(|e| Error::Control(e.into()))?;
@@ -173,6 +185,8 @@ impl Controller {
             velocity_pi: VelocityController::new(cfg.velocity),
             safety,
             protection,
+            contact,
+            contact_stop: None,
             supervisor: Supervisor::new(cfg.supervisor),
             manual: ManualMode::new(cfg.manual),
             head_switch: Debouncer::new(head_debounce_ticks.max(1)),
@@ -264,6 +278,11 @@ impl Controller {
         &self.protection
     }
 
+    /// The unexpected-contact check's last result.
+    pub fn contact(&self) -> &ContactMonitor {
+        &self.contact
+    }
+
     /// The current mode.
     pub fn mode(&self) -> Mode {
         self.mode
@@ -275,6 +294,7 @@ impl Controller {
         let user = self.take_inputs(s, input, events, est.arm_ok);
         let targets = self.arm_target(s, &est, &user);
         let mut tau = self.arm_torque(s, &est);
+        self.check_contact(s, &est, &user, &mut tau);
         let platform = self.platform_reference(s, &est, &user, &targets, tau.observed);
         let act = self.actuate(s, &est, &platform, &mut tau.tau);
         self.publish_state(s, &est, &user, &platform, &act, &tau.tau);

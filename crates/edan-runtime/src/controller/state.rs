@@ -65,7 +65,8 @@ impl Controller {
                 Some(Outcome::Success) => 1,
                 Some(Outcome::Failure) => 2,
             },
-            reserved: [0; 5],
+            contact_stop: self.contact_stop.map_or(0, |(_, k)| k as u8 + 1),
+            reserved: [0; 4],
             task_progress: task.map_or(0.0, |t| t.progress),
             door: match &self.door_in_floor {
                 Some(d) => [d.door.trans.x, d.door.trans.y, d.door.rot[(1, 1)].atan2(d.door.rot[(0, 1)])],

@@ -95,6 +95,12 @@ impl Controller {
                     out = TargetOutput { platform: t.platform, boundaries: t.boundaries };
                 }
             }
+            // A contact stop holds the hand where it backed off to in the room, so the chair
+            // braking on its ramp under it does not carry the arm on into the obstacle.
+            Mode::Hold if self.contact_stop.is_some() => {
+                self.target.x_ee_d = x_cf.inverse().mul(&self.target_in_floor);
+                self.limit_lead(&est.x_ee.trans);
+            }
             Mode::Hold | Mode::ManualBase | Mode::Following => {}
         }
         // The protection's barrier on the hand's target, whatever moved it (the user, a task,

@@ -1,0 +1,212 @@
+//! Unexpected contact between the arm and the world: a check on the momentum observer's fast
+//! residual that tells a contact beyond the expected force from friction, model error and the
+//! contact a task or mode expects, and the joint-space direction that backs off it.
+//!
+//! The residual `r ≈ τ_ext` [De Luca et al. 2006; Haddadin et al. 2017, "Robot collisions: a
+//! survey on detection, isolation, and identification"] holds the joint torque of every
+//! external force on the arm, plus what the model does not know (joint friction, inertia
+//! errors, the chair's acceleration under a fixed-base model) and the joint limits' stops.
+//! The check asks whether `r` is explained by something allowed:
+//! - joint `k` inside `limit_zone` of a limit: its component is the limit stop's, left out
+//!   (a limit torque acts on its own joint alone, so this is exact);
+//! - every other component within `torque_floor[k]` of `J_kᵀ w` for a hand wrench
+//!   `w = [f; n]` with `|f| ≤ F` and `|n| ≤ F ℓ` (`F` the bound of the mode or task state,
+//!   `ℓ` = `moment_arm`).
+//!
+//! `w` is the weighted least-squares hand wrench (weights `1/torque_floor²`), each part clipped
+//! to its bound: with `w = 0` that is the floor alone, so friction below the floor never trips,
+//! and a pure hand force `f` trips once `|f|` exceeds `F` by about `torque_floor / lever`. Near a
+//! singularity the fit grows along directions that move no joint torque, and the clipped part
+//! stays inside the floor: a singular arm is not a false contact. A contact on a link other
+//! than the hand is a torque pattern no bounded hand wrench explains, and trips.
+
+use nalgebra::{Matrix6, Matrix6xX, Vector6};
+use serde::Deserialize;
+
+/// The check's bounds.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ContactConfig {
+    /// Whether unexpected contact stops the robot. `false` only for recordings made before
+    /// the check existed.
+    pub enabled: bool,
+    /// The fast residual's gain, 1/s (its time constant `1/K` is the detection's lag; typical
+    /// 100–300, at most 1000 at 1 kHz).
+    pub observer_gain: f64,
+    /// Hand force the free modes (manual arm, whole-body, task states without a bound of
+    /// their own) never see on purpose, N: a contact beyond it is unexpected.
+    pub force: f64,
+    /// The same in following mode, where the user's push on the hand is the command, N.
+    pub following_force: f64,
+    /// Moment bound per newton of force bound, m: `|n| ≤ force · moment_arm` (a grip's lever).
+    pub moment_arm: f64,
+    /// Residual per joint that friction and model error leave without any contact, N·m.
+    pub torque_floor: [f64; 8],
+    /// A joint this close to a limit leaves its residual to the limit's stop, rad.
+    pub limit_zone: f64,
+    /// How far the hand's target backs off along the contact's push on a stop, m.
+    pub retreat: f64,
+    /// Consecutive ticks the residual must stay unexplained before it is a contact (a
+    /// joint's impact on its limit stop leaves a one-tick spike on its neighbours in the
+    /// discrete-time residual; a contact persists).
+    pub persist_ticks: u32,
+}
+
+impl Default for ContactConfig {
+    fn default() -> Self {
+        ContactConfig {
+            enabled: true,
+            observer_gain: 200.0,
+            force: 40.0,
+            following_force: 100.0,
+            moment_arm: 0.15,
+            torque_floor: [4.0, 4.0, 4.0, 4.0, 2.5, 2.5, 2.5, 2.5],
+            limit_zone: 0.02,
+            retreat: 0.02,
+            persist_ticks: 3,
+        }
+    }
+}
+
+impl ContactConfig {
+    /// The first out-of-range value: its key under `contact.` and what was expected.
+    pub fn check(&self) -> Option<(String, f64, &'static str)> {
+        let pos = |k: &str, v: f64| (!(v > 0.0 && v.is_finite())).then(|| (k.to_string(), v, "positive and finite"));
+        let nonneg = |k: &str, v: f64| (!(v >= 0.0 && v.is_finite())).then(|| (k.to_string(), v, "non-negative and finite"));
+        if self.observer_gain > 1000.0 {
+            return Some(("observer_gain".into(), self.observer_gain, "at most 1000 1/s (K dt ≤ 1 at 1 kHz)"));
+        }
+        pos("observer_gain", self.observer_gain)
+            .or_else(|| pos("force", self.force))
+            .or_else(|| pos("following_force", self.following_force))
+            .or_else(|| nonneg("moment_arm", self.moment_arm))
+            .or_else(|| self.torque_floor.iter().enumerate().find_map(|(k, t)| pos(&format!("torque_floor[{k}]"), *t)))
+            .or_else(|| nonneg("limit_zone", self.limit_zone))
+            .or_else(|| nonneg("retreat", self.retreat))
+            .or_else(|| {
+                (self.persist_ticks == 0 || self.persist_ticks > 100)
+                    .then(|| ("persist_ticks".into(), self.persist_ticks as f64, "1 to 100 ticks"))
+            })
+    }
+}
+
+/// What the check found at a tick.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactCheck {
+    /// The joint whose residual is least explained, once the residual has stayed
+    /// unexplained for `persist_ticks`.
+    pub joint: Option<usize>,
+    /// Consecutive ticks the residual has been unexplained (0: explained).
+    pub ticks: u32,
+    /// Its unexplained torque, N·m (beyond the explained part, before the floor).
+    pub excess: f64,
+    /// The fitted hand force's magnitude, N (before clipping).
+    pub force: f64,
+}
+
+impl ContactCheck {
+    /// Whether the contact is unexpected (and has persisted).
+    pub fn tripped(&self) -> bool {
+        self.joint.is_some()
+    }
+}
+
+/// The check; allocation-free after construction.
+#[derive(Clone, Debug)]
+pub struct ContactMonitor {
+    /// Its bounds.
+    pub cfg: ContactConfig,
+    /// The joints' limits `[lower, upper]`, rad.
+    limits: [[f64; 2]; 8],
+    /// The last check.
+    pub last: ContactCheck,
+    /// Consecutive unexplained ticks so far.
+    run: u32,
+}
+
+impl ContactMonitor {
+    /// For the arm with joint `limits` (the URDF's).
+    pub fn new(cfg: ContactConfig, limits: [[f64; 2]; 8]) -> Self {
+        ContactMonitor { cfg, limits, last: ContactCheck::default(), run: 0 }
+    }
+
+    /// Forget the run of unexplained ticks (after a stop).
+    pub fn reset(&mut self) {
+        self.run = 0;
+        self.last = ContactCheck::default();
+    }
+
+    /// Check residual `r` at `q` against the hand-wrench bound `force` (N), with the hand's
+    /// Jacobian `j` (6×8, rows `[v; ω]`, in any one frame).
+    pub fn check(&mut self, q: &[f64; 8], r: &[f64], j: &Matrix6xX<f64>, force: f64) -> ContactCheck {
+        let c = &self.cfg;
+        let n = r.len().min(8).min(j.ncols());
+        // Joints at a limit: the stop's torque, not the world's.
+        let mut used = [false; 8];
+        for k in 0..n {
+            let [lo, hi] = self.limits[k];
+            used[k] = q[k] > lo + c.limit_zone && q[k] < hi - c.limit_zone && r[k].is_finite();
+        }
+        // Only a residual beyond a floor can be a contact (w = 0 explains the rest).
+        if !(0..n).any(|k| used[k] && r[k].abs() > c.torque_floor[k]) {
+            self.run = 0;
+            self.last = ContactCheck::default();
+            return self.last;
+        }
+        // Weighted least squares: w = (J W Jᵀ + λ I)⁻¹ J W r, W = diag(1/floor²).
+        let mut a = Matrix6::<f64>::zeros();
+        let mut b = Vector6::<f64>::zeros();
+        for k in (0..n).filter(|&k| used[k]) {
+            let wk = 1.0 / (c.torque_floor[k] * c.torque_floor[k]);
+            for row in 0..6 {
+                b[row] += j[(row, k)] * wk * r[k];
+                for col in 0..6 {
+                    a[(row, col)] += j[(row, k)] * wk * j[(col, k)];
+                }
+            }
+        }
+        let lambda = 1e-9 * (a.trace() + 1e-12);
+        for d in 0..6 {
+            a[(d, d)] += lambda;
+        }
+        let mut w = a.cholesky().map(|ch| ch.solve(&b)).unwrap_or_else(Vector6::zeros);
+        let fitted = w.fixed_rows::<3>(0).norm();
+        for (at, max) in [(0, force), (3, force * c.moment_arm)] {
+            let m = w.fixed_rows::<3>(at).norm();
+            if m > max {
+                w.fixed_rows_mut::<3>(at).scale_mut(max / m);
+            }
+        }
+        let mut out = ContactCheck { joint: None, ticks: 0, excess: 0.0, force: fitted };
+        let mut worst = (1.0, None);
+        for k in (0..n).filter(|&k| used[k]) {
+            let explained: f64 = (0..6).map(|row| j[(row, k)] * w[row]).sum();
+            let e = (r[k] - explained).abs();
+            if e / c.torque_floor[k] > worst.0 {
+                worst = (e / c.torque_floor[k], Some(k));
+                out.excess = e;
+            }
+        }
+        self.run = if worst.1.is_some() { self.run.saturating_add(1) } else { 0 };
+        out.ticks = self.run;
+        if self.run >= c.persist_ticks {
+            out.joint = worst.1;
+        }
+        self.last = out;
+        out
+    }
+
+    /// The joint-space direction that backs off a contact: the residual itself (the external
+    /// torque does positive work on a motion along it, so the arm yields to the push), without
+    /// the joints at a limit. Zero when there is nothing to back off.
+    pub fn retreat_direction(&self, q: &[f64; 8], r: &[f64]) -> [f64; 8] {
+        let mut d = [0.0; 8];
+        for k in 0..r.len().min(8) {
+            let [lo, hi] = self.limits[k];
+            if q[k] > lo + self.cfg.limit_zone && q[k] < hi - self.cfg.limit_zone && r[k].is_finite() {
+                d[k] = r[k] / self.cfg.torque_floor[k];
+            }
+        }
+        d
+    }
+}
