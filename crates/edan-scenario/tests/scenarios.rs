@@ -78,6 +78,28 @@ fn protection_scenarios_keep_the_margin_and_without_it_the_arm_hits_the_user_and
     assert!(f > 10.0, "without the protection the arm presses on the chair: {f} N");
 }
 
+/// Unexpected contact (RELIABILITY.md, contact): the hand pushed into a cabinet in manual-arm
+/// and in whole-body mode, and the chair driven with the hand into it, stop the robot with the
+/// hand backed off and nothing left pressing; with the check off the hand keeps pressing.
+#[test]
+fn contact_scenarios_stop_and_back_off_and_without_the_check_the_hand_keeps_pressing() {
+    for name in ["contact_hand", "contact_whole_body", "contact_drive"] {
+        let sc = LoadedScenario::load(asset(&format!("scenarios/{name}.toml"))).unwrap();
+        let out = scenario::run(&sc, None, None, &mut |_| {}).unwrap();
+        for c in &out.checks {
+            println!("{name}: {} = {:.5} ({})", c.metric, c.value, if c.passed { "ok" } else { "FAIL" });
+        }
+        assert!(out.passed, "{name} failed its expectations");
+    }
+    let text = std::fs::read_to_string(asset("scenarios/contact_hand.toml")).unwrap() + "\n[control.contact]\nenabled = false\n";
+    let sc = LoadedScenario::parse(&text, &asset("scenarios/contact_hand_off.toml")).unwrap();
+    let out = scenario::run(&sc, None, None, &mut |_| {}).unwrap();
+    let (stop, f) = (out.metrics["contact_stop_joint"], out.metrics["final_world_force_n"]);
+    println!("contact check off: stop {stop}, final force {f:.1} N");
+    // The impedance keeps pushing k_trans times the target's lead (up to 64 N).
+    assert!(stop == 0.0 && f > 40.0, "without the check the hand keeps pressing: {f} N");
+}
+
 #[test]
 fn same_seed_same_payloads_and_replay_is_bit_exact() {
     let sc = LoadedScenario::load(asset("scenarios/manual_drive.toml")).unwrap();

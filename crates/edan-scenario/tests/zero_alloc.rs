@@ -195,3 +195,37 @@ fn the_protection_allocates_nothing_when_it_binds() {
     assert!(solves > 1000, "the chair-stop barrier bound ({solves} solves)");
     assert!(allocs_whole_body as u64 <= solves + 1, "at most one allocation per safety QP solve");
 }
+
+/// The unexpected-contact stop's path: the hand driven into a cabinet until the check trips,
+/// the stop (the target backed off and held in the room, the chair neutral) and the hold
+/// after it allocate nothing.
+#[test]
+fn the_contact_stop_allocates_nothing() {
+    let base = counter_works();
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenarios/contact_hand.toml");
+    let sc = LoadedScenario::load(p).unwrap();
+    let mut ctl = sc.controller().unwrap();
+    let mut be = SimBackend::new(sc.scene.clone(), 1).unwrap();
+    let (mut s, mut i) = (SensorFrame::default(), InputFrame::default());
+    let mut stopped_at = None;
+    for k in 0..5000u64 {
+        be.robot.set_input([1.0, 0.0, 0.0]);
+        be.read(&mut s, &mut i).unwrap();
+        let mut ev = EventFrame { stamp: s.stamp, ..Default::default() };
+        if k == 10 {
+            ev.push(Event::new(EventKind::SetMode, Mode::ManualArm as u8));
+        }
+        edan_test_support::counting(k > 5);
+        let cmd = *ctl.tick(&s, &i, &ev);
+        edan_test_support::counting(false);
+        if ctl.state.contact_stop != 0 && stopped_at.is_none() {
+            stopped_at = Some(k);
+        }
+        be.write(&cmd).unwrap();
+        be.step();
+    }
+    let n = edan_test_support::allocations() - base;
+    println!("contact stop at tick {stopped_at:?}; {n} allocations");
+    assert!(stopped_at.is_some_and(|k| k < 4500), "the contact stop came: {stopped_at:?}");
+    assert_eq!(n, 0, "the contact check and stop allocated");
+}

@@ -1,0 +1,101 @@
+//! The unexpected-contact check against hand wrenches mapped through the arm's own Jacobian
+//! (an independent construction of the residual a contact leaves: `r = Jᵀ w`).
+
+use edan_control::{ContactConfig, ContactMonitor, ControlConfig};
+use edan_model::{Data, Model, ReferenceFrame, compute_frame_jacobian, edan, forward_kinematics};
+use nalgebra::{Matrix6xX, Vector6};
+
+fn arm() -> (Model, [f64; 8], Matrix6xX<f64>, [[f64; 2]; 8]) {
+    let model = Model::from_urdf_file_with(edan::default_urdf_path(), &edan::arm_options()).unwrap();
+    let q = [0.1, -0.4, 0.2, 1.2, 0.3, -0.5, 0.4, 0.2];
+    let mut data = Data::new(&model);
+    forward_kinematics(&model, &mut data, &q);
+    let ee = model.frame_id(edan::FRAME_EE).unwrap();
+    let mut j = Matrix6xX::zeros(model.nv());
+    compute_frame_jacobian(&model, &mut data, ee, ReferenceFrame::LocalWorldAligned, &mut j);
+    let (lo, hi) = (model.lower_limits(), model.upper_limits());
+    let limits = std::array::from_fn(|k| [lo[k], hi[k]]);
+    (model, q, j, limits)
+}
+
+fn residual(j: &Matrix6xX<f64>, w: &Vector6<f64>) -> Vec<f64> {
+    (j.transpose() * w).iter().copied().collect()
+}
+
+#[test]
+fn a_hand_force_within_the_bound_never_trips_and_one_beyond_it_trips_after_its_persistence() {
+    let (_, q, j, limits) = arm();
+    let cfg = ContactConfig::default();
+    let mut mon = ContactMonitor::new(cfg, limits);
+    for dir in [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.6, -0.6, 0.53]] {
+        let d = nalgebra::Vector3::from(dir).normalize();
+        // At the bound, in any direction, plus a moment within its bound: explained.
+        let w = Vector6::new(d.x, d.y, d.z, 0.0, 0.0, 0.0) * cfg.force;
+        let mut w_m = w;
+        w_m[5] = 0.9 * cfg.force * cfg.moment_arm;
+        for w in [w, w_m] {
+            for _ in 0..10 {
+                assert!(!mon.check(&q, &residual(&j, &w), &j, cfg.force).tripped(), "{dir:?}: within the bound");
+            }
+        }
+        // Twice the bound: tripped on the persist_ticks-th tick, not before.
+        mon.reset();
+        let r = residual(&j, &(w * 2.0));
+        for k in 1..=cfg.persist_ticks {
+            let c = mon.check(&q, &r, &j, cfg.force);
+            assert_eq!(c.tripped(), k == cfg.persist_ticks, "{dir:?}: tick {k}");
+            assert!((c.force - 2.0 * cfg.force).abs() < 1e-4 * cfg.force, "the fit finds the force: {}", c.force);
+        }
+        mon.reset();
+        // A larger bound (a task state that pushes) explains it.
+        for _ in 0..10 {
+            assert!(!mon.check(&q, &r, &j, 2.0 * cfg.force + 1.0).tripped());
+        }
+    }
+}
+
+#[test]
+fn friction_below_the_floor_and_a_joint_on_its_limit_are_not_contacts() {
+    let (_, q, j, limits) = arm();
+    let cfg = ContactConfig::default();
+    let mut mon = ContactMonitor::new(cfg, limits);
+    let friction: Vec<f64> = cfg.torque_floor.iter().enumerate().map(|(k, f)| if k % 2 == 0 { 0.95 * f } else { -0.95 * f }).collect();
+    for _ in 0..10 {
+        assert!(!mon.check(&q, &friction, &j, cfg.force).tripped());
+    }
+    // 30 N·m on joint 3 alone, no hand wrench explains it: a contact on the arm...
+    let mut r = vec![0.0; 8];
+    r[3] = 30.0;
+    let hits = (0..5).filter(|_| mon.check(&q, &r, &j, cfg.force).tripped()).count();
+    assert!(hits > 0, "a torque no bounded hand wrench explains is a contact");
+    // ...unless joint 3 is on its limit: the stop's torque.
+    mon.reset();
+    let mut q_lim = q;
+    q_lim[3] = limits[3][1] - 0.5 * cfg.limit_zone;
+    for _ in 0..10 {
+        assert!(!mon.check(&q_lim, &r, &j, cfg.force).tripped(), "a limit's torque is the stop's");
+    }
+    // The retreat yields to the push: positive work of the residual along it.
+    let d = mon.retreat_direction(&q, &r);
+    assert!(d.iter().zip(&r).map(|(a, b)| a * b).sum::<f64>() > 0.0);
+    assert!(mon.retreat_direction(&q_lim, &r).iter().all(|x| *x == 0.0));
+}
+
+#[test]
+fn a_contact_configuration_out_of_range_is_refused_naming_its_key() {
+    let text = std::fs::read_to_string(edan_model::edan::default_urdf_path().parent().unwrap().join("edan.toml")).unwrap();
+    let table: toml::Table = toml::from_str(&text).unwrap();
+    let control = table["control"].clone();
+    let cfg: ControlConfig = control.clone().try_into().unwrap();
+    cfg.validate().unwrap();
+    for (key, bad) in [("force", -1.0), ("observer_gain", 5000.0), ("retreat", f64::NAN)] {
+        let mut c = cfg;
+        match key {
+            "force" => c.contact.force = bad,
+            "observer_gain" => c.contact.observer_gain = bad,
+            _ => c.contact.retreat = bad,
+        }
+        let e = c.validate().unwrap_err();
+        assert_eq!(e.key, format!("contact.{key}"), "{e}");
+    }
+}
