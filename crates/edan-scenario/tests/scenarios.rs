@@ -60,7 +60,10 @@ fn protection_scenarios_keep_the_margin_and_without_it_the_arm_hits_the_user_and
         assert!(own <= truth + 1e-3, "{name}: the controller thinks the arm is farther than it is");
     }
     let off = |name: &str| {
-        let text = std::fs::read_to_string(asset(&format!("scenarios/{name}.toml"))).unwrap() + "\n[control.protection]\nenabled = false\n";
+        let text = std::fs::read_to_string(asset(&format!("scenarios/{name}.toml"))).unwrap()
+            + "\n[control.protection]\nenabled = false\n[control.contact]\nenabled = false\n";
+        // The contact stop off too: the protection's evidence, not the stop's (which would
+        // stop the hand once the person's body pushes back).
         let sc = LoadedScenario::parse(&text, &asset(&format!("scenarios/{name}_off.toml"))).unwrap();
         scenario::run(&sc, None, None, &mut |_| {}).unwrap()
     };
