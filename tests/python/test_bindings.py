@@ -117,8 +117,14 @@ def test_log_decoded_in_rust_equals_the_python_mcap_reader(tmp_path):
     assert 1000 < len(part["/state"]["tick"]) < 9000
     # A damaged file (bytes flipped in the middle of a chunk): the chunks before the damage,
     # with a warning; never a crash (RELIABILITY.md: the reader checks every chunk's CRC).
+    # The middle chunk is found from the file's own chunk index (the file's middle byte may
+    # fall between chunks, in records no CRC covers).
+    with open(rec, "rb") as f:
+        chunks = sorted(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    chunk = chunks[len(chunks) // 2]
+    mid = chunk.chunk_start_offset + chunk.chunk_length // 2
     bad = bytearray(data)
-    for i in range(len(bad) // 2, len(bad) // 2 + 64):
+    for i in range(mid, mid + 64):
         bad[i] ^= 0x5A
     dmg = tmp_path / "damaged.mcap"
     dmg.write_bytes(bytes(bad))
