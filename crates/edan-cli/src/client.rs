@@ -163,6 +163,17 @@ pub fn task_names(s: &RobotState) -> Option<(String, String)> {
     Some((task, state))
 }
 
+/// What the unexpected-contact stop in the state says, if one is in force.
+pub fn contact_stop_text(s: &RobotState) -> Option<String> {
+    match s.contact_stop {
+        0 => None,
+        k => Some(format!(
+            "an unexpected contact (joint {}'s residual beyond what the mode or task state expects) stopped the robot: the chair stopped, the hand backed off; choose a mode or a task to go on",
+            k - 1
+        )),
+    }
+}
+
 /// The task outcome code's name.
 pub fn outcome_name(o: u8) -> &'static str {
     ["running", "succeeded", "failed"].get(o as usize).copied().unwrap_or("?")
@@ -180,6 +191,7 @@ pub fn status_json(s: &RobotState, l: &LoopStats) -> serde_json::Value {
         },
         "estop": s.estop == 1,
         "fault": if s.fault == 0 { serde_json::Value::Null } else { json!(fault_text(s)) },
+        "contact_stop": contact_stop_text(s),
         "chair": {"pose": s.chair_pose, "eta": s.eta, "eta_cmd": s.eta_cmd},
         "ee": {"pose": s.ee_pose, "target": s.ee_target},
         "head_switch_presses": s.head_switch_presses,
@@ -203,6 +215,9 @@ pub fn status_text(s: &RobotState, l: &LoopStats) -> String {
     );
     o += if s.estop == 1 { "  EMERGENCY STOP\n" } else { "\n" };
     o += &format!("fault: {}\n", fault_text(s));
+    if let Some(c) = contact_stop_text(s) {
+        o += &format!("contact stop: {c}\n");
+    }
     if let Some((task, state)) = task_names(s) {
         o += &format!("task: {task}, state {state} ({}), progress {:.3}\n", outcome_name(s.task_outcome), s.task_progress);
     }

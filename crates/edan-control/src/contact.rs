@@ -13,11 +13,13 @@
 //!   `w = [f; n]` with `|f| ≤ F` and `|n| ≤ F ℓ` (`F` the bound of the mode or task state,
 //!   `ℓ` = `moment_arm`).
 //!
-//! `w` is the weighted least-squares hand wrench (weights `1/torque_floor²`), each part clipped
-//! to its bound: with `w = 0` that is the floor alone, so friction below the floor never trips,
-//! and a pure hand force `f` trips once `|f|` exceeds `F` by about `torque_floor / lever`. Near a
-//! singularity the fit grows along directions that move no joint torque, and the clipped part
-//! stays inside the floor: a singular arm is not a false contact. A contact on a link other
+//! `w` is the weighted least-squares hand wrench (weights `1/torque_floor²`, with the bounds as
+//! a ridge's scale), each part clipped to its bound. With `w = 0` that is the floor alone, so
+//! friction below the floor never trips, and a pure hand force `f` trips once `|f|` exceeds `F`
+//! by about `torque_floor / lever`. The ridge keeps the fit small along directions that move
+//! hardly any joint torque (near a singularity), so clipping does not leave residual on every
+//! joint: a singular arm is not a false contact (a sweep door's `close` state was, without
+//! it). A contact on a link other
 //! than the hand is a torque pattern no bounded hand wrench explains, and trips.
 
 use nalgebra::{Matrix6, Matrix6xX, Vector6};
@@ -89,6 +91,9 @@ impl ContactConfig {
             })
     }
 }
+
+/// The ridge's weight relative to the bounds (see [`ContactMonitor::check`]).
+const RIDGE: f64 = 0.01;
 
 /// What the check found at a tick.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -165,9 +170,15 @@ impl ContactMonitor {
                 }
             }
         }
-        let lambda = 1e-9 * (a.trace() + 1e-12);
+        // The bounds as the prior scale of the wrench (a ridge): along directions that move
+        // hardly any joint torque (near a singularity) the fit stays near zero instead of
+        // growing until its clipping leaves residual on every joint.
+        // A wrench at its bound costs a tenth of a floor of residual: along directions where a
+        // wrench at its bound moves a floor's worth of torque or more the fit is within 1 %;
+        // where it moves less than a tenth (near a singularity) it is shrunk by half or more.
+        let (fb, nb) = (force.max(1e-6), (force * c.moment_arm).max(1e-6));
         for d in 0..6 {
-            a[(d, d)] += lambda;
+            a[(d, d)] += RIDGE * if d < 3 { 1.0 / (fb * fb) } else { 1.0 / (nb * nb) };
         }
         let mut w = a.cholesky().map(|ch| ch.solve(&b)).unwrap_or_else(Vector6::zeros);
         let fitted = w.fixed_rows::<3>(0).norm();

@@ -14,42 +14,31 @@ use std::path::Path;
 /// configuration had its `[control.protection]` table (the seated user's body model) or its
 /// `[control.contact]` table (the unexpected-contact stop).
 pub fn is_legacy(info: &RunInfo) -> bool {
-    pre_urdf(info) || pre_protection(info) || pre_contact(info)
+    pre_urdf(info) || LATER_TABLES.iter().any(|t| lacks(info, t))
 }
 
-fn pre_contact(info: &RunInfo) -> bool {
-    let Ok(cfg) = toml::from_str::<toml::Table>(&info.config_toml) else { return false };
-    cfg.get("control").and_then(|c| c.as_table()).is_some_and(|c| !c.contains_key("contact"))
-}
-
-/// A configuration from before the contact stop existed: its controller had none.
-fn without_contact(config_toml: &str) -> crate::Result<String> {
-    let mut cfg: toml::Table = toml::from_str(config_toml).map_err(|e| err(format!("recorded configuration: {e}")))?;
-    if let Some(toml::Value::Table(c)) = cfg.get_mut("control") {
-        let mut p = toml::Table::new();
-        p.insert("enabled".into(), toml::Value::Boolean(false));
-        c.insert("contact".into(), toml::Value::Table(p));
-    }
-    toml::to_string(&cfg).map_err(|e| err(format!("recorded configuration: {e}")))
-}
+/// The `[control]` tables added after recordings were made; a configuration without one ran
+/// a controller without that part, replayed with `enabled = false`.
+const LATER_TABLES: [&str; 2] = ["protection", "contact"];
 
 fn pre_urdf(info: &RunInfo) -> bool {
     info.urdf.is_empty() && !info.scene_toml.is_empty() && !info.config_toml.is_empty()
 }
 
-fn pre_protection(info: &RunInfo) -> bool {
+fn lacks(info: &RunInfo, table: &str) -> bool {
     let Ok(cfg) = toml::from_str::<toml::Table>(&info.config_toml) else { return false };
-    cfg.get("control").and_then(|c| c.as_table()).is_some_and(|c| !c.contains_key("protection"))
+    cfg.get("control").and_then(|c| c.as_table()).is_some_and(|c| !c.contains_key(table))
 }
 
-/// A configuration from before the protection existed: its controller had only the paper's
-/// check (the chair stops on the hand's horizontal distance to the seat point).
-fn without_protection(config_toml: &str) -> crate::Result<String> {
+/// The configuration with `[control.<table>] enabled = false` added: the protection (before
+/// it, the controller had only the paper's check on the hand's horizontal distance to the seat
+/// point) and the contact stop (before it, none).
+fn with_disabled(config_toml: &str, table: &str) -> crate::Result<String> {
     let mut cfg: toml::Table = toml::from_str(config_toml).map_err(|e| err(format!("recorded configuration: {e}")))?;
     if let Some(toml::Value::Table(c)) = cfg.get_mut("control") {
         let mut p = toml::Table::new();
         p.insert("enabled".into(), toml::Value::Boolean(false));
-        c.insert("protection".into(), toml::Value::Table(p));
+        c.insert(table.into(), toml::Value::Table(p));
     }
     toml::to_string(&cfg).map_err(|e| err(format!("recorded configuration: {e}")))
 }
@@ -59,17 +48,16 @@ fn err(what: String) -> crate::Error {
 }
 
 /// The metadata of an old recording in today's form: `[control.protection]` and
-/// `[control.contact]` with `enabled = false` when it had none (the controller it ran with had no body model);
+/// `[control.contact]` with `enabled = false` where it had none (the controller it ran with had neither part);
 /// `[hardware]` from the recorded scene (what that controller used), `daemon.scene` moved to
 /// `[backend.sim]`, and the URDF the scene named read from this checkout (the packaged one
 /// when the recorded path is gone). A recording that is not old comes back unchanged.
 pub fn upgrade(info: &RunInfo) -> crate::Result<RunInfo> {
     let mut info = info.clone();
-    if pre_protection(&info) {
-        info.config_toml = without_protection(&info.config_toml)?;
-    }
-    if pre_contact(&info) {
-        info.config_toml = without_contact(&info.config_toml)?;
+    for table in LATER_TABLES {
+        if lacks(&info, table) {
+            info.config_toml = with_disabled(&info.config_toml, table)?;
+        }
     }
     if !pre_urdf(&info) {
         return Ok(info);
