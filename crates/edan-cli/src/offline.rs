@@ -175,7 +175,12 @@ pub fn demo(scenario_path: Option<PathBuf>, seed: Option<u64>, record: Option<Pa
     );
     println!("  odometry error       {:6.3} m at the end", g("odometry_error_m"));
     println!("  faults               {}", if g("fault") == 0.0 { "none".to_string() } else { format!("code {}", g("fault")) });
-    if g("contact_stop_joint") > 0.0 {
+    if g("contact_stop_joint") == 9.0 {
+        println!(
+            "  contact stop         at {:.2} s: the chair was held by something (it slowed, falling behind its command)",
+            g("contact_stop_time_s")
+        );
+    } else if g("contact_stop_joint") > 0.0 {
         println!(
             "  contact stop         at {:.2} s: an unexpected contact (joint {}'s residual beyond what the state expects) stopped the robot",
             g("contact_stop_time_s"),

@@ -52,6 +52,13 @@ pub struct ContactConfig {
     /// joint's impact on its limit stop leaves a one-tick spike on its neighbours in the
     /// discrete-time residual; a contact persists).
     pub persist_ticks: u32,
+    /// The chair's check: held by something when it falls behind its forward command by more
+    /// than `chair_gap` (m/s), the gap growing faster than `chair_decel` (m/s²) while the chair
+    /// itself slows by at least 0.6 `chair_decel` (each wheel by 0.3), over [`CHAIR_WINDOW`]
+    /// ticks.
+    pub chair_gap: f64,
+    /// See `chair_gap`, m/s².
+    pub chair_decel: f64,
 }
 
 impl Default for ContactConfig {
@@ -66,6 +73,8 @@ impl Default for ContactConfig {
             limit_zone: 0.02,
             retreat: 0.02,
             persist_ticks: 3,
+            chair_gap: 0.03,
+            chair_decel: 0.5,
         }
     }
 }
@@ -85,6 +94,8 @@ impl ContactConfig {
             .or_else(|| self.torque_floor.iter().enumerate().find_map(|(k, t)| pos(&format!("torque_floor[{k}]"), *t)))
             .or_else(|| nonneg("limit_zone", self.limit_zone))
             .or_else(|| nonneg("retreat", self.retreat))
+            .or_else(|| pos("chair_gap", self.chair_gap))
+            .or_else(|| pos("chair_decel", self.chair_decel))
             .or_else(|| {
                 (self.persist_ticks == 0 || self.persist_ticks > 100)
                     .then(|| ("persist_ticks".into(), self.persist_ticks as f64, "1 to 100 ticks"))
@@ -127,17 +138,28 @@ pub struct ContactMonitor {
     pub last: ContactCheck,
     /// Consecutive unexplained ticks so far.
     run: u32,
+    /// The chair's last rim speeds (right, left) and forward commands, a ring of
+    /// [`CHAIR_WINDOW`], and how many are in; consecutive ticks the chair has looked held.
+    speeds: [[f64; 3]; CHAIR_WINDOW],
+    n_speeds: usize,
+    chair_run: u32,
 }
+
+/// Ticks over which the chair's check measures (50 ms at 1 kHz: the speed from the encoders
+/// jitters by about 7 mm/s, 0.14 m/s² over the window).
+pub const CHAIR_WINDOW: usize = 50;
 
 impl ContactMonitor {
     /// For the arm with joint `limits` (the URDF's).
     pub fn new(cfg: ContactConfig, limits: [[f64; 2]; 8]) -> Self {
-        ContactMonitor { cfg, limits, last: ContactCheck::default(), run: 0 }
+        ContactMonitor { cfg, limits, last: ContactCheck::default(), run: 0, speeds: [[0.0; 3]; CHAIR_WINDOW], n_speeds: 0, chair_run: 0 }
     }
 
     /// Forget the run of unexplained ticks (after a stop).
     pub fn reset(&mut self) {
         self.run = 0;
+        self.n_speeds = 0;
+        self.chair_run = 0;
         self.last = ContactCheck::default();
     }
 
@@ -205,6 +227,38 @@ impl ContactMonitor {
         }
         self.last = out;
         out
+    }
+
+    /// The chair's check, once per tick with its measured wheel rim speeds `rims` (right,
+    /// left; m/s), the forward command `v_cmd` that went out last tick (m/s), and the tick `dt`
+    /// (s): true once the chair has looked held for `persist_ticks` (see
+    /// `ContactConfig::chair_gap`). A chair faster than its command and slowing toward it, or
+    /// lagging a command that grows, is following its command on its power module's ramps;
+    /// one that slows while it falls further behind, on both wheels, is held by something. (One
+    /// wheel alone slowing is a stuck or slipping encoder: the supervisor's case.)
+    pub fn check_chair(&mut self, rims: [f64; 2], v_cmd: f64, dt: f64) -> bool {
+        if !(rims.iter().all(|r| r.is_finite()) && v_cmd.is_finite()) {
+            return false;
+        }
+        let slot = self.n_speeds % CHAIR_WINDOW;
+        let [old_r, old_l, old_cmd] = self.speeds[slot]; // CHAIR_WINDOW ticks ago, once the ring is full
+        self.speeds[slot] = [rims[0], rims[1], v_cmd];
+        self.n_speeds = self.n_speeds.saturating_add(1);
+        if self.n_speeds <= CHAIR_WINDOW {
+            return false;
+        }
+        let c = &self.cfg;
+        let (old, v) = (0.5 * (old_r + old_l), 0.5 * (rims[0] + rims[1]));
+        let (sign, t) = (old.signum(), CHAIR_WINDOW as f64 * dt);
+        let (gap, gap_old) = ((v_cmd - v) * sign, (old_cmd - old) * sign);
+        let slowed = |a: f64, b: f64| (a - b) * sign / t;
+        let held = old.abs() > 0.05
+            && gap > c.chair_gap
+            && (gap - gap_old) / t > c.chair_decel
+            && slowed(old, v) > 0.6 * c.chair_decel
+            && slowed(old_r, rims[0]).min(slowed(old_l, rims[1])) > 0.3 * c.chair_decel;
+        self.chair_run = if held { self.chair_run + 1 } else { 0 };
+        self.chair_run >= c.persist_ticks
     }
 
     /// The joint-space direction that backs off a contact: the residual itself (the external

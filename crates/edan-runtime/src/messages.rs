@@ -217,8 +217,9 @@ pub struct RobotState {
     pub task_state: u8,
     /// The task's outcome: 0 running, 1 success, 2 failure.
     pub task_outcome: u8,
-    /// The unexpected-contact stop: 0 none, `k + 1` when joint `k`'s residual tripped it
-    /// (the chair stopped and the hand backed off; it holds until a mode or task is entered).
+    /// The unexpected-contact stop: 0 none, `k + 1` when joint `k`'s residual tripped it, 9
+    /// when the chair was held by something (the chair stopped and the hand backed off; it
+    /// holds until a mode or task is entered).
     pub contact_stop: u8,
     /// Padding (zero).
     pub reserved: [u8; 4],

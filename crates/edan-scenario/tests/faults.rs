@@ -232,3 +232,35 @@ fn braking_from_full_speed_and_turning_in_place_are_no_tracking_faults() {
     show("creeping turn", &o);
     assert_eq!(m(&o, "fault"), 0.0);
 }
+
+/// A task driven into an obstacle (RELIABILITY.md, contact): a box left on the floor beyond
+/// the door, in the chair's path as it drives through. The chair's own body meets it (the
+/// arm does not); the chair's check sees it slow while falling behind its command, and the
+/// task ends there: the chair stopped, the hand open and backed off, nothing pressed on the
+/// box at the end, the reason in the state (`contact_stop` 9), no fault.
+#[test]
+fn a_box_in_the_chairs_path_ends_the_door_task_with_the_chair_stopped_and_nothing_pressed() {
+    let mut sc = LoadedScenario::load(asset("scenarios/door.toml")).unwrap();
+    sc.scene.walls.push(edan_sim::scene::WallConfig { center: [3.9, 0.2, 0.2], size: [0.3, 0.5, 0.4], yaw: 0.0 });
+    let o = scenario::run(&sc, None, None, &mut |_| {}).unwrap();
+    println!(
+        "box in the path: stop {} at {:.3} s, {:.3} s after the force passed the bound, force at the stop {:.0} N, peak {:.0} N, final {:.2} N, final speed {:.3}, fault {}, states {:?}",
+        m(&o, "contact_stop_joint"),
+        m(&o, "contact_stop_time_s"),
+        m(&o, "contact_stop_latency_s"),
+        m(&o, "contact_stop_force_n"),
+        m(&o, "max_frame_contact_force_n"),
+        m(&o, "final_world_force_n"),
+        m(&o, "final_speed"),
+        m(&o, "fault"),
+        states(&o)
+    );
+    assert_eq!(m(&o, "contact_stop_joint"), 9.0, "the chair's check stopped it");
+    // Its 50 ms window and 3 ticks of persistence after the force passed the bound; the
+    // tracking fault would have taken 1.6 s.
+    assert!(m(&o, "contact_stop_latency_s") <= 0.1);
+    assert_eq!(m(&o, "task_success"), 0.0);
+    assert_eq!(m(&o, "fault"), 0.0);
+    assert!(m(&o, "final_speed") < 0.02, "the chair stands");
+    assert!(m(&o, "final_world_force_n") <= 2.0, "nothing pressed on the box or held at the end");
+}

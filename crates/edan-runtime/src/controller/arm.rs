@@ -68,9 +68,13 @@ impl Controller {
             _ => c.force,
         };
         let q = &s.arm.q;
+        let half = 0.5 * self.odometry.params.track * est.eta[1];
+        let rims = [est.eta[0] + half, est.eta[0] - half];
+        let chair_held = self.contact.check_chair(rims, self.state.eta_cmd[0], self.hw.dt);
         let r = self.observer.r_fast.as_slice();
         let check = self.contact.check(q, r, self.impedance.jacobian(), force);
-        let Some(joint) = check.joint else { return };
+        // The joint whose residual tripped, or ARM_DOF for the chair held by something.
+        let Some(joint) = check.joint.or(chair_held.then_some(ARM_DOF)) else { return };
         // Back off: the hand's target moves along J dq for dq along the residual (the push).
         let d = self.contact.retreat_direction(q, r);
         let j = self.impedance.jacobian();
