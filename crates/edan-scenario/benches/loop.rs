@@ -103,6 +103,20 @@ fn bench(c: &mut Criterion) {
             black_box(off.tick(black_box(&s3), &i3, &ev));
         })
     });
+    // The contact check's cost: the same tick without it (the fast residual shares the
+    // observer's terms; below every floor the check is one comparison per joint).
+    let mut sc_nc = sc.clone();
+    sc_nc.config.control.contact.enabled = false;
+    let (mut nc, _, _) = warm_up(&sc.scene, sc_nc.controller().unwrap(), [1.0, 0.0, 0.0], Mode::WholeBody, 2000);
+    let mut s5 = frame;
+    c.bench_function("controller tick (whole-body mode), contact check off", |b| {
+        b.iter(|| {
+            s5.stamp.tick += 1;
+            let mut i5 = input;
+            i5.stamp = s5.stamp;
+            black_box(nc.tick(black_box(&s5), &i5, &ev));
+        })
+    });
     let chest =
         LoadedScenario::load(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenarios/protect_chest.toml")).unwrap();
     let (mut bound, mut sb, ib) = warm_up(&chest.scene, chest.controller().unwrap(), [-1.0, 1.0, 0.0], Mode::ManualArm, 20_000);
