@@ -167,7 +167,7 @@ pub fn task_names(s: &RobotState) -> Option<(String, String)> {
 pub fn contact_stop_text(s: &RobotState) -> Option<String> {
     match s.contact_stop {
         0 => None,
-        9 => Some("the chair was held by something (it slowed, falling behind its command): the chair stopped, the hand backed off; choose a mode or a task to go on".into()),
+        CONTACT_STOP_CHAIR => Some("the chair was held by something (it slowed, falling behind its command): the chair stopped, the hand backed off; choose a mode or a task to go on".into()),
         k => Some(format!(
             "an unexpected contact (joint {}'s residual beyond what the mode or task state expects) stopped the robot: the chair stopped, the hand backed off; choose a mode or a task to go on",
             k - 1

@@ -175,7 +175,7 @@ pub fn demo(scenario_path: Option<PathBuf>, seed: Option<u64>, record: Option<Pa
     );
     println!("  odometry error       {:6.3} m at the end", g("odometry_error_m"));
     println!("  faults               {}", if g("fault") == 0.0 { "none".to_string() } else { format!("code {}", g("fault")) });
-    if g("contact_stop_joint") == 9.0 {
+    if g("contact_stop_joint") == edan_runtime::messages::CONTACT_STOP_CHAIR as f64 {
         println!(
             "  contact stop         at {:.2} s: the chair was held by something (it slowed, falling behind its command)",
             g("contact_stop_time_s")

@@ -19,8 +19,12 @@
 //! by about `torque_floor / lever`. The ridge keeps the fit small along directions that move
 //! hardly any joint torque (near a singularity), so clipping does not leave residual on every
 //! joint: a singular arm is not a false contact (a sweep door's `close` state was, without
-//! it). A contact on a link other
-//! than the hand is a torque pattern no bounded hand wrench explains, and trips.
+//! it). A contact on a link other than the hand is a torque pattern no bounded hand wrench
+//! explains, and trips.
+//!
+//! The chair's own body is not on the arm's residual: [`ContactMonitor::check_chair`] calls
+//! the chair held by something when it slows on both wheels while falling further behind its
+//! forward command.
 
 use nalgebra::{Matrix6, Matrix6xX, Vector6};
 use serde::Deserialize;

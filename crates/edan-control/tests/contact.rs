@@ -100,3 +100,33 @@ fn a_contact_configuration_out_of_range_is_refused_naming_its_key() {
         assert_eq!(e.key, format!("contact.{key}"), "{e}");
     }
 }
+
+/// The chair's check on synthetic wheel speeds: a chair slowing on both wheels while its
+/// command holds is held; one converging down to its command, one lagging a command that
+/// grows, and one with a single wheel stopping (a stuck encoder) are not.
+#[test]
+fn the_chair_check_tells_a_held_chair_from_ramps_and_a_stuck_encoder() {
+    let (_, _, _, limits) = arm();
+    let cfg = ContactConfig::default();
+    let dt = 1e-3;
+    // Run `n` ticks of rim speeds and command as functions of the tick; true if it tripped.
+    let run = |f: &dyn Fn(f64) -> ([f64; 2], f64)| {
+        let mut mon = ContactMonitor::new(cfg, limits);
+        (0..400).any(|k| {
+            let (rims, cmd) = f(k as f64 * dt);
+            mon.check_chair(rims, cmd, dt)
+        })
+    };
+    let slow = |t: f64| (0.3 - 1.5 * (t - 0.1).max(0.0)).max(0.0);
+    // Held: the command stays at 0.3 m/s, both wheels slow at 1.5 m/s² from t = 0.1 s.
+    assert!(run(&|t| ([slow(t), slow(t)], 0.3)), "a held chair");
+    // Converging: the chair at 0.4 m/s slows at 1.5 m/s² to its 0.3 m/s command.
+    let conv = |t: f64| (0.4 - 1.5 * t).max(0.3);
+    assert!(!run(&|t| ([conv(t), conv(t)], 0.3)), "a chair slowing to its command");
+    // Lagging: the command grows at 1 m/s², the chair at a constant 0.3 m/s.
+    assert!(!run(&|t| ([0.3, 0.3], 0.3 + t)), "a chair behind a growing command");
+    // A stuck encoder: one wheel's speed falls to zero, the other keeps the command.
+    assert!(!run(&|t| ([slow(t), 0.3], 0.3)), "one wheel alone");
+    // Reversing: the same held case backward.
+    assert!(run(&|t| ([-slow(t), -slow(t)], -0.3)), "a chair held while reversing");
+}

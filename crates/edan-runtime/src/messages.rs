@@ -139,6 +139,10 @@ impl EventFrame {
     }
 }
 
+/// [`RobotState::contact_stop`] when the chair's check (not an arm joint's residual) stopped
+/// the robot: one past the arm joints' codes `1..=ARM_DOF`.
+pub const CONTACT_STOP_CHAIR: u8 = edan_hw::ARM_DOF as u8 + 1;
+
 /// Fault codes in [`RobotState::fault`].
 pub mod fault_code {
     /// No fault.
@@ -217,8 +221,8 @@ pub struct RobotState {
     pub task_state: u8,
     /// The task's outcome: 0 running, 1 success, 2 failure.
     pub task_outcome: u8,
-    /// The unexpected-contact stop: 0 none, `k + 1` when joint `k`'s residual tripped it, 9
-    /// when the chair was held by something (the chair stopped and the hand backed off; it
+    /// The unexpected-contact stop: 0 none, `k + 1` when joint `k`'s residual tripped it,
+    /// [`CONTACT_STOP_CHAIR`] when the chair was held by something (the chair stopped and the hand backed off; it
     /// holds until a mode or task is entered).
     pub contact_stop: u8,
     /// Padding (zero).

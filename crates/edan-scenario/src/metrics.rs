@@ -52,7 +52,7 @@ pub struct Metrics {
     /// exceeds it.
     pub contact_bound: f64,
     /// That first tick, and the first contact stop (its tick and joint + 1).
-    first_world_contact: Option<u64>,
+    first_over_bound: Option<u64>,
     contact_stop: Option<(u64, u8)>,
     /// The ground-truth robot–world force at the first contact stop, N.
     contact_stop_force: Option<f64>,
@@ -177,8 +177,8 @@ impl Metrics {
             if self.contact_stop.is_some_and(|(t, _)| t == k) {
                 self.contact_stop_force = Some(g.contact_force);
             }
-            if g.contact_force > self.contact_bound && self.first_world_contact.is_none() {
-                self.first_world_contact = Some(k);
+            if g.contact_force > self.contact_bound && self.first_over_bound.is_none() {
+                self.first_over_bound = Some(k);
             }
             self.max_frame_contact = self.max_frame_contact.max(g.contact_force - g.door_contact_force);
             self.max_door_contact = self.max_door_contact.max(g.door_contact_force);
@@ -282,7 +282,7 @@ impl Metrics {
         // robot–world force first exceeded the configuration's bound (NaN without both).
         m.insert("contact_stop_joint".into(), self.contact_stop.map_or(0.0, |(_, j)| j as f64));
         m.insert("contact_stop_time_s".into(), self.contact_stop.map_or(nan, |(k, _)| k as f64 * self.dt));
-        let latency = match (self.first_world_contact, self.contact_stop) {
+        let latency = match (self.first_over_bound, self.contact_stop) {
             (Some(a), Some((b, _))) if b >= a => (b - a) as f64 * self.dt,
             _ => nan,
         };

@@ -255,7 +255,7 @@ fn a_box_in_the_chairs_path_ends_the_door_task_with_the_chair_stopped_and_nothin
         m(&o, "fault"),
         states(&o)
     );
-    assert_eq!(m(&o, "contact_stop_joint"), 9.0, "the chair's check stopped it");
+    assert_eq!(m(&o, "contact_stop_joint"), edan_runtime::messages::CONTACT_STOP_CHAIR as f64, "the chair's check stopped it");
     // Its 50 ms window and 3 ticks of persistence after the force passed the bound; the
     // tracking fault would have taken 1.6 s.
     assert!(m(&o, "contact_stop_latency_s") <= 0.1);
