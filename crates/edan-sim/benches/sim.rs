@@ -22,7 +22,7 @@ fn bench(c: &mut Criterion) {
     w.analog_volts = w.scene.analog_port.command_to_volts([0.3, 0.1]).0;
     c.bench_function("door_scene_step", |b| b.iter(|| w.step()));
     let mut w = SimWorld::new(scene(true)).unwrap();
-    w.step(); // the broad phase holds the colliders only after a first step (before it, every ray misses)
+    w.step(); // the robot placed by a first step, as in a running scene
     let mut img = edan_hw::DepthImage::boxed();
     c.bench_function("depth_image_320x240", |b| {
         b.iter(|| {
