@@ -51,27 +51,46 @@ impl MomentumObserver {
         if !(q.iter().chain(v).chain(tau).all(|x| x.is_finite()) && dt > 0.0) {
             return &self.r;
         }
-        let n = model.nv();
         compute_all_terms(model, &mut self.data, q, v);
-        let d = &self.data;
-        if !self.started {
-            for i in 0..n {
-                self.p0[i] = (0..n).map(|k| d.m[(i, k)] * v[k]).sum();
-            }
-            self.started = true;
-        }
-        for i in 0..n {
-            // β = g − Cᵀ q̇ ; integrate τ − β + r
-            let ct_v: f64 = (0..n).map(|k| d.c[(k, i)] * v[k]).sum();
-            self.integral[i] += (tau[i] + ct_v - d.g[i] + self.r[i]) * dt;
-            self.integral_fast[i] += (tau[i] + ct_v - d.g[i] + self.r_fast[i]) * dt;
-        }
-        for i in 0..n {
-            let p: f64 = (0..n).map(|k| d.m[(i, k)] * v[k]).sum();
-            self.r[i] = self.gain * (p - self.integral[i] - self.p0[i]);
-            self.r_fast[i] = self.fast_gain * (p - self.integral_fast[i] - self.p0[i]);
-        }
+        let MomentumObserver { gain, r, integral, fast_gain, r_fast, integral_fast, p0, started, data } = self;
+        advance(data, v, tau, dt, [*gain, *fast_gain], [r, integral, r_fast, integral_fast, p0], started);
         &self.r
+    }
+
+    /// The same update on `M`, `C` and `g` already computed at the measured `(q, q̇)` into
+    /// `terms` (`compute_all_terms` on the same model: the impedance controller's, so that a
+    /// tick computes them once).
+    pub fn update_with_terms(&mut self, terms: &Data, q: &[f64], v: &[f64], tau: &[f64], dt: f64) -> &DVector<f64> {
+        if !(q.iter().chain(v).chain(tau).all(|x| x.is_finite()) && dt > 0.0) {
+            return &self.r;
+        }
+        let MomentumObserver { gain, r, integral, fast_gain, r_fast, integral_fast, p0, started, data: _ } = self;
+        advance(terms, v, tau, dt, [*gain, *fast_gain], [r, integral, r_fast, integral_fast, p0], started);
+        &self.r
+    }
+}
+
+/// One observer step on the terms in `d`: `gains` are (slow, fast), `s` holds
+/// (r, its integral, r_fast, its integral, p(0)).
+fn advance(d: &Data, v: &[f64], tau: &[f64], dt: f64, gains: [f64; 2], s: [&mut DVector<f64>; 5], started: &mut bool) {
+    let n = v.len();
+    let [r, integral, r_fast, integral_fast, p0] = s;
+    if !*started {
+        for i in 0..n {
+            p0[i] = (0..n).map(|k| d.m[(i, k)] * v[k]).sum();
+        }
+        *started = true;
+    }
+    for i in 0..n {
+        // β = g − Cᵀ q̇ ; integrate τ − β + r
+        let ct_v: f64 = (0..n).map(|k| d.c[(k, i)] * v[k]).sum();
+        integral[i] += (tau[i] + ct_v - d.g[i] + r[i]) * dt;
+        integral_fast[i] += (tau[i] + ct_v - d.g[i] + r_fast[i]) * dt;
+    }
+    for i in 0..n {
+        let p: f64 = (0..n).map(|k| d.m[(i, k)] * v[k]).sum();
+        r[i] = gains[0] * (p - integral[i] - p0[i]);
+        r_fast[i] = gains[1] * (p - integral_fast[i] - p0[i]);
     }
 }
 

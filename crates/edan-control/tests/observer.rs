@@ -2,7 +2,7 @@
 //! following-mode mapping of Eq. (24) against a known force on the simulated hand.
 
 use edan_control::{FollowingMap, MomentumObserver};
-use edan_model::{Data, Model, edan, gravity};
+use edan_model::{Data, Model, compute_all_terms, edan, gravity};
 use edan_sim::arm_bench::ArmBench;
 
 fn arm() -> Model {
@@ -41,6 +41,30 @@ fn observer_converges_to_a_known_external_torque_with_its_time_constant() {
     let phantom = [0usize, 1, 2, 4, 5, 6, 7].iter().map(|&i| obs.r[i].abs()).fold(0.0, f64::max);
     println!("largest estimate on the other joints: {phantom:.3} N·m");
     assert!(phantom < 0.25, "phantom external torque {phantom} N·m");
+}
+
+#[test]
+fn the_observer_on_terms_computed_elsewhere_is_the_observer() {
+    // The controller hands the observer the impedance's M, C and g at the same (q, q̇): the
+    // residuals must be the ones the observer computes itself, bit for bit.
+    let model = arm();
+    let q0 = [0.1, 0.5, 0.2, -1.3, 0.3, 0.9, -0.2, 0.4];
+    let mut b = ArmBench::new(&q0, 1e-3).unwrap();
+    let mut d = Data::new(&model);
+    let (mut own, mut shared) = (MomentumObserver::new(&model, 40.0), MomentumObserver::new(&model, 40.0));
+    own.fast_gain = 200.0;
+    shared.fast_gain = 200.0;
+    for k in 0..200 {
+        let (q, v) = b.state();
+        let tau: Vec<f64> = (0..8).map(|i| 0.5 * ((k + i) as f64 * 0.1).sin()).collect();
+        own.update(&model, &q, &v, &tau, 1e-3);
+        compute_all_terms(&model, &mut d, &q, &v);
+        shared.update_with_terms(&d, &q, &v, &tau, 1e-3);
+        assert_eq!(own.r.as_slice(), shared.r.as_slice(), "tick {k}");
+        assert_eq!(own.r_fast.as_slice(), shared.r_fast.as_slice(), "tick {k}");
+        b.step(&tau);
+    }
+    assert!(own.r.iter().any(|r| r.abs() > 1e-3), "the residuals moved");
 }
 
 #[test]

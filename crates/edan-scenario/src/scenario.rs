@@ -616,7 +616,7 @@ impl ScriptedUser {
         }
         be.robot.set_input(axes);
         be.robot.set_head_switch(k < self.press_until);
-        let theta = be.robot.sim.ground_truth().chair[2];
+        let theta = be.robot.sim.robot.root_state().0[2]; // the chair's true heading (a push fixed in the chair)
         be.hand_force = [0.0; 3];
         for pu in &sc.push {
             if t >= pu.from && t < pu.to {

@@ -30,6 +30,10 @@ use nalgebra::{DMatrix, DVector, Vector3, Vector6};
 /// some row is at a bound (slipping friction, a separating limit).
 pub const PGS_ITERATIONS: usize = 20;
 
+/// A sweep whose largest velocity correction of any row's DoF is at most this (rad/s or
+/// m/s) ends the iteration: the impulses have converged to rounding.
+pub const PGS_TOLERANCE: f64 = 1e-12;
+
 #[derive(Clone, Copy)]
 enum Stage {
     Start,
@@ -401,6 +405,9 @@ impl RobotDynamics {
             }
         }
         for _ in 0..PGS_ITERATIONS {
+            // The largest velocity correction of the sweep: converged when no row moves its
+            // own DoF by more than PGS_TOLERANCE.
+            let mut moved = 0.0f64;
             for r in 0..nr {
                 let row = self.rows[r];
                 let wjj = self.w[(row.dof, r)];
@@ -412,10 +419,15 @@ impl RobotDynamics {
                 let d = l_new - self.lambda[r];
                 if d != 0.0 {
                     self.lambda[r] = l_new;
-                    for k in 0..n {
-                        self.rhs[k] += self.w[(k, r)] * d;
+                    let col = &self.w.as_slice()[r * n..(r + 1) * n];
+                    for (x, wk) in self.rhs.iter_mut().zip(col) {
+                        *x += wk * d;
                     }
+                    moved = moved.max((wjj * d).abs());
                 }
+            }
+            if moved <= PGS_TOLERANCE {
+                break;
             }
         }
     }

@@ -38,10 +38,11 @@ impl Controller {
             tau.copy_from_slice(self.impedance.out.tau.as_slice());
             self.add_protection(&mut tau);
         }
-        // Momentum observer (for following mode and telemetry) on the commanded torques.
+        // Momentum observer (for following mode and telemetry) on the commanded torques, with
+        // the impedance's M, C and g at this (q, q̇).
         let observed = est.arm_ok && tau.iter().all(|t| t.is_finite());
         if observed {
-            self.observer.update(&self.model, q, dq, &tau, self.hw.dt);
+            self.observer.update_with_terms(&self.impedance.data, q, dq, &tau, self.hw.dt);
         }
         ArmTorque { tau, observed }
     }
