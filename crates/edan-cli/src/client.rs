@@ -342,8 +342,28 @@ pub struct TeleopOut {
     key: Option<[u8; 32]>,
 }
 
+/// Why teleop cannot start: the daemon refuses this client's signature (the frames would all
+/// be dropped, silently, by the daemon).
+#[derive(Debug)]
+pub struct TeleopRefused(pub String);
+
+impl std::fmt::Display for TeleopRefused {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "teleop: the daemon refuses this client: {}", self.0)
+    }
+}
+
+impl std::error::Error for TeleopRefused {}
+
 impl TeleopOut {
+    /// The publisher, after a signed ping the daemon must accept: a client without the
+    /// daemon's key learns it here ([`TeleopRefused`]) instead of streaming frames the daemon
+    /// drops.
     pub fn new(c: &Client) -> Result<TeleopOut> {
+        let r = c.request(Event::new(EventKind::None, 0))?;
+        if r.accepted != 1 {
+            return Err(TeleopRefused(r.reason().to_string()).into());
+        }
         Ok(TeleopOut {
             publisher: services::publisher::<TeleopFrame>(&c.node, &c.ns, topic::INPUT).map_err(|e| anyhow!("{e}"))?,
             key: c.key,
@@ -362,7 +382,14 @@ pub fn teleop_stdin(ns: &str) -> Result<ExitCode> {
         Ok(c) => c,
         Err(code) => return Ok(code),
     };
-    let out = TeleopOut::new(&c)?;
+    let out = match TeleopOut::new(&c) {
+        Ok(o) => o,
+        Err(e) if e.is::<TeleopRefused>() => {
+            eprintln!("error: {e}");
+            return Ok(ExitCode::from(REJECTED));
+        }
+        Err(e) => return Err(e),
+    };
     let mut axes = [0.0; 3];
     let mut bad = 0;
     let publish_for = |axes: [f64; 3], secs: f64| {

@@ -164,7 +164,14 @@ const KEYMAP: &str = " w / s   axis 1 + / −   (arm: forward/back · chair: for
 
 /// `edan teleop`: the interactive keyboard teleop.
 pub fn teleop(c: &Client) -> Result<ExitCode> {
-    let out_pub = TeleopOut::new(c)?;
+    let out_pub = match TeleopOut::new(c) {
+        Ok(o) => o,
+        Err(e) if e.is::<crate::client::TeleopRefused>() => {
+            eprintln!("error: {e}");
+            return Ok(ExitCode::from(crate::client::REJECTED));
+        }
+        Err(e) => return Err(e),
+    };
     let st = services::subscriber::<RobotState>(&c.node, &c.ns, topic::STATE).map_err(|e| anyhow!("{e}"))?;
     let lp = services::subscriber::<LoopStats>(&c.node, &c.ns, topic::LOOP).map_err(|e| anyhow!("{e}"))?;
     let _screen = Screen::enter()?;

@@ -555,12 +555,30 @@ fn only_holders_of_the_daemons_key_command_the_robot() {
     let o = run_with_dir(&forged, &["estop"]);
     assert_eq!(o.status.code(), Some(4), "{}", text(&o));
     assert!(text(&o).contains("not authorized"), "{}", text(&o));
-    let o = edan_stdin(&["teleop", "--stdin", "--namespace", &d.ns], "axes 0.5 0 0\nsleep 0.3\n");
-    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
-    let st = d.status();
+    // Teleop with the forged key: refused at its first (signed) ping, said, exit 4, and
+    // nothing streamed.
+    let o = Command::new(EDAN)
+        .args(["teleop", "--stdin", "--namespace", &d.ns])
+        .env("EDAN_RUNTIME_DIR", &forged)
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(4), "{}", text(&o));
+    assert!(text(&o).contains("refuses this client") && text(&o).contains("edan daemon --help"), "{}", text(&o));
+    // The loop statistics are published every 100 ticks: wait for the count.
+    let t0 = std::time::Instant::now();
+    let mut st = d.status();
+    while st["loop"]["refused"] != 3 && t0.elapsed().as_secs_f64() < 3.0 {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        st = d.status();
+    }
     assert_eq!(st["mode"], "hold", "no refused command took effect");
     assert_eq!(st["estop"], false);
-    assert_eq!(st["loop"]["refused"], 2, "{st}");
+    assert_eq!(st["loop"]["refused"], 3, "{st}");
+    // With the key: the ping passes and the frames stream.
+    let o = edan_stdin(&["teleop", "--stdin", "--namespace", &d.ns], "axes 0.5 0 0\nsleep 0.3\n");
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert_eq!(d.status()["loop"]["refused"], 3);
     // Another unprivileged user (when the tests run as root): iceoryx2's owner-only files
     // already keep it out; either way nothing it sends is obeyed.
     // The binary is copied where that user can execute it: the checkout (and its target
@@ -768,4 +786,20 @@ fn the_daemon_runs_without_a_simulator_on_the_loopback_backend_and_its_recording
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("--scene"), "{}", text(&o));
     std::fs::remove_file(&rec).ok();
+}
+
+#[test]
+fn every_pointer_to_help_in_a_refusal_exists() {
+    use edan_runtime::access::Refusal;
+    let mut pointers = 0;
+    for r in [Refusal::BadMac, Refusal::Stale, Refusal::Replayed] {
+        // Every `edan …` command a refusal names must run.
+        for cmd in r.text().split('`').skip(1).step_by(2).filter(|c| c.starts_with("edan ")) {
+            let args: Vec<&str> = cmd.split_whitespace().skip(1).collect();
+            let o = edan(&args);
+            assert_eq!(o.status.code(), Some(0), "`{cmd}` named by {r:?}: {}", text(&o));
+            pointers += 1;
+        }
+    }
+    assert!(pointers > 0, "the key refusal points to its help");
 }

@@ -5,8 +5,12 @@
 //! as X11's and Jupyter's cookies do. Every request and every teleop frame carries a nonce
 //! (the sender's clock, ns) and a BLAKE3 keyed MAC over its bytes and the nonce; the daemon
 //! accepts it only with a valid MAC, a nonce within ±10 s of its own clock, and a nonce it
-//! has not accepted before (a ring of the last 256). Another user can read the payloads in
-//! shared memory, but cannot forge or replay a command. Rejected messages are counted.
+//! has not accepted before: it remembers the last 1024 accepted nonces, and refuses every
+//! nonce at or below the largest one it has forgotten, so that no signed message is ever
+//! accepted twice, however long after its capture it comes back (within its 10 s validity or
+//! not). Teleop's 50 frames a second keep about 20 s remembered; a message is signed the
+//! moment it is sent, so a genuine one is never that old. Another user can read the payloads
+//! in shared memory, but cannot forge or replay a command. Rejected messages are counted.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -117,7 +121,7 @@ pub enum Refusal {
     BadMac,
     /// The nonce is outside the ±10 s window.
     Stale,
-    /// The nonce was accepted before.
+    /// The nonce was accepted before, or is not newer than the nonces forgotten since.
     Replayed,
 }
 
@@ -125,18 +129,24 @@ impl Refusal {
     /// For a reply.
     pub fn text(self) -> &'static str {
         match self {
-            Refusal::BadMac => "not authorized: the request is not signed with this daemon's key (see `edan help access`)",
+            Refusal::BadMac => "not authorized: not signed with this daemon's key (who can read it: `edan daemon --help`)",
             Refusal::Stale => "not authorized: the request's time is more than 10 s off the daemon's clock",
             Refusal::Replayed => "not authorized: the request was already received once (replayed)",
         }
     }
 }
 
+/// Accepted nonces a [`Verifier`] remembers.
+pub const REMEMBERED: usize = 1024;
+
 /// The daemon's checker: the key and the nonces it accepted (fixed size: no allocation).
 pub struct Verifier {
     key: [u8; KEY_LEN],
-    seen: [u64; 256],
+    seen: [u64; REMEMBERED],
     next: usize,
+    /// The largest nonce pushed out of `seen`: anything at or below it may have been
+    /// accepted and is refused.
+    floor: u64,
     /// Messages refused so far.
     pub refused: u64,
 }
@@ -144,7 +154,7 @@ pub struct Verifier {
 impl Verifier {
     /// A checker for `key`.
     pub fn new(key: [u8; KEY_LEN]) -> Verifier {
-        Verifier { key, seen: [0; 256], next: 0, refused: 0 }
+        Verifier { key, seen: [0; REMEMBERED], next: 0, floor: 0, refused: 0 }
     }
 
     /// Check a message's nonce and MAC over `bytes`; accepted nonces are remembered.
@@ -165,9 +175,10 @@ impl Verifier {
         if nonce.abs_diff(now) > 10_000_000_000 {
             return Err(Refusal::Stale);
         }
-        if self.seen.contains(&nonce) {
+        if nonce <= self.floor || self.seen.contains(&nonce) {
             return Err(Refusal::Replayed);
         }
+        self.floor = self.floor.max(self.seen[self.next]);
         self.seen[self.next] = nonce;
         self.next = (self.next + 1) % self.seen.len();
         Ok(())
@@ -194,5 +205,30 @@ mod tests {
         let old = n - 11_000_000_000;
         assert_eq!(v.check(old, &mac(&key, old, b"x"), b"x"), Err(Refusal::Stale));
         assert_eq!(v.refused, 5);
+    }
+
+    #[test]
+    fn a_captured_frame_is_refused_however_many_frames_came_after_it() {
+        // Teleop at 50 Hz: a frame captured, then 2000 more (40 s of frames, compressed into
+        // one second here so that every one is within the clock window), then the captured
+        // one again, still inside its own 10 s validity.
+        let key = [9u8; KEY_LEN];
+        let mut v = Verifier::new(key);
+        let now = 1_000_000_000_000u64;
+        let captured = now;
+        assert_eq!(v.check_at(captured, &mac(&key, captured, b"frame"), b"frame", now), Ok(()));
+        for k in 1..=2000u64 {
+            let n = now + k * 500_000;
+            assert_eq!(v.check_at(n, &mac(&key, n, b"frame"), b"frame", n), Ok(()), "frame {k}");
+            if k == 300 || k == 2000 {
+                let t = n + 1;
+                assert_eq!(v.check_at(captured, &mac(&key, captured, b"frame"), b"frame", t), Err(Refusal::Replayed), "after {k}");
+            }
+        }
+        // Out of order but new (two senders): still accepted.
+        let a = now + 2000 * 500_000 + 10_000;
+        let b = a - 5_000;
+        assert_eq!(v.check_at(a, &mac(&key, a, b"x"), b"x", a), Ok(()));
+        assert_eq!(v.check_at(b, &mac(&key, b, b"x"), b"x", a), Ok(()));
     }
 }
