@@ -183,7 +183,7 @@ enum Cmd {
     /// side, rotated up to ±10°, depth noise, hinge friction, a closer on half of them); the success rate and the mean
     /// task time. Exit 0 only if every run succeeds.
     #[command(
-        after_help = "Examples:\n  edan sweep --runs 50 --jobs 2\n  edan sweep --runs 10 --seed 7 --json\n  edan sweep --only 30 --record failures   # one variation again, recorded"
+        after_help = "Examples:\n  edan sweep --runs 50 --jobs 2\n  edan sweep --runs 10 --seed 7 --json\n  edan sweep --only 30 --record failures   # one variation again, recorded\n  edan sweep --runs 500 --shard 3/10 --json > shard3.json   # one job of a job array\n  edan sweep --runs 500 --shard 3/10 --list   # what that job would run\n\nShards: --shard I/N runs the variations whose index k has k mod N = I, each the same\nvariation (door, seed, noise) as in the whole sweep, so the N shards' rows together are the\nwhole sweep's; exit 0 only if every run of the shard succeeds."
     )]
     Sweep {
         /// Another scenario than the packaged door scenario.
@@ -207,6 +207,12 @@ enum Cmd {
         /// The share of doors with a closer (10-25 N·m), 0 to 1.
         #[arg(long, value_name = "SHARE", default_value_t = 0.5)]
         closer_share: f64,
+        /// Run one shard of the sweep: the variations k with k mod N = I (0 <= I < N).
+        #[arg(long, value_name = "I/N", value_parser = parse_shard, conflicts_with = "only")]
+        shard: Option<(u32, u32)>,
+        /// Print the variations that would run (index, seed, door) and exit.
+        #[arg(long)]
+        list: bool,
         #[command(flatten)]
         out: Output,
     },
@@ -321,6 +327,17 @@ enum SimCmd {
     },
 }
 
+/// `I/N` of `--shard`: shard I of N, 0 <= I < N.
+fn parse_shard(s: &str) -> Result<(u32, u32), String> {
+    let (i, n) = s.split_once('/').ok_or_else(|| format!("{s:?}: expected I/N, e.g. 0/4"))?;
+    let i: u32 = i.trim().parse().map_err(|_| format!("{s:?}: I is not a whole number"))?;
+    let n: u32 = n.trim().parse().map_err(|_| format!("{s:?}: N is not a whole number"))?;
+    if n == 0 || i >= n {
+        return Err(format!("{s:?}: expected 0 <= I < N"));
+    }
+    Ok((i, n))
+}
+
 fn main() -> ExitCode {
     // A closed pipe (`edan report run.mcap | head`) ends the program quietly, as other
     // command-line tools do, instead of a panic in `println!`.
@@ -385,8 +402,9 @@ fn main() -> ExitCode {
         },
         Cmd::Sim(SimCmd::Serve { ns, scene, seed, scenario }) => daemon_cmd::serve(&ns.namespace, scene, seed, scenario),
         Cmd::Demo { scenario, seed, record, out: Output { json } } => offline::demo(scenario, seed, record, json),
-        Cmd::Sweep { scenario, runs, seed, jobs, only, record, closer_share, out: Output { json } } => {
-            offline::sweep(scenario, runs, seed, jobs, only, record, closer_share, json)
+        Cmd::Sweep { scenario, runs, seed, jobs, only, record, closer_share, shard, list, out: Output { json } } => {
+            let pick = offline::SweepPick { only, shard, list };
+            offline::sweep(scenario, runs, seed, jobs, pick, record, closer_share, json)
         }
         Cmd::Soak { minutes, record, out: Output { json } } => offline::soak(minutes, record, json),
         Cmd::Replay { file, verify, out: Output { json } } => offline::replay(&file, verify, json),

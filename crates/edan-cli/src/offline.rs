@@ -204,13 +204,21 @@ pub fn demo(scenario_path: Option<PathBuf>, seed: Option<u64>, record: Option<Pa
     Ok(if out.passed { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
+/// Which variations of a sweep run: one (`only`), one shard `(i, n)`, or all; `list` prints
+/// them instead of running them.
+pub struct SweepPick {
+    pub only: Option<u32>,
+    pub shard: Option<(u32, u32)>,
+    pub list: bool,
+}
+
 /// `edan sweep`: the door task over seeded variations of the door and its sensors.
 pub fn sweep(
     scenario_path: Option<PathBuf>,
     runs: u32,
     seed: u64,
     jobs: usize,
-    only: Option<u32>,
+    pick: SweepPick,
     record: Option<PathBuf>,
     closer_share: f64,
     as_json: bool,
@@ -222,23 +230,56 @@ pub fn sweep(
         eprintln!("error: --runs {runs}: expected 1..=10000");
         return Ok(ExitCode::from(2));
     }
-    if let Some(i) = only.filter(|&i| i >= runs) {
+    if let Some(i) = pick.only.filter(|&i| i >= runs) {
         eprintln!("error: --only {i}: expected an index below --runs ({runs})");
         return Ok(ExitCode::from(2));
     }
     if let Some(d) = &record {
         std::fs::create_dir_all(d).map_err(|e| anyhow!("--record {}: {e}", d.display()))?;
     }
-    let indices: Vec<u32> = match only {
-        Some(i) => vec![i],
-        None => (0..runs).collect(),
+    let indices: Vec<u32> = match (pick.only, pick.shard) {
+        (Some(i), _) => vec![i],
+        (None, Some((i, n))) => (0..runs).filter(|k| k % n == i).collect(),
+        (None, None) => (0..runs).collect(),
     };
+    let shard = pick.shard.map(|(i, n)| format!("{i}/{n}"));
+    if indices.is_empty() {
+        eprintln!("error: --shard {}: no variation of --runs {runs} falls in it", shard.unwrap_or_default());
+        return Ok(ExitCode::from(2));
+    }
     let runs = indices.len() as u32;
     if !(0.0..=1.0).contains(&closer_share) {
         eprintln!("error: --closer-share {closer_share}: expected a share from 0 to 1");
         return Ok(ExitCode::from(2));
     }
     let r = Ranges { closer_share, ..Ranges::default() };
+    let variation_json = |v: &edan_scenario::sweep::Variation| {
+        json!({"index": v.index, "seed": v.seed, "shift": v.shift, "yaw_rad": v.yaw, "noise_at_1m": v.noise_at_1m,
+               "hinge_friction": v.hinge_friction, "closer_torque": v.closer_torque})
+    };
+    if pick.list {
+        let vs: Vec<_> = indices.iter().map(|&i| edan_scenario::sweep::Variation::draw(i, seed, &r)).collect();
+        if as_json {
+            let rows: Vec<_> = vs.iter().map(variation_json).collect();
+            println!("{}", serde_json::to_string_pretty(&json!({"scenario": sc.scenario.name, "shard": shard, "variations": rows}))?);
+        } else {
+            println!("  run  seed  farther   left    yaw°  noise@1m  hinge N·m  closer N·m");
+            for v in &vs {
+                println!(
+                    "  {:3}  {:4}  {:+.3}  {:+.3}  {:+5.1}  {:.4}    {:.2}       {:5.1}",
+                    v.index,
+                    v.seed,
+                    v.shift[0],
+                    v.shift[1],
+                    v.yaw.to_degrees(),
+                    v.noise_at_1m,
+                    v.hinge_friction,
+                    v.closer_torque
+                );
+            }
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
     let tty = std::io::stderr().is_terminal();
     let t0 = std::time::Instant::now();
     let res = sweep_indices(&sc, &indices, seed, &r, jobs.max(1), record.as_deref(), &|done, n| {
@@ -265,11 +306,14 @@ pub fn sweep(
                     Err(e) => (false, Value::Null, json!(e.to_string())),
                 };
                 let last = x.outcome.as_ref().ok().and_then(|o| o.phases.last().map(|p| p.2.clone()));
-                json!({"index": v.index, "seed": v.seed, "shift": v.shift, "yaw_rad": v.yaw, "noise_at_1m": v.noise_at_1m,
-                       "hinge_friction": v.hinge_friction, "closer_torque": v.closer_torque, "passed": passed, "last_state": last, "metrics": metrics, "error": error})
+                let mut row = variation_json(v);
+                for (k, val) in [("passed", json!(passed)), ("last_state", json!(last)), ("metrics", metrics), ("error", error)] {
+                    row[k] = val;
+                }
+                row
             })
             .collect();
-        let v = json!({"scenario": sc.scenario.name, "runs": runs, "passed": passed, "success_rate": rate, "mean_task_time_s": num(mean),
+        let v = json!({"scenario": sc.scenario.name, "shard": shard, "runs": runs, "passed": passed, "success_rate": rate, "mean_task_time_s": num(mean),
                        "wall_secs": t0.elapsed().as_secs_f64(), "results": rows});
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {

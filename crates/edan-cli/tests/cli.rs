@@ -724,6 +724,11 @@ fn out_of_range_cli_arguments_are_refused_naming_the_argument() {
         (vec!["sweep", "--runs", "0"], "--runs"),
         (vec!["sweep", "--runs", "3", "--only", "3"], "--only 3"),
         (vec!["sweep", "--runs", "3", "--closer-share", "1.5"], "--closer-share"),
+        (vec!["sweep", "--runs", "3", "--shard", "3/3"], "--shard"),
+        (vec!["sweep", "--runs", "3", "--shard", "1/0"], "--shard"),
+        (vec!["sweep", "--runs", "3", "--shard", "x"], "--shard"),
+        (vec!["sweep", "--runs", "2", "--shard", "2/4"], "--shard 2/4"),
+        (vec!["sweep", "--runs", "3", "--shard", "0/2", "--only", "1"], "--shard"),
         (vec!["soak", "--minutes", "0"], "--minutes"),
         (vec!["soak", "--minutes", "99999999999999999999999"], "minutes"),
         (vec!["mode", "warp-drive"], "warp-drive"),
@@ -737,6 +742,43 @@ fn out_of_range_cli_arguments_are_refused_naming_the_argument() {
         assert!(t.contains(needle), "{args:?} names {needle}: {t}");
         assert!(!t.contains("panicked"), "{args:?}: {t}");
     }
+}
+
+#[test]
+fn a_sweeps_shards_are_its_variations_split_and_a_shard_runs_them() {
+    let list = |extra: &[&str]| {
+        let mut a = vec!["sweep", "--runs", "23", "--seed", "5", "--list", "--json"];
+        a.extend_from_slice(extra);
+        let o = edan(&a);
+        assert_eq!(o.status.code(), Some(0), "{a:?}: {}", text(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        v["variations"].as_array().unwrap().clone()
+    };
+    let all = list(&[]);
+    assert_eq!(all.len(), 23);
+    // Four shards: disjoint, together the whole sweep, each row the whole sweep's row.
+    let mut seen = vec![0; 23];
+    for i in 0..4 {
+        let shard = format!("{i}/4");
+        for row in list(&["--shard", &shard]) {
+            let k = row["index"].as_u64().unwrap() as usize;
+            assert_eq!(k % 4, i, "{shard}: {row}");
+            assert_eq!(row, all[k], "{shard}: the same variation as in the whole sweep");
+            seen[k] += 1;
+        }
+    }
+    assert!(seen.iter().all(|n| *n == 1), "every variation in exactly one shard: {seen:?}");
+    // A shard runs what it lists (one variation here: --runs 2, shard 1/2 is run 1).
+    let o = edan(&["sweep", "--runs", "2", "--seed", "5", "--shard", "1/2", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)));
+    assert_eq!(v["shard"], "1/2");
+    let rows = v["results"].as_array().unwrap();
+    assert_eq!(rows.len(), 1);
+    assert_eq!(rows[0]["index"], 1);
+    assert_eq!(rows[0]["seed"], all[1]["seed"]);
+    assert_eq!(rows[0]["shift"], all[1]["shift"]);
+    assert!(rows[0]["metrics"]["task_time_s"].is_number(), "{}", rows[0]);
+    assert_eq!(o.status.code(), Some(if rows[0]["passed"] == true { 0 } else { 1 }));
 }
 
 #[test]
