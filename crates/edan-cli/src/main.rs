@@ -256,6 +256,14 @@ enum Cmd {
         /// Shell.
         shell: clap_complete::Shell,
     },
+    /// Write the manual pages (roff): edan.1 and one page per command (edan-daemon.1, …).
+    #[command(
+        after_help = "Examples:\n  edan man ~/.local/share/man/man1 && man edan-sweep\n  edan man /tmp/man && man -l /tmp/man/edan.1"
+    )]
+    Man {
+        /// Directory to write the pages to (created if missing).
+        dir: PathBuf,
+    },
 }
 
 /// How results are printed (every command that reports has it).
@@ -325,6 +333,17 @@ enum SimCmd {
         #[arg(long)]
         scenario: Option<PathBuf>,
     },
+}
+
+/// `edan man DIR`: every page, named as `man` looks them up (`edan-sim-run.1`).
+fn write_man_pages(dir: &std::path::Path) -> anyhow::Result<ExitCode> {
+    std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
+    clap_mangen::generate_to(Cli::command(), dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
+    let n = std::fs::read_dir(dir)
+        .map(|d| d.filter_map(|e| e.ok()).filter(|e| e.path().extension().is_some_and(|x| x == "1")).count())
+        .unwrap_or(0);
+    println!("{n} manual pages in {}", dir.display());
+    Ok(ExitCode::SUCCESS)
 }
 
 /// `I/N` of `--shard`: shard I of N, 0 <= I < N.
@@ -413,6 +432,7 @@ fn main() -> ExitCode {
             clap_complete::generate(shell, &mut Cli::command(), "edan", &mut std::io::stdout());
             Ok(ExitCode::SUCCESS)
         }
+        Cmd::Man { dir } => write_man_pages(&dir),
     };
     match res {
         Ok(c) => c,

@@ -845,3 +845,27 @@ fn every_pointer_to_help_in_a_refusal_exists() {
     }
     assert!(pointers > 0, "the key refusal points to its help");
 }
+
+#[test]
+fn the_manual_has_a_page_for_every_command() {
+    let dir = tmp("man");
+    let o = edan(&["man", dir.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    // Every command `edan --help` lists (but help) has its page, in roff.
+    let help = text(&edan(&["--help"]));
+    let cmds: Vec<String> = help
+        .lines()
+        .skip_while(|l| !l.starts_with("Commands:"))
+        .skip(1)
+        .take_while(|l| l.starts_with("  "))
+        .filter_map(|l| l.split_whitespace().next().map(str::to_string))
+        .filter(|c| c != "help")
+        .collect();
+    assert!(cmds.len() >= 15, "{help}");
+    for c in cmds.iter().map(|c| format!("edan-{c}.1")).chain(["edan.1".to_string(), "edan-sim-run.1".to_string()]) {
+        let page = std::fs::read_to_string(dir.join(&c)).unwrap_or_else(|e| panic!("{c}: {e}"));
+        assert!(page.contains(".TH"), "{c} is a man page");
+    }
+    assert!(std::fs::read_to_string(dir.join("edan-sweep.1")).unwrap().contains("shard"), "options are documented");
+    std::fs::remove_dir_all(&dir).ok();
+}
