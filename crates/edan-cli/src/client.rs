@@ -32,13 +32,21 @@ pub fn connect(ns: &str) -> Result<std::result::Result<Client, ExitCode>> {
     }
     let alive = services::alive(ns, services::DAEMON_NODE).map_err(|e| {
         if e.to_string().contains("InsufficientPermissions") {
-            anyhow!("{e}: the daemon's shared memory belongs to another user (iceoryx2 files are owner-only): commanding this robot needs the daemon's user")
+            anyhow!(
+                "{e}: the daemon's shared memory in {} belongs to another user (iceoryx2 files are owner-only): commanding this robot needs the daemon's user (the runtime directory: {})",
+                access::runtime_dir().display(),
+                access::runtime_dir_origin()
+            )
         } else {
             anyhow!("{e}")
         }
     })?;
     if alive.is_empty() {
-        eprintln!("error: no edan daemon is running on namespace '{ns}' (start one with `edan daemon --namespace {ns}`)");
+        eprintln!(
+            "error: no edan daemon is running on namespace '{ns}' in {} (start one with `edan daemon --namespace {ns}`; another user's daemon is in that user's runtime directory: {})",
+            access::runtime_dir().display(),
+            access::runtime_dir_origin()
+        );
         return Ok(Err(ExitCode::from(NO_DAEMON)));
     }
     let node = services::node(ns, &format!("edan-cli-{}", std::process::id())).map_err(|e| anyhow!("{e}"))?;

@@ -49,7 +49,7 @@ enum Cmd {
     },
     /// Run the whole-body controller at 1 kHz with its iceoryx2 services and recorder.
     #[command(
-        after_help = "Examples:\n  edan daemon\n  edan daemon --scene assets/scenes/open_floor.toml --record run.mcap\n  edan daemon --realtime --namespace lab\n  edan daemon --pace 0 --max-ticks 10000 --record fast.mcap\n\nAccess: the daemon writes a fresh key to $EDAN_RUNTIME_DIR/<namespace>.key (default\n/tmp/edan-runtime), readable by its own user only, or also by the group named in the\nconfiguration's daemon.access_group. Every request and teleop frame is signed with it; a\nclient that cannot read the key cannot command the robot, and its frames are refused."
+        after_help = "Examples:\n  edan daemon\n  edan daemon --scene assets/scenes/open_floor.toml --record run.mcap\n  edan daemon --realtime --namespace lab\n  edan daemon --pace 0 --max-ticks 10000 --record fast.mcap\n\nAccess: the daemon's files are in its user's runtime directory: $EDAN_RUNTIME_DIR, else\n$XDG_RUNTIME_DIR/edan, else /tmp/edan-<uid> (iceoryx2's tree and a fresh key,\n<namespace>.key, readable by its own user only, or also by the group named in the\nconfiguration's daemon.access_group). Every request and teleop frame is signed with the key;\na client that cannot read it cannot command the robot, and its frames are refused. Each\nuser's daemons and clients meet in that user's directory, so several users run daemons on\none machine, on the same namespace names too (assets/systemd/edan.service: a shared one)."
     )]
     Daemon {
         /// Configuration file (default: the packaged assets/edan.toml).

@@ -540,29 +540,23 @@ fn only_holders_of_the_daemons_key_command_the_robot() {
     let key = edan_runtime::access::key_path(&d.ns);
     let mode = std::fs::metadata(&key).unwrap().permissions().mode() & 0o777;
     assert_eq!(mode, 0o600, "the key is readable by the daemon's user only");
-    // No key (this user cannot find it) and a forged key: refused and counted.
-    let empty = tmp("nokey");
-    std::fs::create_dir_all(&empty).unwrap();
-    let run_with_dir = |dir: &Path, args: &[&str]| {
-        Command::new(EDAN).args(args).args(["--namespace", &d.ns]).env("EDAN_RUNTIME_DIR", dir).output().unwrap()
-    };
-    let o = run_with_dir(&empty, &["mode", "manual-base"]);
+    // No key (a client that cannot read it: the file moved away while it runs) and a forged
+    // key (the file's bytes replaced): refused and counted. The daemon keeps its key in memory.
+    let real = std::fs::read(&key).unwrap();
+    let aside = key.with_extension("aside");
+    std::fs::rename(&key, &aside).unwrap();
+    let o = edan(&["mode", "manual-base", "--namespace", &d.ns]);
+    std::fs::rename(&aside, &key).unwrap();
     assert_eq!(o.status.code(), Some(4), "{}", text(&o));
     assert!(text(&o).contains("not authorized") && text(&o).contains("cannot read the daemon's key"), "{}", text(&o));
-    let forged = tmp("forged");
-    std::fs::create_dir_all(&forged).unwrap();
-    std::fs::write(forged.join(format!("{}.key", d.ns)), [0u8; 32]).unwrap();
-    let o = run_with_dir(&forged, &["estop"]);
+    std::fs::write(&key, [0u8; 32]).unwrap();
+    let o = edan(&["estop", "--namespace", &d.ns]);
     assert_eq!(o.status.code(), Some(4), "{}", text(&o));
     assert!(text(&o).contains("not authorized"), "{}", text(&o));
     // Teleop with the forged key: refused at its first (signed) ping, said, exit 4, and
     // nothing streamed.
-    let o = Command::new(EDAN)
-        .args(["teleop", "--stdin", "--namespace", &d.ns])
-        .env("EDAN_RUNTIME_DIR", &forged)
-        .stdin(std::process::Stdio::null())
-        .output()
-        .unwrap();
+    let o = Command::new(EDAN).args(["teleop", "--stdin", "--namespace", &d.ns]).stdin(std::process::Stdio::null()).output().unwrap();
+    std::fs::write(&key, &real).unwrap();
     assert_eq!(o.status.code(), Some(4), "{}", text(&o));
     assert!(text(&o).contains("refuses this client") && text(&o).contains("edan daemon --help"), "{}", text(&o));
     // The loop statistics are published every 100 ticks: wait for the count.
@@ -585,41 +579,85 @@ fn only_holders_of_the_daemons_key_command_the_robot() {
     // directory) may sit in a directory only this user can enter (a 0700 home, `mktemp -d`).
     let exe_dir = std::env::temp_dir().join(format!("edan-access-{}", std::process::id()));
     let exe = exe_dir.join("edan");
+    let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets");
     let copied = (|| -> std::io::Result<()> {
         std::fs::create_dir_all(&exe_dir)?;
         std::fs::set_permissions(&exe_dir, std::fs::Permissions::from_mode(0o755))?;
         std::fs::copy(EDAN, &exe)?;
-        std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755))
+        std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755))?;
+        // The assets too: the checkout may be closed to other users; `cp -r` keeps them readable.
+        let st = Command::new("cp").arg("-r").arg(&assets).arg(exe_dir.join("assets")).status()?;
+        let st2 = Command::new("chmod").args(["-R", "a+rX"]).arg(exe_dir.join("assets")).status()?;
+        if st.success() && st2.success() { Ok(()) } else { Err(std::io::Error::other("cp -r assets")) }
     })();
-    let as_nobody = match (&copied, unsafe { libc::geteuid() } == 0) {
-        (Ok(()), true) => {
-            Command::new("runuser").args(["-u", "nobody", "--"]).arg(&exe).args(["estop", "--namespace", &d.ns]).output().ok()
-        }
+    let nobody = |args: &[&str], env: Option<&Path>| {
+        let mut c = Command::new("runuser");
+        c.args(["-u", "nobody", "--"]).arg(&exe).args(args).current_dir(&exe_dir).env_remove("XDG_RUNTIME_DIR");
+        match env {
+            Some(d) => c.env("EDAN_RUNTIME_DIR", d),
+            None => c.env_remove("EDAN_RUNTIME_DIR"),
+        };
+        c.output().ok()
+    };
+    let can_run = match (&copied, unsafe { libc::geteuid() } == 0) {
+        (Ok(()), true) => nobody(&["--version"], None).is_some_and(|o| o.status.success()),
         (Err(e), _) => {
-            println!("skipped the other-user check: cannot copy the binary to {}: {e}", exe.display());
-            None
+            println!("skipped the other-user checks: cannot copy the binary and assets to {}: {e}", exe.display());
+            false
         }
-        _ => None,
+        _ => false,
     };
-    let runs = |o: &Output| {
-        let err = String::from_utf8_lossy(&o.stderr);
-        !err.contains("does not exist") && !err.contains("Permission denied") && o.status.code() != Some(126)
-    };
-    if let Some(o) = as_nobody.filter(runs) {
+    if can_run {
+        // Another user, in its own runtime directory: no daemon of its own there, and ours
+        // untouched.
+        let o = nobody(&["estop", "--namespace", &d.ns], None).unwrap();
         println!("as nobody: {}", text(&o));
+        assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+        // Pointed at ours: iceoryx2's owner-only files or the unreadable key refuse it.
+        let ours = edan_runtime::access::runtime_dir();
+        let o = nobody(&["estop", "--namespace", &d.ns], Some(&ours)).unwrap();
+        println!("as nobody, in our runtime directory: {}", text(&o));
         assert_ne!(o.status.code(), Some(0), "{}", text(&o));
         assert!(text(&o).contains("another user") || text(&o).contains("not authorized"), "{}", text(&o));
         assert_eq!(d.status()["estop"], false);
+        // Its own daemon on the same namespace, at the same time as ours: each user commands
+        // their own.
+        let config = exe_dir.join("assets/edan.toml");
+        let mut theirs = Command::new("runuser")
+            .args(["-u", "nobody", "--"])
+            .arg(&exe)
+            .args(["daemon", "--namespace", &d.ns, "--config", config.to_str().unwrap(), "--max-ticks", "20000"])
+            .current_dir(&exe_dir)
+            .env_remove("XDG_RUNTIME_DIR")
+            .env_remove("EDAN_RUNTIME_DIR")
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let t0 = std::time::Instant::now();
+        let mut up = false;
+        while t0.elapsed().as_secs_f64() < 20.0 {
+            if nobody(&["status", "--namespace", &d.ns, "--json"], None).is_some_and(|o| o.status.success()) {
+                up = true;
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(200));
+        }
+        assert!(up, "the other user's daemon starts beside ours on the same namespace");
+        let o = nobody(&["estop", "--namespace", &d.ns], None).unwrap();
+        assert_eq!(o.status.code(), Some(0), "the other user commands their own daemon: {}", text(&o));
+        assert_eq!(d.status()["estop"], false, "and not ours");
+        let o = nobody(&["shutdown", "--namespace", &d.ns], None).unwrap();
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+        let _ = theirs.wait();
     } else {
-        println!("skipped the other-user check: it needs root, runuser and the user nobody, and the binary executable by nobody");
+        println!("skipped the other-user checks: they need root, runuser and the user nobody, and the binary executable by nobody");
     }
     std::fs::remove_dir_all(&exe_dir).ok();
     // The daemon's own user, with its key: obeyed.
     assert_eq!(d.cmd(&["mode", "manual-base"]).status.code(), Some(0));
     drop(d);
     assert!(!key.exists(), "the key file goes with the daemon");
-    std::fs::remove_dir_all(&empty).ok();
-    std::fs::remove_dir_all(&forged).ok();
 }
 
 #[test]

@@ -1,7 +1,8 @@
 //! Who may command the robot. iceoryx2 0.10 creates its shared-memory and socket files so
 //! that any local user can open them (it has no per-service access rights), so a service
 //! being reachable proves nothing. Each daemon therefore writes a fresh 32-byte secret to a
-//! key file only its own user (and, optionally, one group: `daemon.access_group`) can read,
+//! key file in the user's runtime directory ([`runtime_dir`]) that only its own user (and,
+//! optionally, one group: `daemon.access_group`) can read,
 //! as X11's and Jupyter's cookies do. Every request and every teleop frame carries a nonce
 //! (the sender's clock, ns) and a BLAKE3 keyed MAC over its bytes and the nonce; the daemon
 //! accepts it only with a valid MAC, a nonce within ±10 s of its own clock, and a nonce it
@@ -18,11 +19,37 @@ use std::path::{Path, PathBuf};
 /// Bytes of the secret and of a MAC.
 pub const KEY_LEN: usize = 32;
 
-/// The key file of the daemon on namespace `ns`: `$EDAN_RUNTIME_DIR/<ns>.key`, or
-/// `/tmp/edan-runtime/<ns>.key`.
+/// The directory of a user's runtime files (the daemons' keys, iceoryx2's own tree):
+/// `$EDAN_RUNTIME_DIR` when set (a service shared with a group: `/run/edan`), else
+/// `$XDG_RUNTIME_DIR/edan` (the login session's private directory), else `/tmp/edan-<uid>`.
+/// Each user's daemons and clients meet there, so several users' daemons coexist on one
+/// machine, on the same namespace names too.
+pub fn runtime_dir() -> PathBuf {
+    let abs = |v: std::ffi::OsString| Some(PathBuf::from(v)).filter(|p| p.is_absolute());
+    if let Some(d) = std::env::var_os("EDAN_RUNTIME_DIR").and_then(abs) {
+        return d;
+    }
+    if let Some(d) = std::env::var_os("XDG_RUNTIME_DIR").and_then(abs) {
+        return d.join("edan");
+    }
+    // SAFETY: geteuid has no preconditions.
+    PathBuf::from(format!("/tmp/edan-{}", unsafe { libc::geteuid() }))
+}
+
+/// Where the runtime directory came from, for error messages.
+pub fn runtime_dir_origin() -> &'static str {
+    if std::env::var_os("EDAN_RUNTIME_DIR").is_some() {
+        "EDAN_RUNTIME_DIR"
+    } else if std::env::var_os("XDG_RUNTIME_DIR").is_some() {
+        "XDG_RUNTIME_DIR/edan; EDAN_RUNTIME_DIR overrides it"
+    } else {
+        "neither EDAN_RUNTIME_DIR nor XDG_RUNTIME_DIR is set"
+    }
+}
+
+/// The key file of the daemon on namespace `ns`: `<runtime_dir>/<ns>.key`.
 pub fn key_path(ns: &str) -> PathBuf {
-    let dir = std::env::var_os("EDAN_RUNTIME_DIR").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("/tmp/edan-runtime"));
-    dir.join(format!("{ns}.key"))
+    runtime_dir().join(format!("{ns}.key"))
 }
 
 fn now_ns() -> u64 {
@@ -67,7 +94,11 @@ pub fn create_key(ns: &str, group: Option<&str>) -> crate::Result<(PathBuf, [u8;
     if (md.uid() != uid && md.uid() != 0) || md.mode() & 0o022 != 0 && md.mode() & 0o1000 == 0 {
         return Err(denied(
             dir,
-            format!("owned by uid {} or writable by others: the key directory must be this user's (set EDAN_RUNTIME_DIR)", md.uid()),
+            format!(
+                "owned by uid {} or writable by others: the runtime directory must be this user's ({}; set EDAN_RUNTIME_DIR to another)",
+                md.uid(),
+                runtime_dir_origin()
+            ),
         ));
     }
     if let Ok(old) = std::fs::symlink_metadata(&path) {

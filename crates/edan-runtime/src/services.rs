@@ -45,11 +45,25 @@ pub fn err(what: &str, e: impl Debug) -> crate::Error {
 }
 
 /// The iceoryx2 configuration of namespace `ns`: iceoryx2's defaults (no config file is
-/// searched) with the namespace's file prefix.
+/// searched), its tree in the user's runtime directory and the namespace's file prefix.
 pub fn config(ns: &str) -> crate::Result<Config> {
     set_log_level(LogLevel::Error);
     let mut c = Config::default();
-    c.global.prefix = FileName::new(format!("edan_{ns}_").as_bytes()).map_err(|e| err(&format!("namespace {ns:?}"), e))?;
+    // iceoryx2's tree in the user's runtime directory, and its shared-memory names (in the
+    // machine-wide /dev/shm) marked with that directory: another user's daemon on the same
+    // namespace is another set of services, and iceoryx2's owner-only files of one user never
+    // stand in another's way.
+    let dir = crate::access::runtime_dir();
+    let root = dir.join("iceoryx2");
+    let ipc = |cause: String| crate::Error::Ipc {
+        what: format!("iceoryx2: runtime directory {} ({})", root.display(), crate::access::runtime_dir_origin()),
+        cause,
+    };
+    std::fs::create_dir_all(&root).map_err(|e| ipc(e.to_string()))?;
+    let root_str = root.to_str().ok_or_else(|| ipc("not UTF-8".into()))?;
+    c.global.set_root_path(&Path::new(root_str.as_bytes()).map_err(|e| err(&format!("runtime directory {root_str}"), e))?);
+    let tag = blake3::hash(root_str.as_bytes()).to_hex();
+    c.global.prefix = FileName::new(format!("edan_{}_{ns}_", &tag[..8]).as_bytes()).map_err(|e| err(&format!("namespace {ns:?}"), e))?;
     Ok(c)
 }
 
