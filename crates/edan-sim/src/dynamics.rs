@@ -13,8 +13,10 @@
 //! 2. the joint constraints on single DoFs as impulses `λ`, with `q̇⁺ = q̇* + M̃⁻¹ Σ e_j λ_j`:
 //!    Coulomb friction and brakes (`q̇⁺_j = 0`, `|λ_j| ≤ h f_j`) and position limits (the
 //!    predicted `q_j + h q̇⁺_j` may reach the limit, not pass it; `λ` one-sided: an impact is
-//!    perfectly inelastic). Solved exactly when every row is inside its bounds (stiction:
-//!    a small dense solve on the Delassus matrix `M̃⁻¹`), else by projected Gauss–Seidel;
+//!    perfectly inelastic). Solved exactly by active sets (the held rows by a small dense
+//!    solve on the Delassus matrix `M̃⁻¹`, the saturated ones at their bounds: a sliding
+//!    wheel beside a stuck joint), else (no convergence in a few passes, or one DoF with two
+//!    rows) by projected Gauss–Seidel;
 //! 3. the constraint torques `τ_c = λ / h` join `τ`, and classical Runge–Kutta (RK4)
 //!    integrates the step: a conservative system keeps its energy to 1e-3 over 10 s at 1 ms,
 //!    where semi-implicit Euler gained energy without bound on this arm's light wrist;
@@ -25,6 +27,13 @@
 
 use edan_model::{Data, Model, ModelError, factorize_mass, mass_inverse_column, mass_matrix_and_bias, solve_mass};
 use nalgebra::{DMatrix, DVector, Vector3, Vector6};
+
+/// Active-set passes of the exact joint-constraint solve before PGS takes over.
+pub const ACTIVE_SET_PASSES: usize = 6;
+
+/// Velocity (rad/s or m/s) by which a saturated row may pass its target before it is held
+/// again (rounding).
+pub const ACTIVE_SET_TOLERANCE: f64 = 1e-9;
 
 /// Projected Gauss–Seidel sweeps per step (warm-started from the last step's impulses), when
 /// some row is at a bound (slipping friction, a separating limit).
@@ -99,6 +108,11 @@ pub struct RobotDynamics {
     /// Last step's impulse per (DoF, kind): 0 stiction, 1 limit; the warm start.
     warm: Vec<[f64; 2]>,
     kinds: Vec<u8>,
+    /// Per row: held (0), at its lower (1) or upper (2) bound, in the active-set solve.
+    active: Vec<u8>,
+    /// The held rows, and their impulses while solving.
+    held: Vec<usize>,
+    sol: Vec<f64>,
 }
 
 impl RobotDynamics {
@@ -136,6 +150,9 @@ impl RobotDynamics {
             dense: vec![0.0; 4 * n * n],
             warm: vec![[0.0; 2]; n],
             kinds: Vec::with_capacity(2 * n),
+            active: Vec::with_capacity(2 * n),
+            held: Vec::with_capacity(2 * n),
+            sol: vec![0.0; 2 * n],
         }
     }
 
@@ -324,10 +341,14 @@ impl RobotDynamics {
         }
     }
 
-    /// Every row held at its target (all sticking, every limit closing): `W_CC λ = t − q̇*_C`
-    /// by Cholesky on the rows' Delassus block. Accepted when every `λ` is inside its bounds
-    /// (then it is the exact solution of the complementarity problem); rows on one DoF twice
-    /// (friction and limit) make the block singular and go to PGS.
+    /// The box-constrained problem `v = q̇*_C + W_CC λ`, each row either held at its target
+    /// (`v_r = t_r`, `λ_r` inside its bounds) or saturated (`λ_r` at a bound, `v_r` short of
+    /// the target on that side), by active sets: solve the held rows exactly (Cholesky on
+    /// their Delassus block, the saturated rows' impulses on the right-hand side), saturate a
+    /// held row whose impulse leaves its bounds, hold again a saturated row its bound
+    /// overshoots, until nothing changes (then it is the exact solution: a sliding wheel, a
+    /// slipping joint and a stuck one in the same step). Gives up (PGS follows) after
+    /// `ACTIVE_SET_PASSES` or on a singular block: rows on one DoF twice (friction and limit).
     fn solve_exact(&mut self, nr: usize) -> bool {
         let n = self.v.len();
         for r in 0..nr {
@@ -337,59 +358,114 @@ impl RobotDynamics {
                 }
             }
         }
-        let a = &mut self.dense;
-        for r in 0..nr {
-            for c in 0..nr {
-                a[r * nr + c] = self.w[(self.rows[r].dof, c)];
-            }
-            self.lambda[r] = self.rows[r].target - self.rhs[self.rows[r].dof];
-        }
-        // In-place Cholesky (lower) of the nr×nr block, then two triangular solves.
-        for j in 0..nr {
-            let mut d = a[j * nr + j];
-            for k in 0..j {
-                d -= a[j * nr + k] * a[j * nr + k];
-            }
-            if !(d > 1e-300) {
-                return false;
-            }
-            let d = d.sqrt();
-            a[j * nr + j] = d;
-            for i in j + 1..nr {
-                let mut s = a[i * nr + j];
-                for k in 0..j {
-                    s -= a[i * nr + k] * a[j * nr + k];
+        // 0: held, 1: at lo, 2: at hi.
+        self.active.clear();
+        self.active.resize(nr, 0);
+        for _ in 0..ACTIVE_SET_PASSES {
+            self.held.clear();
+            for r in 0..nr {
+                match self.active[r] {
+                    0 => self.held.push(r),
+                    1 => self.lambda[r] = self.rows[r].lo,
+                    _ => self.lambda[r] = self.rows[r].hi,
                 }
-                a[i * nr + j] = s / d;
+            }
+            let nh = self.held.len();
+            let a = &mut self.dense;
+            for (i, &r) in self.held.iter().enumerate() {
+                let dof = self.rows[r].dof;
+                for (j, &c) in self.held.iter().enumerate() {
+                    a[i * nh + j] = self.w[(dof, c)];
+                }
+                let mut b = self.rows[r].target - self.rhs[dof];
+                for c in 0..nr {
+                    if self.active[c] != 0 {
+                        b -= self.w[(dof, c)] * self.lambda[c];
+                    }
+                }
+                self.sol[i] = b;
+            }
+            // In-place Cholesky (lower) of the held rows' block, then two triangular solves.
+            for j in 0..nh {
+                let mut d = a[j * nh + j];
+                for k in 0..j {
+                    d -= a[j * nh + k] * a[j * nh + k];
+                }
+                if !(d > 1e-300) {
+                    return false;
+                }
+                let d = d.sqrt();
+                a[j * nh + j] = d;
+                for i in j + 1..nh {
+                    let mut s = a[i * nh + j];
+                    for k in 0..j {
+                        s -= a[i * nh + k] * a[j * nh + k];
+                    }
+                    a[i * nh + j] = s / d;
+                }
+            }
+            let l = &mut self.sol;
+            for i in 0..nh {
+                let mut s = l[i];
+                for k in 0..i {
+                    s -= a[i * nh + k] * l[k];
+                }
+                l[i] = s / a[i * nh + i];
+            }
+            for i in (0..nh).rev() {
+                let mut s = l[i];
+                for k in i + 1..nh {
+                    s -= a[k * nh + i] * l[k];
+                }
+                l[i] = s / a[i * nh + i];
+            }
+            let mut changed = false;
+            for (i, &r) in self.held.iter().enumerate() {
+                let (lam, row) = (self.sol[i], self.rows[r]);
+                self.lambda[r] = lam;
+                if !lam.is_finite() {
+                    return false;
+                }
+                if lam < row.lo {
+                    self.active[r] = 1;
+                    changed = true;
+                } else if lam > row.hi {
+                    self.active[r] = 2;
+                    changed = true;
+                }
+            }
+            if !changed {
+                // A saturated row whose bound carries it past its target is held again.
+                for r in 0..nr {
+                    if self.active[r] == 0 {
+                        continue;
+                    }
+                    let dof = self.rows[r].dof;
+                    let mut v = self.rhs[dof];
+                    for c in 0..nr {
+                        v += self.w[(dof, c)] * self.lambda[c];
+                    }
+                    let past = v - self.rows[r].target;
+                    if (self.active[r] == 2 && past > ACTIVE_SET_TOLERANCE) || (self.active[r] == 1 && past < -ACTIVE_SET_TOLERANCE) {
+                        self.active[r] = 0;
+                        changed = true;
+                    }
+                }
+            }
+            if !changed {
+                for r in 0..nr {
+                    let lr = self.lambda[r];
+                    if lr != 0.0 {
+                        let col = &self.w.as_slice()[r * n..(r + 1) * n];
+                        for (x, wk) in self.rhs.iter_mut().zip(col) {
+                            *x += wk * lr;
+                        }
+                    }
+                }
+                return true;
             }
         }
-        let l = &mut self.lambda;
-        for i in 0..nr {
-            let mut s = l[i];
-            for k in 0..i {
-                s -= a[i * nr + k] * l[k];
-            }
-            l[i] = s / a[i * nr + i];
-        }
-        for i in (0..nr).rev() {
-            let mut s = l[i];
-            for k in i + 1..nr {
-                s -= a[k * nr + i] * l[k];
-            }
-            l[i] = s / a[i * nr + i];
-        }
-        for r in 0..nr {
-            if !(l[r] >= self.rows[r].lo && l[r] <= self.rows[r].hi) {
-                return false;
-            }
-        }
-        for r in 0..nr {
-            let lr = self.lambda[r];
-            for k in 0..n {
-                self.rhs[k] += self.w[(k, r)] * lr;
-            }
-        }
-        true
+        false
     }
 
     /// Projected Gauss–Seidel, warm-started from the last step's impulses.
