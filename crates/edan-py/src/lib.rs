@@ -467,22 +467,30 @@ fn py_to_toml(v: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
 }
 
 /// Run a scenario in this process (the GIL released): returns a dict with `metrics`,
-/// `checks`, `passed`, `seed`, `ticks`, `record` (path or None), `wall_secs`. `overrides`
-/// sets configuration keys by dotted name (`control.boundaries.k_wb`,
-/// `daemon.deadman_ms`), or `scenario.duration`; an unknown key raises ValueError.
+/// `checks`, `passed`, `seed`, `ticks`, `record` (path or None), `wall_secs`, `variation`.
+/// `overrides` sets keys by dotted name: configuration keys (`control.boundaries.k_wb`,
+/// `daemon.deadman_ms`), `scenario.duration`, or the scene's (`scene.door.closer_torque`,
+/// `scene.tyres.friction`, `scene.user.stature_m`: the world and the plant; a key the scene
+/// may have and the file omits is added); an unknown key raises ValueError. `variation`
+/// `(index, sweep_seed)` runs variation `index` of `edan sweep --seed sweep_seed` (with
+/// `closer_share`), the same run as `edan sweep --only index` (its seed unless `seed` is
+/// given); it applies after the scene's overrides (and sets what it varies).
 #[pyfunction]
-#[pyo3(signature = (path, seed=None, overrides=None, record=None))]
+#[pyo3(signature = (path, seed=None, overrides=None, record=None, variation=None, closer_share=0.5))]
 fn run_scenario<'py>(
     py: Python<'py>,
     path: PathBuf,
     seed: Option<u64>,
     overrides: Option<&Bound<'py, PyDict>>,
     record: Option<PathBuf>,
+    variation: Option<(u32, u64)>,
+    closer_share: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     if !path.exists() {
         return Err(PyFileNotFoundError::new_err(format!("{}: no such file", path.display())));
     }
     let mut sc = LoadedScenario::load(&path).map_err(verr)?;
+    let mut scene_over = Vec::new();
     if let Some(o) = overrides {
         let mut cfg_text = sc.config.text.clone();
         let mut sc_text = sc.text.clone();
@@ -493,8 +501,10 @@ fn run_scenario<'py>(
                 sc_text = set_key(&sc_text, rest, val, &path.display().to_string())?;
             } else if key.starts_with("control.") || key.starts_with("daemon.") || key.starts_with("hardware.") {
                 cfg_text = set_key(&cfg_text, &key, val, "the configuration")?;
+            } else if let Some(rest) = key.strip_prefix("scene.") {
+                scene_over.push((key.clone(), rest.to_string(), val));
             } else {
-                return Err(verr(format!("override {key:?}: keys start with control., daemon., hardware. or scenario.")));
+                return Err(verr(format!("override {key:?}: keys start with control., daemon., hardware., scene. or scenario.")));
             }
         }
         let (dir, cfg_path, tasks) = (sc.config.dir.clone(), sc.config.path.clone(), sc.config.task_texts.clone());
@@ -504,7 +514,35 @@ fn run_scenario<'py>(
         sc.config.path = cfg_path;
         sc.config.set_tasks(tasks, "the configuration with overrides").map_err(verr)?;
     }
-    let out = py.detach(|| scenario::run(&sc, seed, record.as_deref(), &mut |_| {})).map_err(verr)?;
+    // The scene's own overrides (on its text: a key no scene has is refused by its parser),
+    // then a sweep's variation (the rigid move of the door and walls, noise, friction, closer).
+    if !scene_over.is_empty() {
+        let name = sc.scene_path.display().to_string();
+        let mut table: toml::Table = toml::from_str(&sc.scene_text).map_err(|e| verr(format!("{name}: {e}")))?;
+        for (key, rest, val) in scene_over {
+            set_scene_key(&mut table, &rest, val).map_err(|what| verr(format!("override {key:?}: {what}")))?;
+        }
+        let text = toml::to_string(&table).map_err(verr)?;
+        let dir = sc.scene.dir.clone();
+        sc.scene = edan_sim::scene::Scene::parse(&text, &format!("{name} with overrides")).map_err(verr)?;
+        sc.scene.dir = dir;
+        sc.scene_text = text;
+    }
+    let mut run_seed = seed;
+    let drawn = match variation {
+        Some((index, sweep_seed)) => {
+            if !(0.0..=1.0).contains(&closer_share) {
+                return Err(verr(format!("closer_share = {closer_share}: expected a share from 0 to 1")));
+            }
+            let ranges = edan_scenario::sweep::Ranges { closer_share, ..Default::default() };
+            let v = edan_scenario::sweep::Variation::draw(index, sweep_seed, &ranges);
+            v.apply(&mut sc.scene).map_err(verr)?;
+            run_seed = run_seed.or(Some(v.seed));
+            Some(v)
+        }
+        None => None,
+    };
+    let out = py.detach(|| scenario::run(&sc, run_seed, record.as_deref(), &mut |_| {})).map_err(verr)?;
     let d = PyDict::new(py);
     let metrics = PyDict::new(py);
     for (k, v) in &out.metrics {
@@ -531,7 +569,43 @@ fn run_scenario<'py>(
     d.set_item("scenario", out.name)?;
     d.set_item("record", out.record.map(|r| r.path.display().to_string()))?;
     d.set_item("wall_secs", out.wall_secs)?;
+    match drawn {
+        Some(v) => {
+            let vd = PyDict::new(py);
+            vd.set_item("index", v.index)?;
+            vd.set_item("seed", v.seed)?;
+            vd.set_item("shift", v.shift.to_vec())?;
+            vd.set_item("yaw_rad", v.yaw)?;
+            vd.set_item("noise_at_1m", v.noise_at_1m)?;
+            vd.set_item("hinge_friction", v.hinge_friction)?;
+            vd.set_item("closer_torque", v.closer_torque)?;
+            d.set_item("variation", vd)?;
+        }
+        None => d.set_item("variation", py.None())?,
+    }
     Ok(d)
+}
+
+/// Set `key` (dotted) in a scene table, creating the tables on its way: the scene's parser
+/// then refuses a key no scene has, naming it.
+fn set_scene_key(t: &mut toml::Table, key: &str, value: toml::Value) -> Result<(), String> {
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut t = t;
+    for (i, p) in parts.iter().enumerate() {
+        if i + 1 == parts.len() {
+            if t.get(*p).is_some_and(|v| v.is_table()) {
+                return Err(format!("`{p}` is a table, not a value"));
+            }
+            t.insert(p.to_string(), value);
+            return Ok(());
+        }
+        t = t
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            .as_table_mut()
+            .ok_or_else(|| format!("`{}` is a value, not a table", parts[..=i].join(".")))?;
+    }
+    Ok(())
 }
 
 /// The native module.

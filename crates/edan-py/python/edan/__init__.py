@@ -4,8 +4,12 @@
   frame Jacobians, M, C, g, RNEA, platform odometry), numpy in and out, with batch variants.
 - ``edan.read_log(path)``: an MCAP recording decoded (in Rust) into numpy columns per
   channel; ``.to_pandas(channel)``.
-- ``edan.run_scenario(path, seed=None, overrides=None, record=None)``: a scenario run in
-  this process with the GIL released; returns metrics and verdict.
+- ``edan.run_scenario(path, seed=None, overrides=None, record=None, variation=None,
+  closer_share=0.5)``: a scenario run in this process with the GIL released; returns plain
+  data (metrics, verdict, the variation). ``overrides`` sets configuration, scenario and
+  scene keys (``"scene.door.closer_torque": 20.0``); ``variation=(index, sweep_seed)`` is run
+  ``index`` of ``edan sweep --seed sweep_seed``, so a sweep can be mapped over any engine
+  (Dask: ``client.map(lambda i: edan.run_scenario(door, variation=(i, 1)), range(500))``).
 """
 from __future__ import annotations
 
