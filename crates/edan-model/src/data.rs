@@ -50,6 +50,8 @@ pub struct Data {
     pub parent_dof: Vec<usize>,
     /// Whether `mfac` holds a valid factor.
     pub mfac_ok: bool,
+    /// The reciprocals of the factor's diagonal (the solves multiply by them).
+    pub mfac_dinv: Vec<f64>,
     /// Joint accelerations from [`crate::forward_dynamics`].
     pub ddq: DVector<f64>,
     /// Frame Jacobian output buffer of [`crate::compute_frame_jacobian`] users.
@@ -80,6 +82,7 @@ impl Data {
             nle: DVector::zeros(nv),
             mfac: DMatrix::zeros(nv, nv),
             mfac_ok: false,
+            mfac_dinv: vec![0.0; nv],
             parent_dof: (1..nb)
                 .map(|i| if model.joints[i].parent == 0 { crate::forward_dynamics::NO_DOF } else { model.joints[i].parent - 1 })
                 .collect(),

@@ -37,9 +37,11 @@ pub fn factorize_mass(_model: &Model, data: &mut Data, extra: &[f64]) -> Result<
         }
         let d = d.sqrt();
         a[k + k * n] = d;
+        let dinv = 1.0 / d;
+        data.mfac_dinv[k] = dinv;
         let mut i = par[k];
         while i != NO_DOF {
-            a[k + i * n] /= d;
+            a[k + i * n] *= dinv;
             i = par[i];
         }
         let mut i = par[k];
@@ -63,9 +65,10 @@ pub fn solve_mass(_model: &Model, data: &Data, b: &mut DVector<f64>) {
     let n = data.mfac.nrows();
     let l = data.mfac.as_slice();
     let par = &data.parent_dof;
+    let dinv = &data.mfac_dinv;
     let b = b.as_mut_slice();
     for k in (0..n).rev() {
-        let y = b[k] / l[k + k * n];
+        let y = b[k] * dinv[k];
         b[k] = y;
         let mut i = par[k];
         while i != NO_DOF {
@@ -73,12 +76,12 @@ pub fn solve_mass(_model: &Model, data: &Data, b: &mut DVector<f64>) {
             i = par[i];
         }
     }
-    root_down(l, par, n, b);
+    root_down(l, dinv, par, n, b);
 }
 
 /// `L x = y` in place, from the root down (the factor's second triangular solve).
 #[inline]
-fn root_down(l: &[f64], par: &[usize], n: usize, b: &mut [f64]) {
+fn root_down(l: &[f64], dinv: &[f64], par: &[usize], n: usize, b: &mut [f64]) {
     for i in 0..n {
         let mut s = b[i];
         let mut j = par[i];
@@ -86,7 +89,7 @@ fn root_down(l: &[f64], par: &[usize], n: usize, b: &mut [f64]) {
             s -= l[i + j * n] * b[j];
             j = par[j];
         }
-        b[i] = s / l[i + i * n];
+        b[i] = s * dinv[i];
     }
 }
 
@@ -106,13 +109,14 @@ pub fn mass_inverse_column(data: &Data, j: usize, out: &mut DVector<f64>) {
     let n = data.mfac.nrows();
     let l = data.mfac.as_slice();
     let par = &data.parent_dof;
+    let dinv = &data.mfac_dinv;
     let b = out.as_mut_slice();
     b.fill(0.0);
     b[j] = 1.0;
     // Lᵀ y = e_j: y is non-zero on j's ancestors only, visited from j up.
     let mut k = j;
     while k != NO_DOF {
-        let y = b[k] / l[k + k * n];
+        let y = b[k] * dinv[k];
         b[k] = y;
         let mut i = par[k];
         while i != NO_DOF {
@@ -121,7 +125,7 @@ pub fn mass_inverse_column(data: &Data, j: usize, out: &mut DVector<f64>) {
         }
         k = par[k];
     }
-    root_down(l, par, n, b);
+    root_down(l, dinv, par, n, b);
 }
 
 /// Forward dynamics at `(q, v)` under joint torques `tau`; result in `data.ddq` (also
