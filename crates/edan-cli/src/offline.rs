@@ -204,6 +204,21 @@ pub fn demo(scenario_path: Option<PathBuf>, seed: Option<u64>, record: Option<Pa
     Ok(if out.passed { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
+/// A variation's cells in the sweep's table (run, seed, door shift, yaw, noise, hinge, closer).
+fn variation_cells(v: &edan_scenario::sweep::Variation) -> String {
+    format!(
+        "  {:3}  {:4}  {:+.3}  {:+.3}  {:+5.1}  {:.4}    {:.2}       {:5.1}",
+        v.index,
+        v.seed,
+        v.shift[0],
+        v.shift[1],
+        v.yaw.to_degrees(),
+        v.noise_at_1m,
+        v.hinge_friction,
+        v.closer_torque
+    )
+}
+
 /// Which variations of a sweep run: one (`only`), one shard `(i, n)`, or all; `list` prints
 /// them instead of running them.
 pub struct SweepPick {
@@ -265,17 +280,7 @@ pub fn sweep(
         } else {
             println!("  run  seed  farther   left    yaw°  noise@1m  hinge N·m  closer N·m");
             for v in &vs {
-                println!(
-                    "  {:3}  {:4}  {:+.3}  {:+.3}  {:+5.1}  {:.4}    {:.2}       {:5.1}",
-                    v.index,
-                    v.seed,
-                    v.shift[0],
-                    v.shift[1],
-                    v.yaw.to_degrees(),
-                    v.noise_at_1m,
-                    v.hinge_friction,
-                    v.closer_torque
-                );
+                println!("{}", variation_cells(v));
             }
         }
         return Ok(ExitCode::SUCCESS);
@@ -328,20 +333,7 @@ pub fn sweep(
                 ),
                 Err(e) => ("ERROR", f64::NAN, e.to_string()),
             };
-            println!(
-                "  {:3}  {:4}  {:+.3}  {:+.3}  {:+5.1}  {:.4}    {:.2}       {:5.1}       {:<10}  {:6.1}  {}",
-                v.index,
-                v.seed,
-                v.shift[0],
-                v.shift[1],
-                v.yaw.to_degrees(),
-                v.noise_at_1m,
-                v.hinge_friction,
-                v.closer_torque,
-                verdict,
-                t,
-                last
-            );
+            println!("{}       {:<10}  {:6.1}  {}", variation_cells(v), verdict, t, last);
         }
         // What failed, by expectation, so that a failed run can be acted on.
         for x in &res {
