@@ -228,3 +228,15 @@ def test_the_readme_python_example_runs_as_printed(monkeypatch):
     finally:
         if os.path.exists(ROOT / "run.mcap"):
             os.remove(ROOT / "run.mcap")
+
+
+def test_the_installed_package_says_what_it_is():
+    import importlib.metadata as md
+    import tomllib
+    cargo = tomllib.loads((ROOT / "Cargo.toml").read_text())
+    meta = md.metadata("edan")
+    assert md.version("edan") == cargo["workspace"]["package"]["version"], "the version is the crate's"
+    assert meta["License-Expression"] == cargo["workspace"]["package"]["license"]
+    assert {"plots", "pandas", "dask"} <= set(meta.get_all("Provides-Extra"))
+    assert any(u.startswith("Repository") for u in meta.get_all("Project-URL"))
+    assert "edan.read_log" in meta.get_payload() or "read_log" in (meta["Description"] or meta.get_payload())

@@ -588,6 +588,10 @@ fn only_holders_of_the_daemons_key_command_the_robot() {
         // The assets too: the checkout may be closed to other users; `cp -r` keeps them readable.
         let st = Command::new("cp").arg("-r").arg(&assets).arg(exe_dir.join("assets")).status()?;
         let st2 = Command::new("chmod").args(["-R", "a+rX"]).arg(exe_dir.join("assets")).status()?;
+        // The scene names the copied URDF (by default a scene takes the checkout's, issue 21).
+        let scene = exe_dir.join("assets/scenes/door.toml");
+        let text = std::fs::read_to_string(&scene)?.replacen("[robot]\n", "[robot]\nurdf = \"../edan.urdf\"\n", 1);
+        std::fs::write(&scene, text)?;
         if st.success() && st2.success() { Ok(()) } else { Err(std::io::Error::other("cp -r assets")) }
     })();
     let nobody = |args: &[&str], env: Option<&Path>| {
@@ -643,7 +647,11 @@ fn only_holders_of_the_daemons_key_command_the_robot() {
             }
             std::thread::sleep(std::time::Duration::from_millis(200));
         }
-        assert!(up, "the other user's daemon starts beside ours on the same namespace");
+        if !up {
+            let _ = theirs.kill();
+            let out = theirs.wait_with_output().unwrap();
+            panic!("the other user's daemon starts beside ours on the same namespace: {}", String::from_utf8_lossy(&out.stderr));
+        }
         let o = nobody(&["estop", "--namespace", &d.ns], None).unwrap();
         assert_eq!(o.status.code(), Some(0), "the other user commands their own daemon: {}", text(&o));
         assert_eq!(d.status()["estop"], false, "and not ours");
