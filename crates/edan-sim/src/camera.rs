@@ -101,13 +101,14 @@ impl DepthCameraSim {
     /// Render into `out` from the chair pose `x_c_in_world`.
     ///
     /// Every pixel's ray is cast against the colliders that can contain its hit only: each
-    /// collider's local AABB, put in the optical frame, bounds the pixels its shape can cover
-    /// (the extremes of `x/z` and `y/z` over the box) and the distance of any of its points
-    /// (the box's distance from the optical centre). The image is cut into 16×16 tiles, each
-    /// with its candidates in order of that distance; a pixel stops at the first candidate
-    /// farther than its nearest hit. Each cast is parry's own `cast_ray` on the collider's
-    /// shape at its pose, the one Rapier's query pipeline makes from its BVH leaves: the
-    /// image is the query pipeline's, pixel for pixel (tested), at a fraction of the cost.
+    /// collider's local AABB, clipped at a plane 1 mm before the camera, bounds the pixels its
+    /// shape can cover (the extremes of `x/z` and `y/z` over the clipped box) and the distance
+    /// of any of its points (the optical centre's distance to the box). The image is cut into
+    /// 16×16 tiles, each with its candidates in order of that distance; a pixel stops at the
+    /// first candidate farther than its nearest hit. Each cast is parry's `cast_local_ray` on
+    /// the collider's shape, the ray turned into the collider's frame by a rotation formed
+    /// once per frame: the image is Rapier's query pipeline's to rounding (1 µm, tested), at
+    /// a fraction of the cost.
     pub fn render(&mut self, world: &PhysicsWorld, x_c_in_world: &Se3, rng: &mut SimRng, stamp: Stamp, out: &mut DepthImage) {
         let x = x_c_in_world.mul(&self.x_k_in_c);
         let p = pose(&x);
