@@ -231,7 +231,9 @@ enum Cmd {
     },
     /// Feed a recording's sensor frames, inputs and events through the same controller;
     /// with --verify, compare every recorded command and state bit for bit.
-    #[command(after_help = "Examples:\n  edan replay run.mcap --verify")]
+    #[command(
+        after_help = "Examples:\n  edan replay run.mcap --verify\n\nExit: 0 identical over a whole file; 1 diverged, or a channel replay needs (/sensor, /input,\n/command, /state) has no message (named); 5 identical over what was read of a cut or damaged\nfile (the JSON's `truncated` says where reading stopped)."
+    )]
     Replay {
         /// The recording.
         file: PathBuf,
@@ -243,7 +245,9 @@ enum Cmd {
     },
     /// Print a recording's metrics: tracking errors, odometry drift against ground truth,
     /// peak forces, deadline misses, faults.
-    #[command(after_help = "Examples:\n  edan report run.mcap\n  edan report run.mcap --json | jq .metrics.odometry_drift_per_m")]
+    #[command(
+        after_help = "Examples:\n  edan report run.mcap\n  edan report run.mcap --json | jq .metrics.odometry_drift_per_m\n\nExit: 0 a whole file; 1 a channel the report needs (/sensor, /command, /state) has no message\n(named, and `missing` in the JSON); 5 the file is cut or damaged: the metrics cover what was\nread, `truncated` in the JSON says where reading stopped."
+    )]
     Report {
         /// The recording.
         file: PathBuf,

@@ -372,20 +372,49 @@ fn read_recording(path: &Path) -> Result<replay::Recording> {
     Ok(rec)
 }
 
+/// Exit code of `report` and `replay` on a file read only up to a cut or damage: the
+/// results cover what was read.
+pub const PARTIAL: u8 = 5;
+
+/// The channels of `needed` with no message in `rec`: said (naming them and what the file
+/// has) and `Some(exit 1)`, or `None` when every one is there.
+fn require_channels(rec: &replay::Recording, path: &Path, needed: &[&str], what: &str, as_json: bool) -> Result<Option<ExitCode>> {
+    let missing: Vec<&str> = needed.iter().copied().filter(|t| rec.counts.get(*t).copied().unwrap_or(0) == 0).collect();
+    if missing.is_empty() {
+        return Ok(None);
+    }
+    let has: Vec<&str> = rec.counts.iter().filter(|(_, n)| **n > 0).map(|(k, _)| k.as_str()).collect();
+    let why = format!(
+        "no messages on {} ({what} needs {}; the file has {})",
+        missing.join(", "),
+        needed.join(", "),
+        if has.is_empty() { "none".to_string() } else { has.join(", ") }
+    );
+    if as_json {
+        println!("{}", json!({"file": path.display().to_string(), "error": why, "missing": missing, "truncated": rec.truncated}));
+    }
+    eprintln!("error: {}: {why}", path.display());
+    Ok(Some(ExitCode::from(1)))
+}
+
 pub fn replay(path: &Path, verify: bool, as_json: bool) -> Result<ExitCode> {
     let rec = read_recording(path)?;
     if let Some(w) = &rec.truncated {
         eprintln!("warning: {w}");
     }
+    if let Some(code) = require_channels(&rec, path, &["/sensor", "/input", "/command", "/state"], "replay", as_json)? {
+        return Ok(code);
+    }
+    let partial = if rec.truncated.is_some() { ExitCode::from(PARTIAL) } else { ExitCode::SUCCESS };
     if !verify {
         // Replay without checking: run the controller over the file and summarize.
         let r = replay::verify(&rec).map_err(|e| anyhow!("{e}"))?;
         if as_json {
-            println!("{}", json!({"ticks": r.ticks, "identical": r.divergence.is_none()}));
+            println!("{}", json!({"ticks": r.ticks, "identical": r.divergence.is_none(), "truncated": r.truncated}));
         } else {
             println!("replayed {} ticks of {}", r.ticks, path.display());
         }
-        return Ok(ExitCode::SUCCESS);
+        return Ok(partial);
     }
     let r = replay::verify(&rec).map_err(|e| anyhow!("{e}"))?;
     if as_json {
@@ -403,13 +432,16 @@ pub fn replay(path: &Path, verify: bool, as_json: bool) -> Result<ExitCode> {
             ),
         }
     }
-    Ok(if r.divergence.is_none() && r.ticks > 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if r.divergence.is_none() && r.ticks > 0 { partial } else { ExitCode::from(1) })
 }
 
 pub fn report(path: &Path, as_json: bool) -> Result<ExitCode> {
     let rec = read_recording(path)?;
     if let Some(w) = &rec.truncated {
         eprintln!("warning: {w}");
+    }
+    if let Some(code) = require_channels(&rec, path, &["/sensor", "/command", "/state"], "report", as_json)? {
+        return Ok(code);
     }
     let m = edan_scenario::report::report(&rec);
     let channels: BTreeMap<_, _> = rec.counts.iter().map(|(k, v)| (k.clone(), *v)).collect();
@@ -422,6 +454,7 @@ pub fn report(path: &Path, as_json: bool) -> Result<ExitCode> {
                 "backend": rec.info.backend,
                 "seed": rec.info.seed,
                 "finished": rec.finished,
+                "truncated": rec.truncated,
                 "channels": channels,
                 "metrics": metrics_json(&m),
             }))?
@@ -444,7 +477,7 @@ pub fn report(path: &Path, as_json: bool) -> Result<ExitCode> {
             println!("    {k:<26} {v:>12.5}");
         }
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(if rec.truncated.is_some() { ExitCode::from(PARTIAL) } else { ExitCode::SUCCESS })
 }
 
 /// `edan soak`: the table per simulated minute and whether it stayed flat.

@@ -320,9 +320,10 @@ fn after_kill_9_the_next_daemon_starts_and_the_recording_is_readable() {
     // The next daemon on the namespace cleans up and starts.
     let d2 = Daemon::start("kill", &["--max-ticks", "100000"]);
     assert_eq!(d2.status()["mode"], "hold");
-    // The killed daemon's file reads up to its last complete chunk, and replays exactly.
+    // The killed daemon's file reads up to its last complete chunk, and replays exactly over
+    // it; the file is cut, and the exit code says so (5, partial).
     let o = edan(&["replay", rec.to_str().unwrap(), "--verify"]);
-    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert_eq!(o.status.code(), Some(5), "{}", text(&o));
     let t = text(&o);
     assert!(t.contains("warning") && t.contains("identical bit for bit"), "{t}");
     drop(d2);
@@ -678,7 +679,8 @@ fn a_scenario_run_killed_at_random_moments_leaves_a_file_that_reads_and_replays(
         x ^= x << 17;
         let ms = 400 + x % 1600;
         let rec = tmp(&format!("sigkill{i}.mcap"));
-        let scenario = asset("scenarios/manual_drive.toml");
+        // The door scenario: 150 s simulated take several seconds, so the kill falls mid-run.
+        let scenario = asset("scenarios/door.toml");
         let mut c = Command::new(EDAN)
             .args(["sim", "run", scenario.to_str().unwrap(), "--record", rec.to_str().unwrap()])
             .stdout(Stdio::null())
@@ -691,12 +693,23 @@ fn a_scenario_run_killed_at_random_moments_leaves_a_file_that_reads_and_replays(
         if !rec.exists() {
             continue; // killed before the file was created
         }
+        // A killed run's file is cut: report and replay work on what was read, say so in the
+        // JSON, and exit 5 (partial); a file with no tick yet names the missing channels.
         let o = edan(&["report", rec.to_str().unwrap(), "--json"]);
-        assert_eq!(o.status.code(), Some(0), "killed at {ms} ms: report: {}", text(&o));
+        let rep: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)));
+        if rep["missing"].is_array() {
+            assert_eq!(o.status.code(), Some(1), "killed at {ms} ms: {}", text(&o));
+            assert!(text(&o).contains("no messages on"), "{}", text(&o));
+            continue;
+        }
+        // (A run that finished before the kill is a whole file: exit 0.)
+        let want = if rep["finished"] == true { 0 } else { 5 };
+        assert_eq!(rep["truncated"].is_string(), want == 5, "killed at {ms} ms: the report says whether the file is cut: {rep}");
+        assert_eq!(o.status.code(), Some(want), "killed at {ms} ms: report: {}", text(&o));
         let o = edan(&["replay", rec.to_str().unwrap(), "--verify"]);
         let t = text(&o);
         println!("killed at {ms} ms: {}", t.lines().last().unwrap_or(""));
-        assert_eq!(o.status.code(), Some(0), "killed at {ms} ms: replay: {t}");
+        assert_eq!(o.status.code(), Some(want), "killed at {ms} ms: replay: {t}");
         assert!(t.contains("identical bit for bit"), "{t}");
         std::fs::remove_file(&rec).ok();
     }
@@ -914,4 +927,57 @@ fn the_manual_has_a_page_for_every_command() {
     }
     assert!(std::fs::read_to_string(dir.join("edan-sweep.1")).unwrap().contains("shard"), "options are documented");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// `src` rewritten with topic `from` renamed `to` (same schemas, messages, metadata).
+fn rename_channel(src: &Path, dst: &Path, from: &str, to: &str) {
+    let buf = std::fs::read(src).unwrap();
+    let mut w = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Lz4))
+        .create(std::io::BufWriter::new(std::fs::File::create(dst).unwrap()))
+        .unwrap();
+    for r in mcap::read::LinearReader::new(&buf).unwrap() {
+        if let Ok(mcap::records::Record::Metadata(m)) = r {
+            w.write_metadata(&m).unwrap();
+        }
+    }
+    let mut ids = std::collections::BTreeMap::new();
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        let m = m.unwrap();
+        let id = *ids.entry(m.channel.id).or_insert_with(|| {
+            let schema = m.channel.schema.as_ref().map(|s| w.add_schema(&s.name, &s.encoding, &s.data).unwrap()).unwrap_or(0);
+            let topic = if m.channel.topic == from { to } else { m.channel.topic.as_str() };
+            w.add_channel(schema, topic, &m.channel.message_encoding, &m.channel.metadata).unwrap()
+        });
+        let h = mcap::records::MessageHeader { channel_id: id, sequence: m.sequence, log_time: m.log_time, publish_time: m.publish_time };
+        w.write_to_known_channel(&h, &m.data).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+#[test]
+fn a_recording_without_a_channel_the_readers_need_is_refused_naming_it() {
+    let rec = tmp("rename-src.mcap");
+    let o = edan(&["sim", "run", asset("scenarios/manual_drive.toml").to_str().unwrap(), "--record", rec.to_str().unwrap()]);
+    assert!(o.status.code().is_some(), "{}", text(&o));
+    // The copy with every channel kept reads like the original (the test's writer is sound).
+    let same = tmp("rename-same.mcap");
+    rename_channel(&rec, &same, "/none", "/none");
+    let o = edan(&["replay", same.to_str().unwrap(), "--verify", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let renamed = tmp("rename-state.mcap");
+    rename_channel(&rec, &renamed, "/state", "/state_v2");
+    for args in [vec!["report", renamed.to_str().unwrap()], vec!["replay", renamed.to_str().unwrap(), "--verify"]] {
+        let o = edan(&args);
+        let t = text(&o);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {t}");
+        assert!(t.contains("no messages on /state") && t.contains("/state_v2"), "{args:?}: {t}");
+        assert!(!t.contains("verified"), "{args:?}: {t}");
+    }
+    let o = edan(&["report", renamed.to_str().unwrap(), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["missing"][0], "/state", "{v}");
+    for f in [rec, same, renamed] {
+        std::fs::remove_file(f).ok();
+    }
 }
