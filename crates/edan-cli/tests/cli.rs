@@ -931,9 +931,14 @@ fn the_manual_has_a_page_for_every_command() {
 
 /// `src` rewritten with topic `from` renamed `to` (same schemas, messages, metadata).
 fn rename_channel(src: &Path, dst: &Path, from: &str, to: &str) {
+    rewrite(src, dst, from, to, mcap::Compression::Lz4)
+}
+
+/// `src` rewritten into chunks compressed with `compression`, topic `from` renamed `to`.
+fn rewrite(src: &Path, dst: &Path, from: &str, to: &str, compression: mcap::Compression) {
     let buf = std::fs::read(src).unwrap();
     let mut w = mcap::WriteOptions::new()
-        .compression(Some(mcap::Compression::Lz4))
+        .compression(Some(compression))
         .create(std::io::BufWriter::new(std::fs::File::create(dst).unwrap()))
         .unwrap();
     for r in mcap::read::LinearReader::new(&buf).unwrap() {
@@ -977,7 +982,20 @@ fn a_recording_without_a_channel_the_readers_need_is_refused_naming_it() {
     let o = edan(&["report", renamed.to_str().unwrap(), "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["missing"][0], "/state", "{v}");
-    for f in [rec, same, renamed] {
+    // zstd chunks (the Python mcap writer's default) read like lz4 ones: the copy replays bit
+    // for bit and reports the same metrics, as a whole file.
+    let zstd = tmp("rewritten-zstd.mcap");
+    rewrite(&rec, &zstd, "/none", "/none", mcap::Compression::Zstd);
+    let o = edan(&["replay", zstd.to_str().unwrap(), "--verify"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let report = |f: &Path| {
+        let o = edan(&["report", f.to_str().unwrap(), "--json"]);
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        v["metrics"].clone()
+    };
+    assert_eq!(report(&zstd), report(&rec));
+    for f in [rec, same, renamed, zstd] {
         std::fs::remove_file(f).ok();
     }
 }
