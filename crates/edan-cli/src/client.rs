@@ -43,7 +43,7 @@ pub fn connect(ns: &str) -> Result<std::result::Result<Client, ExitCode>> {
     })?;
     if alive.is_empty() {
         eprintln!(
-            "error: no edan daemon is running on namespace '{ns}' in {} (start one with `edan daemon --namespace {ns}`; another user's daemon is in that user's runtime directory: {})",
+            "error: no edan daemon is running on namespace '{ns}' in {} ({}; start one with `edan daemon --namespace {ns}`; another user's daemons are in that user's runtime directory)",
             access::runtime_dir().display(),
             access::runtime_dir_origin()
         );

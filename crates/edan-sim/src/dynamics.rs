@@ -508,3 +508,59 @@ impl RobotDynamics {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use edan_model::edan;
+
+    /// The active-set solve against the complementarity conditions it must meet (not against
+    /// itself): after it, every held row moves at its target with its impulse inside its
+    /// bounds, every saturated row sits at a bound with its velocity short of the target on
+    /// that side. The arm's joints braked weakly and driven hard, some slip and some stick.
+    #[test]
+    fn the_active_set_solve_meets_the_complementarity_conditions() {
+        let model = Model::from_urdf_file_with(edan::default_urdf_path(), &edan::whole_body_options()).unwrap();
+        let n = model.nv();
+        let mut dy = RobotDynamics::new(model);
+        let h = 1e-3;
+        let (mut held, mut saturated) = (0, 0);
+        for case in 0..20u32 {
+            // Friction on every DoF but the planar root; velocities and torques that make some
+            // rows stick and some slide, differently in each case.
+            for k in 0..n {
+                let s = ((case * 31 + k as u32 * 17) % 13) as f64 / 13.0 - 0.5;
+                dy.coulomb[k] = if k < 3 { 0.0 } else { 2.0 + 3.0 * s.abs() };
+                dy.v[k] = if k < 3 { 0.0 } else { 0.02 * s };
+                dy.tau[k] = if k < 3 { 0.0 } else { 40.0 * s };
+                dy.q[k] = 0.1 * s;
+            }
+            dy.accel(Stage::Start, 0).unwrap();
+            for k in 0..n {
+                dy.rhs[k] = dy.v[k] + h * dy.ka[(k, 0)];
+                dy.vs[k] = dy.rhs[k];
+            }
+            dy.solve_constraints(h);
+            let nr_rows = dy.rows.len();
+            assert!(nr_rows > 0);
+            // rhs now holds the velocity after the impulses.
+            for r in 0..nr_rows {
+                let (row, l) = (dy.rows[r], dy.lambda[r]);
+                let v = dy.rhs[row.dof];
+                assert!(l >= row.lo - 1e-12 && l <= row.hi + 1e-12, "case {case} row {r}: impulse {l} outside [{}, {}]", row.lo, row.hi);
+                if l > row.lo + 1e-12 && l < row.hi - 1e-12 {
+                    assert!((v - row.target).abs() < 1e-9, "case {case} row {r}: held at {v}, target {}", row.target);
+                    held += 1;
+                } else if (l - row.hi).abs() <= 1e-12 {
+                    assert!(v <= row.target + 1e-9, "case {case} row {r}: at its upper bound yet past the target ({v})");
+                    saturated += 1;
+                } else {
+                    assert!(v >= row.target - 1e-9, "case {case} row {r}: at its lower bound yet past the target ({v})");
+                    saturated += 1;
+                }
+            }
+            dy.tau.fill(0.0);
+        }
+        assert!(held > 20 && saturated > 20, "both kinds of row were exercised: {held} held, {saturated} saturated");
+    }
+}
