@@ -13,7 +13,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-import edan
+import edan_wbc as edan
 from conftest import ROOT, URDF, edan_binary
 from test_pinocchio import pin_model, to_pin, rel
 
@@ -203,13 +203,13 @@ def test_plots_from_a_real_run(tmp_path):
 
     rec = tmp_path / "run.mcap"
     edan.run_scenario(str(SCENARIO), overrides={"scenario.duration": 3.0}, record=str(rec))
-    out = subprocess.run([sys.executable, "-m", "edan.plots", str(rec), "--out", str(tmp_path / "fig")], capture_output=True, text=True)
+    out = subprocess.run([sys.executable, "-m", "edan_wbc.plots", str(rec), "--out", str(tmp_path / "fig")], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     files = sorted(p.name for p in (tmp_path / "fig").iterdir())
     assert files == ["fig10_following.png", "fig4_odometry.png", "fig5_velocity.png", "fig7_topdown.png", "fig8_springs.png"]
     for f in (tmp_path / "fig").iterdir():
         assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f.stat().st_size > 10_000
-    bad = subprocess.run([sys.executable, "-m", "edan.plots", "/nonexistent.mcap"], capture_output=True, text=True)
+    bad = subprocess.run([sys.executable, "-m", "edan_wbc.plots", "/nonexistent.mcap"], capture_output=True, text=True)
     assert bad.returncode == 2 and "nonexistent.mcap" in bad.stderr
 
 
@@ -234,9 +234,9 @@ def test_the_installed_package_says_what_it_is():
     import importlib.metadata as md
     import tomllib
     cargo = tomllib.loads((ROOT / "Cargo.toml").read_text())
-    meta = md.metadata("edan")
-    assert md.version("edan") == cargo["workspace"]["package"]["version"], "the version is the crate's"
+    meta = md.metadata("edan-wbc")
+    assert md.version("edan-wbc") == cargo["workspace"]["package"]["version"], "the version is the crate's"
     assert meta["License-Expression"] == cargo["workspace"]["package"]["license"]
     assert {"plots", "pandas", "dask"} <= set(meta.get_all("Provides-Extra"))
     assert any(u.startswith("Repository") for u in meta.get_all("Project-URL"))
-    assert "edan.read_log" in meta.get_payload() or "read_log" in (meta["Description"] or meta.get_payload())
+    assert "edan_wbc.read_log" in meta.get_payload() or "read_log" in (meta["Description"] or meta.get_payload())

@@ -7,7 +7,7 @@ import subprocess
 
 import pytest
 
-import edan
+import edan_wbc as edan
 from conftest import ROOT, edan_binary
 
 DOOR = ROOT / "assets/scenarios/door.toml"

@@ -160,7 +160,10 @@ pub fn task_names(s: &RobotState) -> Option<(String, String)> {
         return None;
     }
     let tasks = TASKS.get_or_init(|| {
-        edan_runtime::config::EdanConfig::load(edan_runtime::config::default_config_path()).map(|c| c.task_specs).unwrap_or_default()
+        edan_runtime::config::default_config_path()
+            .and_then(edan_runtime::config::EdanConfig::load)
+            .map(|c| c.task_specs)
+            .unwrap_or_default()
     });
     let t = tasks.get(s.task as usize - 1);
     let task = t.map(|t| t.name.clone()).unwrap_or_else(|| format!("task {}", s.task));

@@ -88,7 +88,10 @@ pub fn daemon(
     seed: Option<u64>,
     faults: Option<PathBuf>,
 ) -> Result<ExitCode> {
-    let path = config.unwrap_or_else(default_config_path);
+    let path = match config {
+        Some(p) => p,
+        None => default_config_path()?,
+    };
     let mut cfg = EdanConfig::load(&path).map_err(|e| anyhow!("{e}"))?;
     if let Some(ns) = namespace {
         if !valid_namespace(&ns) {
@@ -206,7 +209,7 @@ pub fn serve(ns: &str, scene: Option<PathBuf>, seed: Option<u64>, scenario: Opti
     };
     let scene_path = match scene {
         Some(s) => s,
-        None => scene_path(&EdanConfig::load(default_config_path()).map_err(|e| anyhow!("{e}"))?, None)?,
+        None => scene_path(&EdanConfig::load(default_config_path()?).map_err(|e| anyhow!("{e}"))?, None)?,
     };
     let scene = Scene::load(&scene_path).map_err(|e| anyhow!("{e}"))?;
     let seed = seed.unwrap_or(scene.sim.seed);

@@ -12,6 +12,7 @@ mod offline;
 mod tui;
 
 use clap::{CommandFactory, Parser, Subcommand};
+use edan_model::assets::Kind;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -27,7 +28,7 @@ const EXAMPLES: &str = "Examples:
   edan status --watch                    # live view
   edan mode manual-base && edan teleop   # drive the chair from the keyboard
   edan shutdown
-  edan sim run assets/scenarios/whole_body_reach.toml --record run.mcap
+  edan sim run whole_body_reach --record run.mcap
   edan replay run.mcap --verify
   edan report run.mcap --json
   edan model --json";
@@ -38,7 +39,7 @@ enum Cmd {
     /// the platform parameters and the end-effector pose, M and g at a configuration.
     #[command(after_help = "Examples:\n  edan model\n  edan model --q 0,0.5,0,-1.2,0,0.8,0,0 --json\n  edan model --urdf my_robot.urdf")]
     Model {
-        /// URDF file (default: the packaged assets/edan.urdf).
+        /// URDF file (default: the packaged edan.urdf).
         #[arg(long)]
         urdf: Option<PathBuf>,
         /// Arm configuration A0..A7 in rad, comma separated (default: zeros).
@@ -49,10 +50,10 @@ enum Cmd {
     },
     /// Run the whole-body controller at 1 kHz with its iceoryx2 services and recorder.
     #[command(
-        after_help = "Examples:\n  edan daemon\n  edan daemon --scene assets/scenes/open_floor.toml --record run.mcap\n  edan daemon --realtime --namespace lab\n  edan daemon --pace 0 --max-ticks 10000 --record fast.mcap\n\nAccess: the daemon's files are in its user's runtime directory: $EDAN_RUNTIME_DIR, else\n$XDG_RUNTIME_DIR/edan, else /tmp/edan-<uid> (iceoryx2's tree and a fresh key,\n<namespace>.key, readable by its own user only, or also by the group named in the\nconfiguration's daemon.access_group). Every request and teleop frame is signed with the key;\na client that cannot read it cannot command the robot, and its frames are refused. Each\nuser's daemons and clients meet in that user's directory, so several users run daemons on\none machine, on the same namespace names too (assets/systemd/edan.service: a shared one)."
+        after_help = "Examples:\n  edan daemon\n  edan daemon --scene open_floor --record run.mcap\n  edan daemon --realtime --namespace lab\n  edan daemon --pace 0 --max-ticks 10000 --record fast.mcap\n\nAccess: the daemon's files are in its user's runtime directory: $EDAN_RUNTIME_DIR, else\n$XDG_RUNTIME_DIR/edan, else /tmp/edan-<uid> (iceoryx2's tree and a fresh key,\n<namespace>.key, readable by its own user only, or also by the group named in the\nconfiguration's daemon.access_group). Every request and teleop frame is signed with the key;\na client that cannot read it cannot command the robot, and its frames are refused. Each\nuser's daemons and clients meet in that user's directory, so several users run daemons on\none machine, on the same namespace names too (assets/systemd/edan.service: a shared one)."
     )]
     Daemon {
-        /// Configuration file (default: the packaged assets/edan.toml).
+        /// Configuration file (default: the packaged edan.toml).
         #[arg(long)]
         config: Option<PathBuf>,
         /// Namespace (overrides the configuration's daemon.namespace).
@@ -61,7 +62,8 @@ enum Cmd {
         /// Backend.
         #[arg(long, value_enum, default_value = "sim")]
         backend: BackendArg,
-        /// Scene of the simulated backend (default: the configuration's [backend.sim] scene).
+        /// Scene of the simulated backend, a file or a packaged name (default: the
+        /// configuration's [backend.sim] scene).
         #[arg(long)]
         scene: Option<PathBuf>,
         /// Record every channel to this MCAP file.
@@ -86,6 +88,16 @@ enum Cmd {
         /// scenarios, times from the daemon's start; RELIABILITY.md).
         #[arg(long)]
         faults: Option<PathBuf>,
+    },
+    /// Where the packaged URDF, configuration, scenes, scenarios and tasks are, and their
+    /// names (`edan sim run door`, `edan daemon --scene open_floor`).
+    #[command(
+        after_help = "Examples:\n  edan assets\n  edan assets --export my-assets   # copies to edit; EDAN_ASSETS=my-assets uses them all"
+    )]
+    Assets {
+        /// Copy the packaged files into this (new or empty) directory.
+        #[arg(long, value_name = "DIR")]
+        export: Option<PathBuf>,
     },
     /// Show the daemon's mode, task, chair and hand, loop statistics and faults.
     #[command(after_help = "Examples:\n  edan status\n  edan status --json\n  edan status --watch")]
@@ -167,7 +179,7 @@ enum Cmd {
     /// a summary of the phases, the recording (door.mcap).
     #[command(after_help = "Examples:\n  edan demo\n  edan demo --seed 3 --record /tmp/door.mcap\n  edan demo --json")]
     Demo {
-        /// Another scenario than the packaged door scenario.
+        /// Another scenario than the packaged door scenario (a file or a packaged name).
         #[arg(long)]
         scenario: Option<PathBuf>,
         /// Seed (default: the scenario's).
@@ -186,7 +198,7 @@ enum Cmd {
         after_help = "Examples:\n  edan sweep --runs 50 --jobs 2\n  edan sweep --runs 10 --seed 7 --json\n  edan sweep --only 30 --record failures   # one variation again, recorded\n  edan sweep --runs 500 --shard 3/10 --json > shard3.json   # one job of a job array\n  edan sweep --runs 500 --shard 3/10 --list   # what that job would run\n\nShards: --shard I/N runs the variations whose index k has k mod N = I, each the same\nvariation (door, seed, noise) as in the whole sweep, so the N shards' rows together are the\nwhole sweep's; exit 0 only if every run of the shard succeeds."
     )]
     Sweep {
-        /// Another scenario than the packaged door scenario.
+        /// Another scenario than the packaged door scenario (a file or a packaged name).
         #[arg(long)]
         scenario: Option<PathBuf>,
         /// Number of variations.
@@ -299,10 +311,10 @@ enum BackendArg {
 enum SimCmd {
     /// Run a scenario in lockstep as fast as possible; exit 0 only if its expectations hold.
     #[command(
-        after_help = "Examples:\n  edan sim run assets/scenarios/following.toml\n  edan sim run assets/scenarios/manual_drive.toml --seed 7 --record drive.mcap --json"
+        after_help = "Examples:\n  edan sim run following\n  edan sim run assets/scenarios/manual_drive.toml --seed 7 --record drive.mcap --json"
     )]
     Run {
-        /// Scenario file.
+        /// Scenario: a file, or the name of a packaged one (`edan assets` lists them).
         scenario: PathBuf,
         /// Seed (default: the scenario's, else the scene's).
         #[arg(long)]
@@ -322,12 +334,12 @@ enum SimCmd {
     /// Serve the simulated world to a daemon on a namespace (what `--backend sim-process`
     /// starts; run it by hand to keep the simulator in a terminal of its own).
     #[command(
-        after_help = "Examples:\n  edan sim serve --namespace lab --scene assets/scenes/door.toml &\n  edan daemon --namespace lab --backend sim-process"
+        after_help = "Examples:\n  edan sim serve --namespace lab --scene door &\n  edan daemon --namespace lab --backend sim-process"
     )]
     Serve {
         #[command(flatten)]
         ns: Ns,
-        /// Scene (default: the packaged assets/scenes/door.toml).
+        /// Scene, a file or a packaged name (default: the packaged door scene).
         #[arg(long)]
         scene: Option<PathBuf>,
         /// Seed (default: the scene's).
@@ -350,6 +362,43 @@ fn write_man_pages(dir: &std::path::Path) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// A scenario or scene argument (`what`: its name on the command line): the file when it
+/// exists, else the packaged one of that name.
+fn named(kind: Kind, p: PathBuf, what: &str) -> anyhow::Result<PathBuf> {
+    edan_model::assets::find(kind, &p).map_err(|e| anyhow::anyhow!("{what}: {e}"))
+}
+
+fn named_opt(kind: Kind, p: Option<PathBuf>, what: &str) -> anyhow::Result<Option<PathBuf>> {
+    p.map(|p| named(kind, p, what)).transpose()
+}
+
+/// `edan assets`: where the packaged files are and their names; `--export DIR` copies them
+/// (to edit, then use by path or with EDAN_ASSETS=DIR).
+fn assets_cmd(export: Option<PathBuf>) -> anyhow::Result<ExitCode> {
+    use edan_model::assets;
+    let root = assets::root()?;
+    if let Some(dir) = export {
+        if dir.exists() && std::fs::read_dir(&dir).map(|mut d| d.next().is_some()).unwrap_or(true) {
+            anyhow::bail!("--export {}: the directory exists and is not empty (nothing written)", dir.display());
+        }
+        let mut n = 0;
+        for (rel, bytes) in edan_assets::FILES {
+            let p = dir.join(rel);
+            let parent = p.parent().unwrap_or(&dir);
+            std::fs::create_dir_all(parent).map_err(|e| anyhow::anyhow!("--export: {}: {e}", parent.display()))?;
+            std::fs::write(&p, bytes).map_err(|e| anyhow::anyhow!("--export: {}: {e}", p.display()))?;
+            n += 1;
+        }
+        println!("{n} files in {} (use them by path, or all of them with EDAN_ASSETS={})", dir.display(), dir.display());
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("packaged assets: {} ({})", root.display(), assets::origin()?);
+    for (kind, label) in [(Kind::Scenario, "scenarios"), (Kind::Scene, "scenes"), (Kind::Task, "tasks")] {
+        println!("  {label}: {}", assets::names(kind).join(", "));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 /// `I/N` of `--shard`: shard I of N, 0 <= I < N.
 fn parse_shard(s: &str) -> Result<(u32, u32), String> {
     let (i, n) = s.split_once('/').ok_or_else(|| format!("{s:?}: expected I/N, e.g. 0/4"))?;
@@ -366,6 +415,9 @@ fn main() -> ExitCode {
     // command-line tools do, instead of a panic in `println!`.
     // SAFETY: restoring the default disposition of SIGPIPE before any thread starts.
     unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
+    // The packaged assets travel in the binary: `edan demo` and `edan sim run door` work with
+    // no checkout present (edan_model::assets).
+    edan_model::assets::embed(edan_assets::tree());
     let cli = Cli::parse();
     let res = match cli.cmd {
         Cmd::Model { urdf, q, out: Output { json } } => model::model_cmd(urdf, q, json).map(|_| ExitCode::SUCCESS),
@@ -375,7 +427,12 @@ fn main() -> ExitCode {
                 BackendArg::SimProcess => daemon_cmd::Backend::SimProcess,
                 BackendArg::Loopback => daemon_cmd::Backend::Loopback,
             };
-            daemon_cmd::daemon(config, namespace, backend, scene, record, realtime, pace, max_ticks, seed, faults)
+            // The loopback backend has no world: daemon() refuses --scene there, whatever it names.
+            let scene = if matches!(backend, daemon_cmd::Backend::Loopback) { Ok(scene) } else { named_opt(Kind::Scene, scene, "--scene") };
+            match scene {
+                Ok(scene) => daemon_cmd::daemon(config, namespace, backend, scene, record, realtime, pace, max_ticks, seed, faults),
+                Err(e) => Err(e),
+            }
         }
         Cmd::Status { ns, out: Output { json }, watch } => client::status(&ns.namespace, json, watch),
         Cmd::Mode { mode, ns, out: Output { json } } => {
@@ -421,14 +478,21 @@ fn main() -> ExitCode {
         }
         Cmd::Sim(SimCmd::Run { scenario, seed, record, no_record, out: Output { json }, backend }) => match backend {
             BackendArg::Loopback => Err(anyhow::anyhow!("--backend loopback: a scenario runs on the simulator (sim or sim-process)")),
-            b => offline::sim_run(&scenario, seed, record, no_record, json, matches!(b, BackendArg::SimProcess)),
+            b => named(Kind::Scenario, scenario, "scenario")
+                .and_then(|s| offline::sim_run(&s, seed, record, no_record, json, matches!(b, BackendArg::SimProcess))),
         },
-        Cmd::Sim(SimCmd::Serve { ns, scene, seed, scenario }) => daemon_cmd::serve(&ns.namespace, scene, seed, scenario),
-        Cmd::Demo { scenario, seed, record, out: Output { json } } => offline::demo(scenario, seed, record, json),
+        Cmd::Sim(SimCmd::Serve { ns, scene, seed, scenario }) => named_opt(Kind::Scene, scene, "--scene")
+            .and_then(|scene| Ok((scene, named_opt(Kind::Scenario, scenario, "--scenario")?)))
+            .and_then(|(scene, scenario)| daemon_cmd::serve(&ns.namespace, scene, seed, scenario)),
+        Cmd::Demo { scenario, seed, record, out: Output { json } } => {
+            named_opt(Kind::Scenario, scenario, "--scenario").and_then(|s| offline::demo(s, seed, record, json))
+        }
         Cmd::Sweep { scenario, runs, seed, jobs, only, record, closer_share, shard, list, out: Output { json } } => {
             let pick = offline::SweepPick { only, shard, list };
-            offline::sweep(scenario, runs, seed, jobs, pick, record, closer_share, json)
+            named_opt(Kind::Scenario, scenario, "--scenario")
+                .and_then(|s| offline::sweep(s, runs, seed, jobs, pick, record, closer_share, json))
         }
+        Cmd::Assets { export } => assets_cmd(export),
         Cmd::Soak { minutes, record, out: Output { json } } => offline::soak(minutes, record, json),
         Cmd::Replay { file, verify, out: Output { json } } => offline::replay(&file, verify, json),
         Cmd::Report { file, out: Output { json } } => offline::report(&file, json),

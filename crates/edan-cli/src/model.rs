@@ -7,10 +7,10 @@ use serde_json::json;
 use std::path::PathBuf;
 
 pub fn model_cmd(urdf: Option<PathBuf>, q: Option<Vec<f64>>, as_json: bool) -> Result<()> {
-    let path = urdf.unwrap_or_else(|| {
-        let p = edan::default_urdf_path();
-        p.canonicalize().unwrap_or(p)
-    });
+    let path = match urdf {
+        Some(p) => p,
+        None => edan::default_urdf_path()?,
+    };
     let arm = Model::from_urdf_file_with(&path, &edan::arm_options()).with_context(|| format!("loading {}", path.display()))?;
     let q = q.unwrap_or_else(|| vec![0.0; arm.nv()]);
     if q.len() != arm.nv() {

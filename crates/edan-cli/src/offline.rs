@@ -108,14 +108,17 @@ pub fn sim_run(
 }
 
 /// The packaged door scenario (`edan demo`).
-pub fn demo_scenario() -> PathBuf {
-    edan_runtime::config::default_config_path().parent().map(|d| d.join("scenarios/door.toml")).unwrap_or_default()
+pub fn demo_scenario() -> Result<PathBuf> {
+    Ok(edan_model::assets::path("scenarios/door.toml")?)
 }
 
 /// `edan demo`: the door task of the paper in the simulator, with a progress bar, a readable
 /// summary and the recording.
 pub fn demo(scenario_path: Option<PathBuf>, seed: Option<u64>, record: Option<PathBuf>, as_json: bool) -> Result<ExitCode> {
-    let path = scenario_path.unwrap_or_else(demo_scenario);
+    let path = match scenario_path {
+        Some(p) => p,
+        None => demo_scenario()?,
+    };
     let path = std::fs::canonicalize(&path).unwrap_or(path);
     let sc = LoadedScenario::load(&path).map_err(|e| anyhow!("{e}"))?;
     let record = record.unwrap_or_else(|| PathBuf::from(format!("{}.mcap", sc.scenario.name)));
@@ -239,7 +242,10 @@ pub fn sweep(
     as_json: bool,
 ) -> Result<ExitCode> {
     use edan_scenario::sweep::{Ranges, sweep_indices};
-    let path = scenario_path.unwrap_or_else(demo_scenario);
+    let path = match scenario_path {
+        Some(p) => p,
+        None => demo_scenario()?,
+    };
     let sc = LoadedScenario::load(&path).map_err(|e| anyhow!("{e}"))?;
     if runs == 0 || runs > 10_000 {
         eprintln!("error: --runs {runs}: expected 1..=10000");

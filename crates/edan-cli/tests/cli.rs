@@ -580,20 +580,14 @@ fn only_holders_of_the_daemons_key_command_the_robot() {
     // directory) may sit in a directory only this user can enter (a 0700 home, `mktemp -d`).
     let exe_dir = std::env::temp_dir().join(format!("edan-access-{}", std::process::id()));
     let exe = exe_dir.join("edan");
-    let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets");
+    // The binary alone: it carries the packaged assets, which that user's process unpacks into
+    // its own cache (nobody has no home: the private /tmp/edan-cache-<uid>).
     let copied = (|| -> std::io::Result<()> {
         std::fs::create_dir_all(&exe_dir)?;
         std::fs::set_permissions(&exe_dir, std::fs::Permissions::from_mode(0o755))?;
         std::fs::copy(EDAN, &exe)?;
         std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755))?;
-        // The assets too: the checkout may be closed to other users; `cp -r` keeps them readable.
-        let st = Command::new("cp").arg("-r").arg(&assets).arg(exe_dir.join("assets")).status()?;
-        let st2 = Command::new("chmod").args(["-R", "a+rX"]).arg(exe_dir.join("assets")).status()?;
-        // The scene names the copied URDF (by default a scene takes the checkout's, issue 21).
-        let scene = exe_dir.join("assets/scenes/door.toml");
-        let text = std::fs::read_to_string(&scene)?.replacen("[robot]\n", "[robot]\nurdf = \"../edan.urdf\"\n", 1);
-        std::fs::write(&scene, text)?;
-        if st.success() && st2.success() { Ok(()) } else { Err(std::io::Error::other("cp -r assets")) }
+        Ok(())
     })();
     let nobody = |args: &[&str], env: Option<&Path>| {
         let mut c = Command::new("runuser");
@@ -607,7 +601,7 @@ fn only_holders_of_the_daemons_key_command_the_robot() {
     let can_run = match (&copied, unsafe { libc::geteuid() } == 0) {
         (Ok(()), true) => nobody(&["--version"], None).is_some_and(|o| o.status.success()),
         (Err(e), _) => {
-            println!("skipped the other-user checks: cannot copy the binary and assets to {}: {e}", exe.display());
+            println!("skipped the other-user checks: cannot copy the binary to {}: {e}", exe.display());
             false
         }
         _ => false,
@@ -627,11 +621,10 @@ fn only_holders_of_the_daemons_key_command_the_robot() {
         assert_eq!(d.status()["estop"], false);
         // Its own daemon on the same namespace, at the same time as ours: each user commands
         // their own.
-        let config = exe_dir.join("assets/edan.toml");
         let mut theirs = Command::new("runuser")
             .args(["-u", "nobody", "--"])
             .arg(&exe)
-            .args(["daemon", "--namespace", &d.ns, "--config", config.to_str().unwrap(), "--max-ticks", "20000"])
+            .args(["daemon", "--namespace", &d.ns, "--max-ticks", "20000"])
             .current_dir(&exe_dir)
             .env_remove("XDG_RUNTIME_DIR")
             .env_remove("EDAN_RUNTIME_DIR")

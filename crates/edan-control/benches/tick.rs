@@ -13,7 +13,7 @@ use edan_model::{Model, Se3, edan};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
-    let model = Model::from_urdf_file_with(edan::default_urdf_path(), &edan::arm_options()).unwrap();
+    let model = Model::from_urdf_file_with(edan::default_urdf_path().unwrap(), &edan::arm_options()).unwrap();
     let ee = model.frame_id(edan::FRAME_EE).unwrap();
     let mut law = WholeBodyImpedance::new(
         &model,

@@ -6,7 +6,7 @@ use edan_model::{Data, Model, ReferenceFrame, compute_frame_jacobian, edan, forw
 use nalgebra::{Matrix6xX, Vector6};
 
 fn arm() -> (Model, [f64; 8], Matrix6xX<f64>, [[f64; 2]; 8]) {
-    let model = Model::from_urdf_file_with(edan::default_urdf_path(), &edan::arm_options()).unwrap();
+    let model = Model::from_urdf_file_with(edan::default_urdf_path().unwrap(), &edan::arm_options()).unwrap();
     let q = [0.1, -0.4, 0.2, 1.2, 0.3, -0.5, 0.4, 0.2];
     let mut data = Data::new(&model);
     forward_kinematics(&model, &mut data, &q);
@@ -84,7 +84,7 @@ fn friction_below_the_floor_and_a_joint_on_its_limit_are_not_contacts() {
 
 #[test]
 fn a_contact_configuration_out_of_range_is_refused_naming_its_key() {
-    let text = std::fs::read_to_string(edan_model::edan::default_urdf_path().parent().unwrap().join("edan.toml")).unwrap();
+    let text = std::fs::read_to_string(edan_model::edan::default_urdf_path().unwrap().parent().unwrap().join("edan.toml")).unwrap();
     let table: toml::Table = toml::from_str(&text).unwrap();
     let control = table["control"].clone();
     let cfg: ControlConfig = control.clone().try_into().unwrap();

@@ -7,7 +7,7 @@ use edan_model::{Data, Model, edan, forward_kinematics, update_frame_placement};
 use nalgebra::{DMatrix, DVector};
 
 fn arm() -> Model {
-    Model::from_urdf_file_with(edan::default_urdf_path(), &edan::arm_options()).unwrap()
+    Model::from_urdf_file_with(edan::default_urdf_path().unwrap(), &edan::arm_options()).unwrap()
 }
 
 fn cfg() -> ImpedanceConfig {

@@ -6,7 +6,7 @@ use edan_model::{Data, Model, compute_all_terms, edan, gravity};
 use edan_sim::arm_bench::ArmBench;
 
 fn arm() -> Model {
-    Model::from_urdf_file_with(edan::default_urdf_path(), &edan::arm_options()).unwrap()
+    Model::from_urdf_file_with(edan::default_urdf_path().unwrap(), &edan::arm_options()).unwrap()
 }
 
 #[test]

@@ -9,7 +9,7 @@ use edan_model::{Data, Model, Se3, edan, forward_kinematics, update_frame_placem
 use nalgebra::Vector3;
 
 fn arm() -> Model {
-    Model::from_urdf_file_with(edan::default_urdf_path(), &edan::arm_options()).unwrap()
+    Model::from_urdf_file_with(edan::default_urdf_path().unwrap(), &edan::arm_options()).unwrap()
 }
 
 fn protection(model: &Model, cfg: ProtectionConfig) -> Protection {

@@ -12,7 +12,7 @@ static GLOBAL: edan_test_support::CountingAllocator = edan_test_support::Countin
 fn no_allocation_in_the_control_laws_per_tick() {
     edan_test_support::assert_counter_works();
     edan_test_support::counting(true);
-    let model = Model::from_urdf_file_with(edan::default_urdf_path(), &edan::arm_options()).unwrap();
+    let model = Model::from_urdf_file_with(edan::default_urdf_path().unwrap(), &edan::arm_options()).unwrap();
     let mut law = WholeBodyImpedance::new(
         &model,
         ImpedanceConfig { k_trans: 500.0, k_rot: 40.0, zeta: 0.8, k_elbow: 100.0, d_elbow: 20.0 },

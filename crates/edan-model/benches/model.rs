@@ -17,7 +17,7 @@ fn config() -> ([f64; 8], [f64; 8], [f64; 8]) {
 }
 
 fn bench(c: &mut Criterion) {
-    let arm = Model::from_urdf_file_with(edan::default_urdf_path(), &edan::arm_options()).unwrap();
+    let arm = Model::from_urdf_file_with(edan::default_urdf_path().unwrap(), &edan::arm_options()).unwrap();
     let mut d = Data::new(&arm);
     let (q, v, a) = config();
     let ee = arm.frame_id(edan::FRAME_EE).unwrap();
@@ -82,7 +82,7 @@ fn bench(c: &mut Criterion) {
             gravity(&arm, &mut d, black_box(&q));
         })
     });
-    let wb = WholeBody::from_urdf_file(edan::default_urdf_path()).unwrap();
+    let wb = WholeBody::from_urdf_file(edan::default_urdf_path().unwrap()).unwrap();
     let mut wd = wb.data();
     let mut y = [0.1; NY];
     y[9..].copy_from_slice(&q);

@@ -44,7 +44,7 @@ pub fn whole_body_options() -> LoadOptions {
     LoadOptions { root_joint: RootJoint::Planar, lock_joints: Vec::new() }
 }
 
-/// Path of the packaged URDF (`assets/edan.urdf` in the source tree).
-pub fn default_urdf_path() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/edan.urdf")
+/// Path of the packaged URDF (`edan.urdf` of the packaged assets, [`crate::assets`]).
+pub fn default_urdf_path() -> Result<std::path::PathBuf, crate::assets::AssetError> {
+    crate::assets::path("edan.urdf")
 }

@@ -14,6 +14,9 @@ pub enum ModelError {
         /// The underlying error.
         source: std::io::Error,
     },
+    /// The packaged assets (the default URDF) could not be found.
+    #[error(transparent)]
+    Assets(#[from] crate::assets::AssetError),
     /// The URDF is not well-formed XML or does not follow the URDF schema.
     #[error("URDF parse error: {0}")]
     Parse(String),

@@ -17,6 +17,7 @@
 
 #![warn(missing_docs)]
 
+pub mod assets;
 pub mod body;
 pub mod coriolis;
 pub mod crba;

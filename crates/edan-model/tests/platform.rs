@@ -109,7 +109,7 @@ fn casters_settle_to_the_direction_of_travel() {
 fn s_of_eq6_satisfies_every_wheel_contact_constraint_in_3d() {
     // Independent check of Σ, B(β), E(β): with ẏ = S(q_b) η, the material point of each
     // wheel at its contact with the floor must have zero velocity in the 3D whole-body model.
-    let wb = WholeBody::from_urdf_file(edan::default_urdf_path()).unwrap();
+    let wb = WholeBody::from_urdf_file(edan::default_urdf_path().unwrap()).unwrap();
     let mut wd = wb.data();
     let mut rng = Rng::new(9);
     let wheels = ["wheel_right", "wheel_left", "caster_right_wheel", "caster_left_wheel"];

@@ -28,11 +28,11 @@ fn assert_mentions(e: &str, words: &[&str]) {
 
 #[test]
 fn the_packaged_urdf_loads_in_both_forms() {
-    let arm = Model::from_urdf_file_with(edan::default_urdf_path(), &edan::arm_options()).unwrap();
+    let arm = Model::from_urdf_file_with(edan::default_urdf_path().unwrap(), &edan::arm_options()).unwrap();
     assert_eq!(arm.nv(), 8);
-    let wb = Model::from_urdf_file_with(edan::default_urdf_path(), &edan::whole_body_options()).unwrap();
+    let wb = Model::from_urdf_file_with(edan::default_urdf_path().unwrap(), &edan::whole_body_options()).unwrap();
     assert_eq!(wb.nv(), 17);
-    let full = Model::from_urdf_file(edan::default_urdf_path()).unwrap();
+    let full = Model::from_urdf_file(edan::default_urdf_path().unwrap()).unwrap();
     assert_eq!(full.nv(), 14);
     // 190 kg chair + 75 kg user + 30 kg arm and electronics.
     assert!((full.total_mass() - 295.0).abs() < 0.01, "{}", full.total_mass());
@@ -141,22 +141,22 @@ fn a_joint_that_moves_no_mass_is_refused() {
 #[test]
 fn locking_unknown_or_fixed_joints_is_an_error() {
     let opts = LoadOptions { lock_joints: vec!["no_such_joint".into()], ..Default::default() };
-    let e = Model::from_urdf_file_with(edan::default_urdf_path(), &opts).unwrap_err().to_string();
+    let e = Model::from_urdf_file_with(edan::default_urdf_path().unwrap(), &opts).unwrap_err().to_string();
     assert_mentions(&e, &["no_such_joint"]);
     let opts = LoadOptions { lock_joints: vec!["tcp_joint".into()], ..Default::default() };
-    let e = Model::from_urdf_file_with(edan::default_urdf_path(), &opts).unwrap_err().to_string();
+    let e = Model::from_urdf_file_with(edan::default_urdf_path().unwrap(), &opts).unwrap_err().to_string();
     assert_mentions(&e, &["tcp_joint", "already fixed"]);
 }
 
 #[test]
 fn unknown_frame_names_the_model() {
-    let m = Model::from_urdf_file(edan::default_urdf_path()).unwrap();
+    let m = Model::from_urdf_file(edan::default_urdf_path().unwrap()).unwrap();
     assert_mentions(&m.frame_id("nope").unwrap_err().to_string(), &["frame", "nope", "edan"]);
 }
 
 #[test]
 fn truncated_and_mangled_versions_of_the_real_urdf_never_panic() {
-    let text = std::fs::read_to_string(edan::default_urdf_path()).unwrap();
+    let text = std::fs::read_to_string(edan::default_urdf_path().unwrap()).unwrap();
     let bytes = text.as_bytes();
     // Truncations at many points, and single-byte corruptions.
     for cut in (0..bytes.len()).step_by(97) {

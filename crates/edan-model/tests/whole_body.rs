@@ -8,7 +8,7 @@ use edan_model::*;
 use nalgebra::{DVector, Matrix2, Matrix6xX, SVector};
 
 fn setup() -> (WholeBody, Model) {
-    (WholeBody::from_urdf_file(edan::default_urdf_path()).unwrap(), arm())
+    (WholeBody::from_urdf_file(edan::default_urdf_path().unwrap()).unwrap(), arm())
 }
 
 fn random_state(rng: &mut Rng, arm: &Model) -> ([f64; NY], [f64; NR]) {

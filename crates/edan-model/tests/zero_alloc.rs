@@ -13,8 +13,8 @@ static GLOBAL: edan_test_support::CountingAllocator = edan_test_support::Countin
 fn no_allocation_in_any_per_tick_call() {
     edan_test_support::assert_counter_works();
     edan_test_support::counting(true);
-    let arm = Model::from_urdf_file_with(edan::default_urdf_path(), &edan::arm_options()).unwrap();
-    let wb = WholeBody::from_urdf_file(edan::default_urdf_path()).unwrap();
+    let arm = Model::from_urdf_file_with(edan::default_urdf_path().unwrap(), &edan::arm_options()).unwrap();
+    let wb = WholeBody::from_urdf_file(edan::default_urdf_path().unwrap()).unwrap();
     let mut data = Data::new(&arm);
     let mut wd = wb.data();
     let ee = arm.frame_id(edan::FRAME_EE).unwrap();

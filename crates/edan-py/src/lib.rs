@@ -1,4 +1,4 @@
-//! The `edan` Python module's native part (`edan._edan`): the EDAN model, recordings decoded
+//! The `edan_wbc` Python module's native part (`edan_wbc._edan`): the EDAN model, recordings decoded
 //! in Rust into numpy columns, and scenario runs (with the GIL released). Every input is
 //! checked: wrong shapes, dtypes, unknown frames or keys raise `ValueError` with what and
 //! where, never a crash.
@@ -23,7 +23,7 @@ fn verr(msg: impl std::fmt::Display) -> PyErr {
 }
 
 /// The EDAN model (or any URDF): arm model with its root at the chair frame C by default.
-#[pyclass(module = "edan")]
+#[pyclass(module = "edan_wbc")]
 struct Model {
     model: RModel,
     data: Data,
@@ -86,7 +86,10 @@ impl Model {
     #[staticmethod]
     #[pyo3(signature = (path=None, root="fixed"))]
     fn from_urdf(path: Option<PathBuf>, root: &str) -> PyResult<Model> {
-        let p = path.unwrap_or_else(edan::default_urdf_path);
+        let p = match path {
+            Some(p) => p,
+            None => edan::default_urdf_path().map_err(|e| PyFileNotFoundError::new_err(e.to_string()))?,
+        };
         if !p.exists() {
             return Err(PyFileNotFoundError::new_err(format!("{}: no such file", p.display())));
         }
@@ -466,7 +469,7 @@ fn py_to_toml(v: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
     Err(verr(format!("override {key:?}: value must be a bool, number, string or list of numbers")))
 }
 
-/// Run a scenario in this process (the GIL released): returns a dict with `metrics`,
+/// Run a scenario (a file, or a packaged scenario's name: `"door"`) in this process (the GIL released): returns a dict with `metrics`,
 /// `checks`, `passed`, `seed`, `ticks`, `record` (path or None), `wall_secs`, `variation`.
 /// `overrides` sets keys by dotted name: configuration keys (`control.boundaries.k_wb`,
 /// `daemon.deadman_ms`), `scenario.duration`, or the scene's (`scene.door.closer_torque`,
@@ -486,9 +489,8 @@ fn run_scenario<'py>(
     variation: Option<(u32, u64)>,
     closer_share: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    if !path.exists() {
-        return Err(PyFileNotFoundError::new_err(format!("{}: no such file", path.display())));
-    }
+    let path =
+        edan_model::assets::find(edan_model::assets::Kind::Scenario, &path).map_err(|e| PyFileNotFoundError::new_err(e.to_string()))?;
     let mut sc = LoadedScenario::load(&path).map_err(verr)?;
     let mut scene_over = Vec::new();
     if let Some(o) = overrides {
@@ -615,6 +617,10 @@ fn _edan(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_read_log, m)?)?;
     m.add_function(wrap_pyfunction!(channel_fields, m)?)?;
     m.add_function(wrap_pyfunction!(run_scenario, m)?)?;
-    m.add("default_urdf", edan::default_urdf_path().display().to_string())?;
+    // The packaged assets travel in the module (edan_model::assets): the model and the packaged
+    // scenarios load with no checkout present.
+    edan_model::assets::embed(edan_assets::tree());
+    // None when the packaged assets cannot be unpacked; Model.from_urdf() then says why.
+    m.add("default_urdf", edan::default_urdf_path().ok().map(|p| p.display().to_string()))?;
     Ok(())
 }

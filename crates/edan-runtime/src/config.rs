@@ -104,6 +104,9 @@ pub enum ConfigError {
         /// Cause.
         source: std::io::Error,
     },
+    /// The packaged assets (the default configuration) could not be found.
+    #[error(transparent)]
+    Assets(#[from] edan_model::assets::AssetError),
     /// The TOML is malformed, a key is unknown or missing, or a type is wrong.
     #[error("{path}: {what}")]
     Parse {
@@ -146,9 +149,10 @@ pub fn load_task(path: impl AsRef<Path>) -> Result<TaskSpec, ConfigError> {
     TaskSpec::parse(&text, &p).map_err(|e| ConfigError::Invalid { path: p, what: e.to_string() })
 }
 
-/// The packaged default configuration file.
-pub fn default_config_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/edan.toml")
+/// The packaged default configuration file (`edan.toml` of the packaged assets,
+/// `edan_model::assets`).
+pub fn default_config_path() -> Result<PathBuf, ConfigError> {
+    edan_model::assets::path("edan.toml").map_err(ConfigError::from)
 }
 
 /// Valid namespace: 1–32 of `[A-Za-z0-9_-]` (it becomes part of service and file names).

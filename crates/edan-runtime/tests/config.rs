@@ -3,7 +3,7 @@
 use edan_runtime::config::{EdanConfig, default_config_path};
 
 fn text() -> String {
-    std::fs::read_to_string(default_config_path()).unwrap()
+    std::fs::read_to_string(default_config_path().unwrap()).unwrap()
 }
 
 fn err(t: &str) -> String {
@@ -12,7 +12,7 @@ fn err(t: &str) -> String {
 
 #[test]
 fn the_packaged_configuration_loads() {
-    let c = EdanConfig::load(default_config_path()).unwrap();
+    let c = EdanConfig::load(default_config_path().unwrap()).unwrap();
     assert_eq!(c.daemon.period_ns, 1_000_000);
     assert_eq!(c.daemon.namespace, "edan");
     assert!(c.urdf_path().exists(), "{}", c.urdf_path().display());

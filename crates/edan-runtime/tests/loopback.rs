@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 #[test]
 fn the_daemon_runs_on_the_loopback_backend_and_its_recording_replays() {
     let ns = format!("loop{}", std::process::id());
-    let mut cfg = EdanConfig::load(default_config_path()).unwrap();
+    let mut cfg = EdanConfig::load(default_config_path().unwrap()).unwrap();
     cfg.daemon.namespace = ns.clone();
     let (urdf, path) = cfg.read_urdf().unwrap();
     let params = Controller::from_config(&cfg, &urdf, &path.display().to_string()).unwrap().platform_params();

@@ -18,9 +18,9 @@ use std::time::{Duration, Instant};
 fn main() {
     let trials: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(40);
     let ns = format!("lat{}", std::process::id());
-    let mut cfg = EdanConfig::load(default_config_path()).unwrap();
+    let mut cfg = EdanConfig::load(default_config_path().unwrap()).unwrap();
     cfg.daemon.namespace = ns.clone();
-    let scene = default_config_path().parent().unwrap().join("scenes/open_floor.toml");
+    let scene = default_config_path().unwrap().parent().unwrap().join("scenes/open_floor.toml");
     static STOP: AtomicBool = AtomicBool::new(false);
     let opts = DaemonOptions {
         config: cfg,

@@ -66,10 +66,10 @@ pub fn upgrade(info: &RunInfo) -> crate::Result<RunInfo> {
     let mut scene = Scene::parse(&info.scene_toml, "recorded scene")?;
     scene.dir = Path::new(&info.scene_path).parent().map(Path::to_path_buf).unwrap_or_default();
     let mut cfg: toml::Table = toml::from_str(&info.config_toml).map_err(|e| err(format!("recorded configuration: {e}")))?;
-    let mut urdf_path = scene.urdf_path();
-    if !urdf_path.exists() {
-        urdf_path = edan_model::edan::default_urdf_path();
-    }
+    let urdf_path = match scene.urdf_path() {
+        Ok(p) if p.exists() => p,
+        _ => edan_model::edan::default_urdf_path().map_err(|e| err(e.to_string()))?,
+    };
     let urdf = std::fs::read_to_string(&urdf_path).map_err(|e| err(format!("the scene's URDF {}: {e}", urdf_path.display())))?;
     let pm = &scene.power_module.input_map;
     let hardware = format!(

@@ -182,7 +182,7 @@ impl LoadedScenario {
         }
         let config = match &sc.config {
             Some(c) => EdanConfig::load(dir.join(c)),
-            None => EdanConfig::load(default_config_path()),
+            None => default_config_path().and_then(EdanConfig::load),
         }?;
         let config = match &sc.control {
             Some(over) => config.with_control(over, &format!("{p}: [control]"))?,

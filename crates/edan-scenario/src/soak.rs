@@ -93,7 +93,8 @@ pub fn run(
     if !(1..=60).contains(&minutes) {
         return Err(crate::Error::Scenario { path: "soak".into(), what: format!("--minutes {minutes}: expected 1 to 60") });
     }
-    let dir = edan_runtime::config::default_config_path().parent().map(|p| p.join("scenarios/soak.toml")).unwrap_or_default();
+    let dir =
+        edan_model::assets::path("scenarios/soak.toml").map_err(|e| crate::Error::Scenario { path: "soak".into(), what: e.to_string() })?;
     let sc = LoadedScenario::parse(&scenario_text(minutes), &dir)?;
     let per_min = (60.0 / sc.config.dt()).round() as u64;
     let mut out = Vec::new();

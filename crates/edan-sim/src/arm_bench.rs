@@ -22,7 +22,7 @@ pub struct ArmBench {
 impl ArmBench {
     /// Build from the packaged URDF, arm at `q0` at rest, time step `dt`, no friction.
     pub fn new(q0: &[f64], dt: f64) -> Result<ArmBench> {
-        let path = edan::default_urdf_path();
+        let path = edan::default_urdf_path().map_err(edan_model::ModelError::from)?;
         let text = std::fs::read_to_string(&path).map_err(|source| crate::SimError::Io { path: path.display().to_string(), source })?;
         let model = Model::from_urdf_str_with(&text, &edan::arm_options())?;
         let urdf = urdf_rs::read_from_string(&text)

@@ -520,7 +520,7 @@ mod tests {
     /// that side. The arm's joints braked weakly and driven hard, some slip and some stick.
     #[test]
     fn the_active_set_solve_meets_the_complementarity_conditions() {
-        let model = Model::from_urdf_file_with(edan::default_urdf_path(), &edan::whole_body_options()).unwrap();
+        let model = Model::from_urdf_file_with(edan::default_urdf_path().unwrap(), &edan::whole_body_options()).unwrap();
         let n = model.nv();
         let mut dy = RobotDynamics::new(model);
         let h = 1e-3;

@@ -463,10 +463,10 @@ impl Scene {
     }
 
     /// The URDF this scene uses.
-    pub fn urdf_path(&self) -> PathBuf {
+    pub fn urdf_path(&self) -> Result<PathBuf> {
         match &self.robot.urdf {
-            Some(u) => self.dir.join(u),
-            None => edan_model::edan::default_urdf_path(),
+            Some(u) => Ok(self.dir.join(u)),
+            None => edan_model::edan::default_urdf_path().map_err(|e| SimError::Model(e.into())),
         }
     }
 

@@ -117,7 +117,7 @@ impl SimWorld {
 
     /// Build from a validated scene.
     pub fn new(scene: Scene) -> Result<SimWorld> {
-        let urdf_path = scene.urdf_path();
+        let urdf_path = scene.urdf_path()?;
         let p = urdf_path.display().to_string();
         let urdf_err = |what: String| SimError::Urdf { path: p.clone(), what };
         let text = std::fs::read_to_string(&urdf_path).map_err(|e| urdf_err(e.to_string()))?;

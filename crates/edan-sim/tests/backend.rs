@@ -158,7 +158,7 @@ fn the_hand_grasps_the_handle_only_when_closed_on_it_and_lets_go_when_opened() {
     sc.robot.start = [2.35, 0.3, 0.0];
     let w = SimWorld::new(sc).unwrap();
     let grip = w.door.as_ref().unwrap().grip_point(&w.world);
-    let arm = Model::from_urdf_file_with(edan_model::edan::default_urdf_path(), &edan_model::edan::arm_options()).unwrap();
+    let arm = Model::from_urdf_file_with(edan_model::edan::default_urdf_path().unwrap(), &edan_model::edan::arm_options()).unwrap();
     let target = nalgebra::Vector3::new(grip.x - 2.35, grip.y - 0.3, grip.z);
     let q = reach(&arm, target, &[0.0, 0.6, 0.0, -1.2, 0.0, 0.8, 0.0, 0.0]);
     let mut w = w;

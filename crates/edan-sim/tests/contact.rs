@@ -93,7 +93,7 @@ fn hand_near_lever(offset: [f64; 3], tilt: f64) -> SimWorld {
 /// horizontal along +x turned by `tilt` about z.
 fn ik(target: nalgebra::Vector3<f64>, tilt: f64) -> [f64; 8] {
     use edan_model::{Data, Model, ReferenceFrame, compute_frame_jacobian, forward_kinematics, update_frame_placement};
-    let arm = Model::from_urdf_file_with(edan_model::edan::default_urdf_path(), &edan_model::edan::arm_options()).unwrap();
+    let arm = Model::from_urdf_file_with(edan_model::edan::default_urdf_path().unwrap(), &edan_model::edan::arm_options()).unwrap();
     let fid = arm.frame_id("tcp").unwrap();
     let mut d = Data::new(&arm);
     let mut q = [0.0, 0.6, 0.0, -1.2, 0.0, 0.8, 0.0, 0.0];

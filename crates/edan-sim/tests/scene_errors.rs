@@ -63,7 +63,7 @@ fn missing_files_name_the_path() {
 fn an_arm_link_of_unsupported_geometry_is_named() {
     // A URDF whose upper arm is a cylinder: the ground truth's arm–user distance takes
     // capsules, boxes and spheres only, and the world says which body it cannot measure.
-    let urdf = std::fs::read_to_string(edan_model::edan::default_urdf_path()).unwrap();
+    let urdf = std::fs::read_to_string(edan_model::edan::default_urdf_path().unwrap()).unwrap();
     let i = urdf.find("<link name=\"arm_link_2\">").unwrap();
     let j = i + urdf[i..].find("<capsule radius=\"0.06\" length=\"0.08\"/>").unwrap();
     let bad = format!(

@@ -10,7 +10,7 @@ use edan_sim::world::SimWorld;
 
 /// The arm model (root at C).
 pub fn arm() -> Model {
-    Model::from_urdf_file_with(edan::default_urdf_path(), &edan::arm_options()).unwrap()
+    Model::from_urdf_file_with(edan::default_urdf_path().unwrap(), &edan::arm_options()).unwrap()
 }
 
 /// The simulated robot on the open floor, configured and active.

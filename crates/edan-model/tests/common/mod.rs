@@ -38,11 +38,11 @@ impl Rng {
 }
 
 pub fn arm() -> Model {
-    Model::from_urdf_file_with(edan::default_urdf_path(), &edan::arm_options()).expect("packaged URDF loads")
+    Model::from_urdf_file_with(edan::default_urdf_path().unwrap(), &edan::arm_options()).expect("packaged URDF loads")
 }
 
 pub fn whole() -> Model {
-    Model::from_urdf_file_with(edan::default_urdf_path(), &edan::whole_body_options()).expect("packaged URDF loads")
+    Model::from_urdf_file_with(edan::default_urdf_path().unwrap(), &edan::whole_body_options()).expect("packaged URDF loads")
 }
 
 pub fn axpy(x: &[f64], a: f64, d: &[f64]) -> Vec<f64> {

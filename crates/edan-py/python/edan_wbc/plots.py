@@ -1,4 +1,4 @@
-"""Figures of the paper from a run: ``python -m edan.plots run.mcap --out DIR``.
+"""Figures of the paper from a run: ``python -m edan_wbc.plots run.mcap --out DIR``.
 
 Writes PNGs (matplotlib, no display needed):
 - ``fig4_odometry.png``: odometry against ground truth, top-down (paper Fig. 4);
@@ -80,7 +80,7 @@ def _draw_room(ax, scene_toml, gt):
 
 
 def make_figures(log, out) -> list[pathlib.Path]:
-    """Write the figures of `log` (an ``edan.Log``) into directory `out`; returns the files."""
+    """Write the figures of `log` (an ``edan_wbc.Log``) into directory `out`; returns the files."""
     plt = _plt()
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -160,7 +160,7 @@ def make_figures(log, out) -> list[pathlib.Path]:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m edan.plots", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(prog="python -m edan_wbc.plots", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("recording", help="an MCAP file of `edan sim run` or `edan daemon --record`")
     ap.add_argument("--out", default="figures", help="output directory (default: figures)")
     a = ap.parse_args(argv)

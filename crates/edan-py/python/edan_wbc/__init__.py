@@ -1,15 +1,15 @@
-"""edan: analysis of EDAN whole-body control runs.
+"""edan_wbc: analysis of EDAN whole-body control runs.
 
-- ``edan.Model.from_urdf(path=None, root="fixed")``: the EDAN model (forward kinematics,
+- ``edan_wbc.Model.from_urdf(path=None, root="fixed")``: the EDAN model (forward kinematics,
   frame Jacobians, M, C, g, RNEA, platform odometry), numpy in and out, with batch variants.
-- ``edan.read_log(path)``: an MCAP recording decoded (in Rust) into numpy columns per
+- ``edan_wbc.read_log(path)``: an MCAP recording decoded (in Rust) into numpy columns per
   channel; ``.to_pandas(channel)``.
-- ``edan.run_scenario(path, seed=None, overrides=None, record=None, variation=None,
+- ``edan_wbc.run_scenario(path, seed=None, overrides=None, record=None, variation=None,
   closer_share=0.5)``: a scenario run in this process with the GIL released; returns plain
   data (metrics, verdict, the variation). ``overrides`` sets configuration, scenario and
   scene keys (``"scene.door.closer_torque": 20.0``); ``variation=(index, sweep_seed)`` is run
   ``index`` of ``edan sweep --seed sweep_seed``, so a sweep can be mapped over any engine
-  (Dask: ``client.map(lambda i: edan.run_scenario(door, variation=(i, 1)), range(500))``).
+  (Dask: ``client.map(lambda i: edan_wbc.run_scenario("door", variation=(i, 1)), range(500))``).
 """
 from __future__ import annotations
 
@@ -48,7 +48,7 @@ class Log:
 
     def __repr__(self):
         n = {t: len(next(iter(c.values()))) for t, c in self._channels.items()}
-        return f"edan.Log({self.path!r}, {n})"
+        return f"edan_wbc.Log({self.path!r}, {n})"
 
     def to_pandas(self, topic):
         """One channel as a pandas DataFrame: scalar fields as columns, array fields as
