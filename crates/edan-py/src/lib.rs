@@ -129,7 +129,7 @@ impl Model {
     }
 
     fn __repr__(&self) -> String {
-        format!("edan.Model({:?}, nv={})", self.path, self.model.nv())
+        format!("edan_wbc.Model({:?}, nv={})", self.path, self.model.nv())
     }
 
     /// Placement of `frame` at `q` in the root frame, a 4×4 homogeneous matrix.

@@ -3,7 +3,7 @@ from typing import Any, Mapping
 import numpy as np
 import numpy.typing as npt
 
-default_urdf: str
+default_urdf: str | None  # None when the packaged assets cannot be unpacked (Model.from_urdf() says why)
 
 class Model:
     @staticmethod
