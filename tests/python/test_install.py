@@ -3,9 +3,10 @@ maturin wheel are built from a copy of the source tree, the copy is removed, and
 scratch directory (a fresh HOME, a minimal environment) the installed `edan demo` runs the
 door task and the installed wheel loads the model and runs a packaged scenario by name.
 
-The builds share this checkout's target directory, so only the copied workspace's own crates
-and a few dependencies with other features are compiled: about three minutes on two
-cores."""
+The builds share this checkout's target directory (see `_copy_source`), so they take well
+under a minute after the test build. What shows that nothing is read from a source tree:
+the installed programs say their assets are the embedded ones, unpacked into the fresh
+home's cache."""
 import json
 import os
 import pathlib
@@ -20,15 +21,17 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 def _copy_source(dst):
     """The tracked and untracked-but-not-ignored files of this checkout (what a clone has),
-    with fresh modification times: cargo names a workspace's crates by their path relative to
-    the workspace, so with the shared target directory and the sources' times kept it would
-    take the checkout's own build as this copy's; newer sources make it compile the copy."""
+    times kept. Cargo names a workspace's crates by their path relative to the workspace, so
+    in the shared target directory the copy's crates are this checkout's: what the test build
+    compiled is reused as it is, what differs (other features) is compiled beside it. Newer
+    times would make cargo recompile the copy over this checkout's own build, leaving the
+    checkout's tests a library that looks for its assets in the removed copy."""
     files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=ROOT, capture_output=True, check=True).stdout
     for rel in filter(None, files.decode().split("\0")):
         src = ROOT / rel
         if src.is_file():
             (dst / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy(src, dst / rel)
+            shutil.copy2(src, dst / rel)
 
 
 @pytest.fixture(scope="module")

@@ -91,3 +91,90 @@ def test_a_cut_recording_reads_in_python_up_to_its_last_complete_chunk(tmp_path)
     assert stopped is not None
     assert 3000 < len(ticks) < 9000, len(ticks)
     assert ticks == list(range(len(ticks))), "every tick up to the cut, in order"
+
+
+def _quat_to_matrix(q):
+    import numpy as np
+    x, y, z, w = q["x"], q["y"], q["z"], q["w"]
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def test_one_frame_tree_and_depth_images_a_ros_reader_decodes(tmp_path):
+    """Every frame any channel names joins one tree rooted at `world` (each child has one
+    parent); `/depth` is a standard `sensor_msgs/msg/Image` (32FC1) with its
+    `sensor_msgs/msg/CameraInfo`, decoded by mcap_ros2 from the file's own schemas. The
+    oracle: the pixels, back-projected through the CameraInfo's K and the recorded tree
+    world → odom → base_link → camera_optical at the start, land on the faces of the walls and
+    the closed leaf the recording's scene describes (the camera sees the door wall from
+    1.85 m)."""
+    import tomllib
+    import numpy as np
+    import edan_wbc
+
+    rec = tmp_path / "door.mcap"
+    edan_wbc.run_scenario("door", overrides={"scenario.duration": 1.0}, record=str(rec))
+    parent, frames = {}, set()
+    first_tf, images, infos = None, [], []
+    with open(rec, "rb") as f:
+        scene = tomllib.loads({m.name: m.metadata for m in make_reader(f).iter_metadata()}["edan"]["scene_toml"])
+        f.seek(0)
+        for schema, channel, message in make_reader(f).iter_messages(topics=["/tf", "/scene"]):
+            doc = json.loads(message.data)
+            if channel.topic == "/tf":
+                for t in doc["transforms"]:
+                    child, par = t["child_frame_id"], t["parent_frame_id"]
+                    assert parent.setdefault(child, par) == par, f"{child} has two parents"
+                    frames |= {child, par}
+                if first_tf is None and any(t["child_frame_id"] == "camera_optical" for t in doc["transforms"]):
+                    first_tf = {t["child_frame_id"]: t for t in doc["transforms"]}
+            else:
+                frames |= {e["frame_id"] for e in doc["entities"]}
+        f.seek(0)
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, msg in reader.iter_decoded_messages(topics=["/depth", "/depth/camera_info"]):
+            frames.add(msg.header.frame_id)
+            if channel.topic == "/depth":
+                assert schema.name == "sensor_msgs/msg/Image"
+                images.append(msg)
+            else:
+                assert schema.name == "sensor_msgs/msg/CameraInfo"
+                infos.append(msg)
+    for fr in frames:
+        seen, p = {fr}, fr
+        while p in parent:
+            p = parent[p]
+            assert p not in seen, f"a cycle through {p}"
+            seen.add(p)
+        assert p == "world", f"{fr} does not join the tree at world (its root is {p})"
+    assert {"world", "odom", "base_link", "camera_optical", "base_link_true"} <= frames
+    assert len(images) == len(infos) >= 1, "the images perception was given"
+    img, info = images[0], infos[0]
+    assert img.encoding == "32FC1" and img.is_bigendian == 0 and img.step == 4 * img.width
+    assert (info.height, info.width) == (img.height, img.width) and (info.header.stamp.sec, info.header.stamp.nanosec) == (img.header.stamp.sec, img.header.stamp.nanosec)
+    depth = np.frombuffer(bytes(img.data), dtype="<f4").reshape(img.height, img.width)
+    k = np.array(info.k).reshape(3, 3)
+    assert k[2, 2] == 1.0 and k[0, 1] == 0.0 and list(info.d) == [0.0] * 5
+    # Back-project: pixel (u, v) with depth z along the optical axis is z·K⁻¹(u, v, 1).
+    v, u = np.nonzero(depth > 0)
+    z = depth[v, u].astype(float)
+    pts = np.linalg.solve(k, np.vstack([u, v, np.ones_like(u)]).astype(float)) * z
+    # The first /tf that places the camera: odometry is still the start pose's (zero) there.
+    def chain(*names):
+        r, p = np.eye(3), np.zeros(3)
+        for n in names:
+            t = first_tf[n]
+            rn, pn = _quat_to_matrix(t["rotation"]), np.array([t["translation"][a] for a in "xyz"])
+            r, p = r @ rn, r @ pn + p
+        return r, p
+    r, p = chain("odom", "base_link", "camera_optical")
+    world = (r @ pts).T + p
+    # The door wall of this scene is normal to x: the walls' and the closed leaf's faces.
+    faces = [w["center"][0] - 0.5 * w["size"][0] for w in scene["walls"]]
+    faces.append(scene["door"]["hinge"][0] - 0.5 * scene["door"]["thickness"])
+    off = np.min(np.abs(world[:, :1] - np.array(faces)[None, :]), axis=1)
+    assert (off < 0.02).mean() > 0.95, f"{(off < 0.02).mean():.3f} of the pixels within 2 cm of a face at x = {faces}"
+    assert np.ptp(world[:, 1]) > 1.5 and np.ptp(world[:, 2]) > 1.0, "the image spans the wall"

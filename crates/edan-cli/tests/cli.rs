@@ -267,8 +267,15 @@ fn teleop_deadman_zeroes_the_input_200_ms_after_the_last_message() {
         }
         tick
     };
-    std::thread::sleep(Duration::from_millis(800));
-    let s = d.status();
+    // The chair's command ramps down once the deadman fired; the daemon runs at real time on
+    // the simulated clock, which a loaded machine can hold back: wait up to 5 s of wall time
+    // (the deadman's 200 ticks themselves are checked on the recording below).
+    let t0 = std::time::Instant::now();
+    let mut s = d.status();
+    while s["chair"]["eta_cmd"][0].as_f64() != Some(0.0) && t0.elapsed().as_secs_f64() < 5.0 {
+        std::thread::sleep(Duration::from_millis(100));
+        s = d.status();
+    }
     assert_eq!(s["chair"]["eta_cmd"][0].as_f64(), Some(0.0), "zero velocity once the deadman fired");
     assert_eq!(d.cmd(&["shutdown"]).status.code(), Some(0));
     d.wait_exit();

@@ -128,7 +128,14 @@ impl<B: Backend> Executor<B> {
         if self.reads_camera && self.perception.wants_image(&self.ctl) && self.backend.depth_ready() {
             if let Some(mut img) = self.depth.take() {
                 match self.backend.read_depth(&mut img) {
-                    Ok(true) => self.perception.offer(&self.ctl, &img),
+                    Ok(true) => {
+                        self.perception.offer(&self.ctl, &img);
+                        // The images perception was given are recorded (`/depth`): what the
+                        // robot saw when it found the door.
+                        if let Some(r) = self.recorder.as_mut() {
+                            r.push_depth(&img);
+                        }
+                    }
                     Ok(false) => {}
                     Err(e) => self.count(e),
                 }

@@ -16,8 +16,24 @@ use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
 
 /// Every topic a recording holds, in channel order.
-pub const TOPICS: [&str; 11] =
-    ["/sensor", "/input", "/events", "/command", "/state", "/ground_truth", "/loop", "/tf", "/scene", "/depth", "/door"];
+pub const TOPICS: [&str; 12] = [
+    "/sensor",
+    "/input",
+    "/events",
+    "/command",
+    "/state",
+    "/ground_truth",
+    "/loop",
+    "/tf",
+    "/scene",
+    "/depth",
+    "/door",
+    "/depth/camera_info",
+];
+
+/// The frame of the depth images (`camera_optical` of the URDF: z along the view, x right,
+/// y down, as REP 103 has optical frames).
+pub const CAMERA_FRAME: &str = "camera_optical";
 
 /// Depth images buffered between the control thread and the recorder.
 const DEPTH_POOL: usize = 3;
@@ -251,7 +267,30 @@ impl Drop for Recorder {
     }
 }
 
-fn tf_json(t_ns: u64, r: &TickRecord) -> String {
+/// Where the odometry frame is in the world: the chair's true pose composed with the inverse
+/// of its odometry pose at the first tick that has ground truth (the start pose; odometry
+/// starts there), else the identity (a robot that knows no world: `world` is `odom`). Planar
+/// (x, y, yaw).
+pub fn world_to_odom(first: &TickRecord) -> [f64; 3] {
+    let Some(g) = &first.truth else { return [0.0; 3] };
+    let o = first.state.chair_pose;
+    let th = g.chair[2] - o[2];
+    let (s, c) = th.sin_cos();
+    [g.chair[0] - (c * o[0] - s * o[1]), g.chair[1] - (s * o[0] + c * o[1]), th]
+}
+
+/// Translation and unit quaternion (x, y, z, w) of a column-major homogeneous 4×4 matrix.
+fn pose_of(m: &[f64; 16]) -> ([f64; 3], [f64; 4]) {
+    let r = nalgebra::Matrix3::new(m[0], m[4], m[8], m[1], m[5], m[9], m[2], m[6], m[10]);
+    let q = nalgebra::UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(r));
+    ([m[12], m[13], m[14]], [q.i, q.j, q.k, q.w])
+}
+
+/// `/tf` of a tick: one tree rooted at `world` (REP 105): `world → odom` (the start pose,
+/// [`world_to_odom`]), `odom → base_link` (odometry), `base_link → tcp`, `tcp_target`,
+/// `camera_optical` (once an image said where the camera is), and `world → base_link_true`
+/// (ground truth, in simulation).
+fn tf_json(t_ns: u64, r: &TickRecord, world_odom: [f64; 3], camera: Option<&[f64; 16]>) -> String {
     let (sec, nsec) = (t_ns / 1_000_000_000, t_ns % 1_000_000_000);
     let tr = |parent: &str, child: &str, p: [f64; 3], q: [f64; 4]| {
         format!(
@@ -272,9 +311,14 @@ fn tf_json(t_ns: u64, r: &TickRecord) -> String {
     let s = &r.state;
     let mut v = vec![
         tr("odom", "base_link", [s.chair_pose[0], s.chair_pose[1], 0.0], yaw(s.chair_pose[2])),
+        tr("world", "odom", [world_odom[0], world_odom[1], 0.0], yaw(world_odom[2])),
         tr("base_link", "tcp", [s.ee_pose[0], s.ee_pose[1], s.ee_pose[2]], rv(&s.ee_pose[3..6])),
         tr("base_link", "tcp_target", [s.ee_target[0], s.ee_target[1], s.ee_target[2]], rv(&s.ee_target[3..6])),
     ];
+    if let Some(m) = camera {
+        let (p, q) = pose_of(m);
+        v.push(tr("base_link", CAMERA_FRAME, p, q));
+    }
     if let Some(g) = &r.truth {
         v.push(tr("world", "base_link_true", [g.chair[0], g.chair[1], 0.0], yaw(g.chair[2])));
     }
@@ -284,27 +328,120 @@ fn tf_json(t_ns: u64, r: &TickRecord) -> String {
 /// JSON schema of foxglove.FrameTransforms (the subset written).
 const FRAME_TRANSFORMS_SCHEMA: &str = r#"{"title":"foxglove.FrameTransforms","type":"object","properties":{"transforms":{"type":"array","items":{"type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"parent_frame_id":{"type":"string"},"child_frame_id":{"type":"string"},"translation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}},"rotation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}}}}}}"#;
 
-/// The `.msg` schema of a recorded depth image.
-pub const DEPTH_SCHEMA: &str =
-    "uint64 tick\nuint64 time_ns\nuint32 width\nuint32 height\nfloat64[4] intrinsics\nfloat64[16] x_camera_in_chair\nfloat32[] depth_m\n";
+/// The separator between a ROS 2 message definition and its dependencies in an MCAP
+/// `ros2msg` schema.
+macro_rules! ros2_sep {
+    () => {
+        "================================================================================\n"
+    };
+}
 
-/// CDR of a depth image (`DEPTH_SCHEMA`).
+/// `builtin_interfaces/Time` and `std_msgs/Header`, the dependencies of the image messages.
+macro_rules! ros2_header_deps {
+    () => {
+        concat!(
+            ros2_sep!(),
+            "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n",
+            ros2_sep!(),
+            "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
+        )
+    };
+}
+
+/// `sensor_msgs/msg/Image` (ROS 2), the schema of `/depth`: `32FC1`, metres along the
+/// optical axis (REP 118), in [`CAMERA_FRAME`].
+pub const IMAGE_SCHEMA: &str = concat!(
+    "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\nuint8 is_bigendian\nuint32 step\nuint8[] data\n",
+    ros2_header_deps!()
+);
+
+/// `sensor_msgs/msg/CameraInfo` (ROS 2), the schema of `/depth/camera_info`.
+pub const CAMERA_INFO_SCHEMA: &str = concat!(
+    "std_msgs/Header header\nuint32 height\nuint32 width\nstring distortion_model\nfloat64[] d\nfloat64[9] k\nfloat64[9] r\nfloat64[12] p\nuint32 binning_x\nuint32 binning_y\nsensor_msgs/RegionOfInterest roi\n",
+    ros2_header_deps!(),
+    ros2_sep!(),
+    "MSG: sensor_msgs/RegionOfInterest\nuint32 x_offset\nuint32 y_offset\nuint32 height\nuint32 width\nbool do_rectify\n"
+);
+
+/// A CDR (XCDR1, little endian) body after its 4-byte encapsulation header.
+struct Cdr<'a>(&'a mut Vec<u8>);
+impl<'a> Cdr<'a> {
+    fn new(out: &'a mut Vec<u8>) -> Self {
+        out.clear();
+        out.extend_from_slice(&[0, 1, 0, 0]);
+        Cdr(out)
+    }
+    fn align(&mut self, n: usize) {
+        while (self.0.len() - 4) % n != 0 {
+            self.0.push(0);
+        }
+    }
+    fn u8(&mut self, x: u8) {
+        self.0.push(x);
+    }
+    fn u32(&mut self, x: u32) {
+        self.align(4);
+        self.0.extend_from_slice(&x.to_le_bytes());
+    }
+    fn f64(&mut self, x: f64) {
+        self.align(8);
+        self.0.extend_from_slice(&x.to_le_bytes());
+    }
+    fn string(&mut self, s: &str) {
+        self.u32(s.len() as u32 + 1);
+        self.0.extend_from_slice(s.as_bytes());
+        self.0.push(0);
+    }
+    fn header(&mut self, t_ns: u64, frame: &str) {
+        let sec = (t_ns / 1_000_000_000).min(i32::MAX as u64) as u32;
+        self.u32(sec);
+        self.u32((t_ns % 1_000_000_000) as u32);
+        self.string(frame);
+    }
+}
+
+/// CDR of a depth image as `sensor_msgs/msg/Image` ([`IMAGE_SCHEMA`]).
 pub fn encode_depth(img: &DepthImage, out: &mut Vec<u8>) {
-    out.clear();
-    out.extend_from_slice(&[0, 1, 0, 0]);
-    out.extend_from_slice(&img.stamp.tick.to_le_bytes());
-    out.extend_from_slice(&img.stamp.time_ns.to_le_bytes());
-    out.extend_from_slice(&img.width.to_le_bytes());
-    out.extend_from_slice(&img.height.to_le_bytes());
-    let k = img.intrinsics;
-    for v in [k.fx, k.fy, k.cx, k.cy].iter().chain(img.x_camera_in_chair.iter()) {
-        out.extend_from_slice(&v.to_le_bytes());
-    }
     let n = (img.width as usize * img.height as usize).min(img.depth_m.len());
-    out.extend_from_slice(&(n as u32).to_le_bytes());
+    let mut c = Cdr::new(out);
+    c.header(img.stamp.time_ns, CAMERA_FRAME);
+    c.u32(img.height);
+    c.u32(img.width);
+    c.string("32FC1");
+    c.u8(0);
+    c.u32(img.width * 4);
+    c.u32((n * 4) as u32);
     for z in &img.depth_m[..n] {
-        out.extend_from_slice(&z.to_le_bytes());
+        c.0.extend_from_slice(&z.to_le_bytes());
     }
+}
+
+/// CDR of the depth camera's calibration as `sensor_msgs/msg/CameraInfo`
+/// ([`CAMERA_INFO_SCHEMA`]): the pinhole of the image's intrinsics, no distortion.
+pub fn encode_camera_info(img: &DepthImage, out: &mut Vec<u8>) {
+    let k = img.intrinsics;
+    let mut c = Cdr::new(out);
+    c.header(img.stamp.time_ns, CAMERA_FRAME);
+    c.u32(img.height);
+    c.u32(img.width);
+    c.string("plumb_bob");
+    c.u32(5);
+    for _ in 0..5 {
+        c.f64(0.0);
+    }
+    for v in [k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0] {
+        c.f64(v);
+    }
+    for v in [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0] {
+        c.f64(v);
+    }
+    for v in [k.fx, 0.0, k.cx, 0.0, 0.0, k.fy, k.cy, 0.0, 0.0, 0.0, 1.0, 0.0] {
+        c.f64(v);
+    }
+    for _ in 0..6 {
+        c.u32(0); // binning x, y; roi x_offset, y_offset, height, width
+    }
+    c.u8(0); // roi do_rectify
 }
 
 fn write_loop(
@@ -340,27 +477,38 @@ fn write_loop(
     let c_tf = w.add_channel(sid, "/tf", "json", &meta).map_err(e)?;
     let sid = w.add_schema("foxglove.SceneUpdate", "jsonschema", crate::viz::SCENE_UPDATE_SCHEMA.as_bytes()).map_err(e)?;
     let c_scene = w.add_channel(sid, "/scene", "json", &meta).map_err(e)?;
-    let c_depth = chan(&mut w, "/depth", "edan_msgs/msg/DepthImage", DEPTH_SCHEMA)?;
+    let c_depth = chan(&mut w, "/depth", "sensor_msgs/msg/Image", IMAGE_SCHEMA)?;
     let c_door = chan(&mut w, "/door", <DoorMsg as Fields>::TYPE, &cdr::schema::<DoorMsg>())?;
+    let c_info = chan(&mut w, "/depth/camera_info", "sensor_msgs/msg/CameraInfo", CAMERA_INFO_SCHEMA)?;
     let mut viz = crate::viz::Viz::new(&info, world);
-    let mut seq = [0u32; 11];
+    let mut seq = [0u32; TOPICS.len()];
+    let mut world_odom = None;
+    let mut camera: Option<[f64; 16]> = None;
     let mut summary = RecordSummary { path: path.clone(), ..Default::default() };
     let mut buf = Vec::with_capacity(1024);
-    let put = |w: &mut mcap::Writer<File>, ch: u16, idx: usize, t: u64, data: &[u8], seq: &mut [u32; 11]| -> Result<(), RecordError> {
-        seq[idx] = seq[idx].wrapping_add(1);
-        w.write_to_known_channel(&mcap::records::MessageHeader { channel_id: ch, sequence: seq[idx], log_time: t, publish_time: t }, data)
+    let put =
+        |w: &mut mcap::Writer<File>, ch: u16, idx: usize, t: u64, data: &[u8], seq: &mut [u32; TOPICS.len()]| -> Result<(), RecordError> {
+            seq[idx] = seq[idx].wrapping_add(1);
+            w.write_to_known_channel(
+                &mcap::records::MessageHeader { channel_id: ch, sequence: seq[idx], log_time: t, publish_time: t },
+                data,
+            )
             .map_err(e)
-    };
+        };
     let mut next_viz = 0u64;
     for item in rx {
         match item {
             Item::Depth(img) => {
                 encode_depth(&img, &mut buf);
                 put(&mut w, c_depth, 9, img.stamp.time_ns, &buf, &mut seq)?;
+                encode_camera_info(&img, &mut buf);
+                put(&mut w, c_info, 11, img.stamp.time_ns, &buf, &mut seq)?;
+                camera = Some(img.x_camera_in_chair);
                 let _ = pool.try_send(img);
             }
             Item::Tick(r) => {
                 let t = r.sensor.stamp.time_ns;
+                let world_odom = *world_odom.get_or_insert_with(|| world_to_odom(&r));
                 cdr::encode(&r.sensor, &mut buf);
                 put(&mut w, c_sensor, 0, t, &buf, &mut seq)?;
                 cdr::encode(&r.input, &mut buf);
@@ -388,7 +536,7 @@ fn write_loop(
                 summary.ticks += 1;
                 if t >= next_viz {
                     next_viz = t + viz_period_ns;
-                    put(&mut w, c_tf, 7, t, tf_json(t, &r).as_bytes(), &mut seq)?;
+                    put(&mut w, c_tf, 7, t, tf_json(t, &r, world_odom, camera.as_ref()).as_bytes(), &mut seq)?;
                     put(&mut w, c_scene, 8, t, viz.scene_update(t, &r).as_bytes(), &mut seq)?;
                 }
             }
