@@ -267,10 +267,10 @@ impl Drop for Recorder {
     }
 }
 
-/// Where the odometry frame is in the world: the chair's true pose composed with the inverse
-/// of its odometry pose at the first tick that has ground truth (the start pose; odometry
-/// starts there), else the identity (a robot that knows no world: `world` is `odom`). Planar
-/// (x, y, yaw).
+/// Where the odometry frame is in the world, from the recording's first tick: the chair's true
+/// pose composed with the inverse of its odometry pose (the start pose; odometry starts
+/// there), or the identity when that tick has no ground truth (a robot that knows no world:
+/// `world` is `odom`). Planar (x, y, yaw); fixed for the whole recording.
 pub fn world_to_odom(first: &TickRecord) -> [f64; 3] {
     let Some(g) = &first.truth else { return [0.0; 3] };
     let o = first.state.chair_pose;
