@@ -178,3 +178,52 @@ def test_one_frame_tree_and_depth_images_a_ros_reader_decodes(tmp_path):
     off = np.min(np.abs(world[:, :1] - np.array(faces)[None, :]), axis=1)
     assert (off < 0.02).mean() > 0.95, f"{(off < 0.02).mean():.3f} of the pixels within 2 cm of a face at x = {faces}"
     assert np.ptp(world[:, 1]) > 1.5 and np.ptp(world[:, 2]) > 1.0, "the image spans the wall"
+
+
+def _strict(schema):
+    """The schema with no field beyond those it names (a misspelt or extra field fails)."""
+    if isinstance(schema, dict):
+        out = {k: _strict(v) for k, v in schema.items()}
+        if out.get("type") == "object":
+            out["additionalProperties"] = False
+        return out
+    if isinstance(schema, list):
+        return [_strict(v) for v in schema]
+    return schema
+
+
+def _untyped(schema, path="$"):
+    """Where a schema leaves a value's fields or items untyped."""
+    bad = []
+    if isinstance(schema, dict):
+        if schema.get("type") == "object" and not schema.get("properties"):
+            bad.append(path)
+        if schema.get("type") == "array" and "items" not in schema:
+            bad.append(path)
+        for k, v in schema.get("properties", {}).items():
+            bad += _untyped(v, f"{path}.{k}")
+        if "items" in schema:
+            bad += _untyped(schema["items"], f"{path}[]")
+    return bad
+
+
+def test_the_foxglove_channels_carry_full_schemas_their_messages_follow(tmp_path):
+    """/tf and /scene embed schemas that type every field (no bare "object" or "array"), and
+    every message of a run follows them with no field they do not name."""
+    import jsonschema
+
+    rec = tmp_path / "run.mcap"
+    out = subprocess.run([edan_binary(), "sim", "run", "whole_body_reach", "--record", str(rec)], capture_output=True, text=True, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    validators, n = {}, {}
+    with open(rec, "rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages(topics=["/tf", "/scene"]):
+            if channel.topic not in validators:
+                s = json.loads(schema.data)
+                assert _untyped(s) == [], f"{schema.name}: untyped {_untyped(s)}"
+                jsonschema.Draft202012Validator.check_schema(s)
+                validators[channel.topic] = jsonschema.Draft202012Validator(_strict(s))
+            errors = list(validators[channel.topic].iter_errors(json.loads(message.data)))
+            assert not errors, f"{channel.topic}: {errors[0].message} at {list(errors[0].absolute_path)}"
+            n[channel.topic] = n.get(channel.topic, 0) + 1
+    assert n["/tf"] > 10 and n["/scene"] > 10

@@ -325,9 +325,6 @@ fn tf_json(t_ns: u64, r: &TickRecord, world_odom: [f64; 3], camera: Option<&[f64
     format!(r#"{{"transforms":[{}]}}"#, v.join(","))
 }
 
-/// JSON schema of foxglove.FrameTransforms (the subset written).
-const FRAME_TRANSFORMS_SCHEMA: &str = r#"{"title":"foxglove.FrameTransforms","type":"object","properties":{"transforms":{"type":"array","items":{"type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"parent_frame_id":{"type":"string"},"child_frame_id":{"type":"string"},"translation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}},"rotation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}}}}}}"#;
-
 /// The separator between a ROS 2 message definition and its dependencies in an MCAP
 /// `ros2msg` schema.
 macro_rules! ros2_sep {
@@ -473,9 +470,9 @@ fn write_loop(
     let c_state = chan(&mut w, "/state", <RobotState as Fields>::TYPE, &cdr::schema::<RobotState>())?;
     let c_truth = chan(&mut w, "/ground_truth", <GroundTruth as Fields>::TYPE, &cdr::schema::<GroundTruth>())?;
     let c_loop = chan(&mut w, "/loop", <LoopStats as Fields>::TYPE, &cdr::schema::<LoopStats>())?;
-    let sid = w.add_schema("foxglove.FrameTransforms", "jsonschema", FRAME_TRANSFORMS_SCHEMA.as_bytes()).map_err(e)?;
+    let sid = w.add_schema("foxglove.FrameTransforms", "jsonschema", crate::viz::schema::frame_transforms().as_bytes()).map_err(e)?;
     let c_tf = w.add_channel(sid, "/tf", "json", &meta).map_err(e)?;
-    let sid = w.add_schema("foxglove.SceneUpdate", "jsonschema", crate::viz::SCENE_UPDATE_SCHEMA.as_bytes()).map_err(e)?;
+    let sid = w.add_schema("foxglove.SceneUpdate", "jsonschema", crate::viz::schema::scene_update().as_bytes()).map_err(e)?;
     let c_scene = w.add_channel(sid, "/scene", "json", &meta).map_err(e)?;
     let c_depth = chan(&mut w, "/depth", "sensor_msgs/msg/Image", IMAGE_SCHEMA)?;
     let c_door = chan(&mut w, "/door", <DoorMsg as Fields>::TYPE, &cdr::schema::<DoorMsg>())?;

@@ -17,8 +17,158 @@ pub trait WorldView: Send {
     fn entities(&mut self, stamp_json: &str, r: &TickRecord, out: &mut Vec<String>);
 }
 
-/// JSON schema of the subset of foxglove.SceneUpdate written.
-pub const SCENE_UPDATE_SCHEMA: &str = r#"{"title":"foxglove.SceneUpdate","type":"object","properties":{"deletions":{"type":"array"},"entities":{"type":"array","items":{"type":"object","properties":{"timestamp":{"type":"object"},"frame_id":{"type":"string"},"id":{"type":"string"},"lifetime":{"type":"object"},"frame_locked":{"type":"boolean"},"metadata":{"type":"array"},"arrows":{"type":"array"},"cubes":{"type":"array"},"spheres":{"type":"array"},"cylinders":{"type":"array"},"lines":{"type":"array"},"triangles":{"type":"array"},"texts":{"type":"array"},"models":{"type":"array"}}}}}}"#;
+/// JSON schemas of the Foxglove message types written, every field typed (Foxglove's plot
+/// and raw-message panels read the field types from the schema).
+pub mod schema {
+    fn obj(title: &str, props: &[(&str, String)]) -> String {
+        let p: Vec<String> = props.iter().map(|(k, v)| format!("\"{k}\":{v}")).collect();
+        let title = if title.is_empty() { String::new() } else { format!("\"title\":\"{title}\",") };
+        format!("{{{title}\"type\":\"object\",\"properties\":{{{}}}}}", p.join(","))
+    }
+    fn arr(items: String) -> String {
+        format!("{{\"type\":\"array\",\"items\":{items}}}")
+    }
+    fn num() -> String {
+        r#"{"type":"number"}"#.into()
+    }
+    fn string() -> String {
+        r#"{"type":"string"}"#.into()
+    }
+    fn boolean() -> String {
+        r#"{"type":"boolean"}"#.into()
+    }
+    fn uint() -> String {
+        r#"{"type":"integer","minimum":0}"#.into()
+    }
+    fn enumeration(title: &str, values: &[&str]) -> String {
+        let v: Vec<String> = values.iter().enumerate().map(|(i, n)| format!(r#"{{"title":"{n}","const":{i}}}"#)).collect();
+        format!(r#"{{"title":"{title}","type":"integer","oneOf":[{}]}}"#, v.join(","))
+    }
+    fn time(title: &str) -> String {
+        obj(title, &[("sec", r#"{"type":"integer"}"#.into()), ("nsec", r#"{"type":"integer","minimum":0,"maximum":999999999}"#.into())])
+    }
+    fn xyz(title: &str) -> String {
+        obj(title, &[("x", num()), ("y", num()), ("z", num())])
+    }
+    fn quaternion() -> String {
+        obj("foxglove.Quaternion", &[("x", num()), ("y", num()), ("z", num()), ("w", num())])
+    }
+    fn pose() -> String {
+        obj("foxglove.Pose", &[("position", xyz("foxglove.Vector3")), ("orientation", quaternion())])
+    }
+    fn color() -> String {
+        obj("foxglove.Color", &[("r", num()), ("g", num()), ("b", num()), ("a", num())])
+    }
+
+    /// `foxglove.FrameTransforms`.
+    pub fn frame_transforms() -> String {
+        let t = obj(
+            "foxglove.FrameTransform",
+            &[
+                ("timestamp", time("time")),
+                ("parent_frame_id", string()),
+                ("child_frame_id", string()),
+                ("translation", xyz("foxglove.Vector3")),
+                ("rotation", quaternion()),
+            ],
+        );
+        obj("foxglove.FrameTransforms", &[("transforms", arr(t))])
+    }
+
+    /// `foxglove.SceneUpdate`, with `SceneEntity` and all its primitives.
+    pub fn scene_update() -> String {
+        let sized = |title: &str| obj(title, &[("pose", pose()), ("size", xyz("foxglove.Vector3")), ("color", color())]);
+        let arrow = obj(
+            "foxglove.ArrowPrimitive",
+            &[
+                ("pose", pose()),
+                ("shaft_length", num()),
+                ("shaft_diameter", num()),
+                ("head_length", num()),
+                ("head_diameter", num()),
+                ("color", color()),
+            ],
+        );
+        let cylinder = obj(
+            "foxglove.CylinderPrimitive",
+            &[("pose", pose()), ("size", xyz("foxglove.Vector3")), ("bottom_scale", num()), ("top_scale", num()), ("color", color())],
+        );
+        let line = obj(
+            "foxglove.LinePrimitive",
+            &[
+                ("type", enumeration("foxglove.LineType", &["LINE_STRIP", "LINE_LOOP", "LINE_LIST"])),
+                ("pose", pose()),
+                ("thickness", num()),
+                ("scale_invariant", boolean()),
+                ("points", arr(xyz("foxglove.Point3"))),
+                ("color", color()),
+                ("colors", arr(color())),
+                ("indices", arr(uint())),
+            ],
+        );
+        let triangles = obj(
+            "foxglove.TriangleListPrimitive",
+            &[
+                ("pose", pose()),
+                ("points", arr(xyz("foxglove.Point3"))),
+                ("color", color()),
+                ("colors", arr(color())),
+                ("indices", arr(uint())),
+            ],
+        );
+        let text = obj(
+            "foxglove.TextPrimitive",
+            &[
+                ("pose", pose()),
+                ("billboard", boolean()),
+                ("font_size", num()),
+                ("scale_invariant", boolean()),
+                ("color", color()),
+                ("text", string()),
+            ],
+        );
+        let model = obj(
+            "foxglove.ModelPrimitive",
+            &[
+                ("pose", pose()),
+                ("scale", xyz("foxglove.Vector3")),
+                ("color", color()),
+                ("override_color", boolean()),
+                ("url", string()),
+                ("media_type", string()),
+                ("data", r#"{"type":"string","contentEncoding":"base64"}"#.into()),
+            ],
+        );
+        let entity = obj(
+            "foxglove.SceneEntity",
+            &[
+                ("timestamp", time("time")),
+                ("frame_id", string()),
+                ("id", string()),
+                ("lifetime", time("duration")),
+                ("frame_locked", boolean()),
+                ("metadata", arr(obj("foxglove.KeyValuePair", &[("key", string()), ("value", string())]))),
+                ("arrows", arr(arrow)),
+                ("cubes", arr(sized("foxglove.CubePrimitive"))),
+                ("spheres", arr(sized("foxglove.SpherePrimitive"))),
+                ("cylinders", arr(cylinder)),
+                ("lines", arr(line)),
+                ("triangles", arr(triangles)),
+                ("texts", arr(text)),
+                ("models", arr(model)),
+            ],
+        );
+        let deletion = obj(
+            "foxglove.SceneEntityDeletion",
+            &[
+                ("timestamp", time("time")),
+                ("type", enumeration("foxglove.SceneEntityDeletionType", &["MATCHING_ID", "ALL"])),
+                ("id", string()),
+            ],
+        );
+        obj("foxglove.SceneUpdate", &[("deletions", arr(deletion)), ("entities", arr(entity))])
+    }
+}
 
 enum Shape {
     Cube([f64; 3]),
