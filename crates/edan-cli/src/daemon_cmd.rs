@@ -87,6 +87,7 @@ pub fn daemon(
     max_ticks: Option<u64>,
     seed: Option<u64>,
     faults: Option<PathBuf>,
+    foxglove: Option<String>,
 ) -> Result<ExitCode> {
     let path = match config {
         Some(p) => p,
@@ -112,6 +113,14 @@ pub fn daemon(
         Some(f) => Some(edan_sim::faults::FaultFile::load(f, cfg.dt()).map_err(|e| anyhow!("--faults {e}"))?),
         None => None,
     };
+    let live = match &foxglove {
+        Some(a) => {
+            let l = edan_runtime::live::Live::start(a, &format!("edan {}", cfg.daemon.namespace)).map_err(|e| anyhow!("{e}"))?;
+            eprintln!("edan daemon: live view on ws://{} (Foxglove: Open connection, Foxglove WebSocket)", l.addr);
+            Some(l)
+        }
+        None => None,
+    };
     install_signal_handlers();
     let ns = cfg.daemon.namespace.clone();
     eprintln!(
@@ -128,6 +137,7 @@ pub fn daemon(
         pace,
         max_ticks,
         run_info: RunInfo { backend: backend.name().into(), ..Default::default() },
+        live,
     };
     let exit = match backend {
         Backend::Loopback => {

@@ -88,6 +88,10 @@ enum Cmd {
         /// scenarios, times from the daemon's start; RELIABILITY.md).
         #[arg(long)]
         faults: Option<PathBuf>,
+        /// Serve the live view (Foxglove's WebSocket protocol: the recording's channels while
+        /// the robot runs) on HOST:PORT; port 0 picks a free one, printed at start.
+        #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+        foxglove: Option<String>,
     },
     /// Where the packaged URDF, configuration, scenes, scenarios and tasks are, and their
     /// names (`edan sim run door`, `edan daemon --scene open_floor`).
@@ -421,7 +425,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let res = match cli.cmd {
         Cmd::Model { urdf, q, out: Output { json } } => model::model_cmd(urdf, q, json).map(|_| ExitCode::SUCCESS),
-        Cmd::Daemon { config, namespace, backend, scene, record, lockstep: _, realtime, pace, max_ticks, seed, faults } => {
+        Cmd::Daemon { config, namespace, backend, scene, record, lockstep: _, realtime, pace, max_ticks, seed, faults, foxglove } => {
             let backend = match backend {
                 BackendArg::Sim => daemon_cmd::Backend::Sim,
                 BackendArg::SimProcess => daemon_cmd::Backend::SimProcess,
@@ -430,7 +434,9 @@ fn main() -> ExitCode {
             // The loopback backend has no world: daemon() refuses --scene there, whatever it names.
             let scene = if matches!(backend, daemon_cmd::Backend::Loopback) { Ok(scene) } else { named_opt(Kind::Scene, scene, "--scene") };
             match scene {
-                Ok(scene) => daemon_cmd::daemon(config, namespace, backend, scene, record, realtime, pace, max_ticks, seed, faults),
+                Ok(scene) => {
+                    daemon_cmd::daemon(config, namespace, backend, scene, record, realtime, pace, max_ticks, seed, faults, foxglove)
+                }
                 Err(e) => Err(e),
             }
         }

@@ -16,6 +16,7 @@ pub mod controller;
 pub mod daemon;
 pub mod error;
 pub mod executor;
+pub mod live;
 pub mod loopback;
 pub mod messages;
 pub mod perception;

@@ -190,7 +190,25 @@ impl Recorder {
         viz_rate_hz: f64,
         world: Option<Box<dyn WorldView>>,
     ) -> Result<Recorder, RecordError> {
-        let file = File::create(path).map_err(|source| RecordError::Create { path: path.display().to_string(), source })?;
+        Self::start_with(Some(path), None, info, queue, blocking, viz_rate_hz, world)
+    }
+
+    /// [`Recorder::start`] writing `path` if given and serving the same messages on the live
+    /// view `live` if given (with neither, it only counts).
+    #[allow(clippy::too_many_arguments)]
+    pub fn start_with(
+        path: Option<&Path>,
+        live: Option<crate::live::Live>,
+        info: &RunInfo,
+        queue: usize,
+        blocking: bool,
+        viz_rate_hz: f64,
+        world: Option<Box<dyn WorldView>>,
+    ) -> Result<Recorder, RecordError> {
+        let file = match path {
+            Some(p) => Some(File::create(p).map_err(|source| RecordError::Create { path: p.display().to_string(), source })?),
+            None => None,
+        };
         let (tx, rx) = sync_channel::<Item>(queue);
         // Depth-image buffers, allocated once, cycling control thread → recorder → pool.
         let (pool_tx, pool) = sync_channel::<Box<DepthImage>>(DEPTH_POOL);
@@ -199,11 +217,11 @@ impl Recorder {
         }
         let pool_ret = pool_tx.clone();
         let info = info.clone();
-        let p = path.to_path_buf();
+        let p = path.map(Path::to_path_buf).unwrap_or_default();
         let viz_period_ns = (1e9 / viz_rate_hz.clamp(0.1, 100.0)) as u64;
         let thread = std::thread::Builder::new()
             .name("edan-recorder".into())
-            .spawn(move || write_loop(file, p, info, rx, pool_tx, viz_period_ns, world))
+            .spawn(move || write_loop(file, p, info, rx, pool_tx, viz_period_ns, world, live))
             .map_err(RecordError::Thread)?;
         Ok(Recorder { tx: Some(tx), pool, pool_ret, depth_drops: 0, thread: Some(thread), drops: 0, blocking })
     }
@@ -441,14 +459,67 @@ pub fn encode_camera_info(img: &DepthImage, out: &mut Vec<u8>) {
     c.u8(0); // roi do_rectify
 }
 
+/// Where the recorder's messages go: the MCAP file, the live view, or both.
+struct Out {
+    w: Option<mcap::Writer<File>>,
+    live: Option<crate::live::Live>,
+    ids: [u16; TOPICS.len()],
+    seq: [u32; TOPICS.len()],
+    path: PathBuf,
+}
+
+impl Out {
+    fn err(&self, x: mcap::McapError) -> RecordError {
+        RecordError::Write { path: self.path.display().to_string(), what: x.to_string() }
+    }
+
+    /// Channel `idx` of [`TOPICS`] with its schema.
+    fn channel(&mut self, idx: usize, encoding: &str, schema_name: &str, schema_encoding: &str, schema: &[u8]) -> Result<(), RecordError> {
+        let topic = TOPICS[idx];
+        if let Some(w) = self.w.as_mut() {
+            let r =
+                w.add_schema(schema_name, schema_encoding, schema).and_then(|sid| w.add_channel(sid, topic, encoding, &BTreeMap::new()));
+            match r {
+                Ok(id) => self.ids[idx] = id,
+                Err(x) => return Err(self.err(x)),
+            }
+        }
+        if let Some(l) = self.live.as_mut() {
+            l.channel(idx, topic, encoding, schema_name, schema_encoding, schema);
+        }
+        Ok(())
+    }
+
+    /// A CDR channel with its ROS 2 `.msg` schema.
+    fn cdr(&mut self, idx: usize, schema_name: &str, schema: &str) -> Result<(), RecordError> {
+        self.channel(idx, "cdr", schema_name, "ros2msg", schema.as_bytes())
+    }
+
+    fn put(&mut self, idx: usize, t: u64, data: &[u8]) -> Result<(), RecordError> {
+        self.seq[idx] = self.seq[idx].wrapping_add(1);
+        if let Some(w) = self.w.as_mut() {
+            let h = mcap::records::MessageHeader { channel_id: self.ids[idx], sequence: self.seq[idx], log_time: t, publish_time: t };
+            if let Err(x) = w.write_to_known_channel(&h, data) {
+                return Err(self.err(x));
+            }
+        }
+        if let Some(l) = &self.live {
+            l.log(idx, t, data);
+        }
+        Ok(())
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
 fn write_loop(
-    file: File,
+    file: Option<File>,
     path: PathBuf,
     info: RunInfo,
     rx: Receiver<Item>,
     pool: SyncSender<Box<DepthImage>>,
     viz_period_ns: u64,
     world: Option<Box<dyn WorldView>>,
+    live: Option<crate::live::Live>,
 ) -> Result<RecordSummary, RecordError> {
     let e = |x: mcap::McapError| RecordError::Write { path: path.display().to_string(), what: x.to_string() };
     let opts = mcap::WriteOptions::new()
@@ -456,50 +527,40 @@ fn write_loop(
         .chunk_size(Some(256 * 1024))
         .profile("edan")
         .library(concat!("edan ", env!("CARGO_PKG_VERSION")));
-    let mut w = opts.create(file).map_err(e)?;
-    w.write_metadata(&mcap::records::Metadata { name: "edan".into(), metadata: info.to_map() }).map_err(e)?;
-    let meta = BTreeMap::new();
-    let chan = |w: &mut mcap::Writer<File>, topic: &str, name: &str, schema: &str| -> Result<u16, RecordError> {
-        let sid = w.add_schema(name, "ros2msg", schema.as_bytes()).map_err(e)?;
-        w.add_channel(sid, topic, "cdr", &meta).map_err(e)
+    let w = match file {
+        Some(f) => {
+            let mut w = opts.create(f).map_err(e)?;
+            w.write_metadata(&mcap::records::Metadata { name: "edan".into(), metadata: info.to_map() }).map_err(e)?;
+            Some(w)
+        }
+        None => None,
     };
-    let c_sensor = chan(&mut w, "/sensor", SensorFrame_TYPE, &cdr::schema::<SensorFrame>())?;
-    let c_input = chan(&mut w, "/input", <InputFrame as Fields>::TYPE, &cdr::schema::<InputFrame>())?;
-    let c_events = chan(&mut w, "/events", <EventFrame as Fields>::TYPE, &cdr::schema::<EventFrame>())?;
-    let c_command = chan(&mut w, "/command", <CommandFrame as Fields>::TYPE, &cdr::schema::<CommandFrame>())?;
-    let c_state = chan(&mut w, "/state", <RobotState as Fields>::TYPE, &cdr::schema::<RobotState>())?;
-    let c_truth = chan(&mut w, "/ground_truth", <GroundTruth as Fields>::TYPE, &cdr::schema::<GroundTruth>())?;
-    let c_loop = chan(&mut w, "/loop", <LoopStats as Fields>::TYPE, &cdr::schema::<LoopStats>())?;
-    let sid = w.add_schema("foxglove.FrameTransforms", "jsonschema", crate::viz::schema::frame_transforms().as_bytes()).map_err(e)?;
-    let c_tf = w.add_channel(sid, "/tf", "json", &meta).map_err(e)?;
-    let sid = w.add_schema("foxglove.SceneUpdate", "jsonschema", crate::viz::schema::scene_update().as_bytes()).map_err(e)?;
-    let c_scene = w.add_channel(sid, "/scene", "json", &meta).map_err(e)?;
-    let c_depth = chan(&mut w, "/depth", "sensor_msgs/msg/Image", IMAGE_SCHEMA)?;
-    let c_door = chan(&mut w, "/door", <DoorMsg as Fields>::TYPE, &cdr::schema::<DoorMsg>())?;
-    let c_info = chan(&mut w, "/depth/camera_info", "sensor_msgs/msg/CameraInfo", CAMERA_INFO_SCHEMA)?;
+    let mut out = Out { w, live, ids: [0; TOPICS.len()], seq: [0; TOPICS.len()], path: path.clone() };
+    out.cdr(0, SensorFrame_TYPE, &cdr::schema::<SensorFrame>())?;
+    out.cdr(1, <InputFrame as Fields>::TYPE, &cdr::schema::<InputFrame>())?;
+    out.cdr(2, <EventFrame as Fields>::TYPE, &cdr::schema::<EventFrame>())?;
+    out.cdr(3, <CommandFrame as Fields>::TYPE, &cdr::schema::<CommandFrame>())?;
+    out.cdr(4, <RobotState as Fields>::TYPE, &cdr::schema::<RobotState>())?;
+    out.cdr(5, <GroundTruth as Fields>::TYPE, &cdr::schema::<GroundTruth>())?;
+    out.cdr(6, <LoopStats as Fields>::TYPE, &cdr::schema::<LoopStats>())?;
+    out.channel(7, "json", "foxglove.FrameTransforms", "jsonschema", crate::viz::schema::frame_transforms().as_bytes())?;
+    out.channel(8, "json", "foxglove.SceneUpdate", "jsonschema", crate::viz::schema::scene_update().as_bytes())?;
+    out.cdr(9, "sensor_msgs/msg/Image", IMAGE_SCHEMA)?;
+    out.cdr(10, <DoorMsg as Fields>::TYPE, &cdr::schema::<DoorMsg>())?;
+    out.cdr(11, "sensor_msgs/msg/CameraInfo", CAMERA_INFO_SCHEMA)?;
     let mut viz = crate::viz::Viz::new(&info, world);
-    let mut seq = [0u32; TOPICS.len()];
     let mut world_odom = None;
     let mut camera: Option<[f64; 16]> = None;
     let mut summary = RecordSummary { path: path.clone(), ..Default::default() };
     let mut buf = Vec::with_capacity(1024);
-    let put =
-        |w: &mut mcap::Writer<File>, ch: u16, idx: usize, t: u64, data: &[u8], seq: &mut [u32; TOPICS.len()]| -> Result<(), RecordError> {
-            seq[idx] = seq[idx].wrapping_add(1);
-            w.write_to_known_channel(
-                &mcap::records::MessageHeader { channel_id: ch, sequence: seq[idx], log_time: t, publish_time: t },
-                data,
-            )
-            .map_err(e)
-        };
     let mut next_viz = 0u64;
     for item in rx {
         match item {
             Item::Depth(img) => {
                 encode_depth(&img, &mut buf);
-                put(&mut w, c_depth, 9, img.stamp.time_ns, &buf, &mut seq)?;
+                out.put(9, img.stamp.time_ns, &buf)?;
                 encode_camera_info(&img, &mut buf);
-                put(&mut w, c_info, 11, img.stamp.time_ns, &buf, &mut seq)?;
+                out.put(11, img.stamp.time_ns, &buf)?;
                 camera = Some(img.x_camera_in_chair);
                 let _ = pool.try_send(img);
             }
@@ -507,41 +568,43 @@ fn write_loop(
                 let t = r.sensor.stamp.time_ns;
                 let world_odom = *world_odom.get_or_insert_with(|| world_to_odom(&r));
                 cdr::encode(&r.sensor, &mut buf);
-                put(&mut w, c_sensor, 0, t, &buf, &mut seq)?;
+                out.put(0, t, &buf)?;
                 cdr::encode(&r.input, &mut buf);
-                put(&mut w, c_input, 1, t, &buf, &mut seq)?;
+                out.put(1, t, &buf)?;
                 if r.events.count > 0 {
                     cdr::encode(&r.events, &mut buf);
-                    put(&mut w, c_events, 2, t, &buf, &mut seq)?;
+                    out.put(2, t, &buf)?;
                 }
                 cdr::encode(&r.command, &mut buf);
-                put(&mut w, c_command, 3, t, &buf, &mut seq)?;
+                out.put(3, t, &buf)?;
                 cdr::encode(&r.state, &mut buf);
-                put(&mut w, c_state, 4, t, &buf, &mut seq)?;
+                out.put(4, t, &buf)?;
                 if let Some(g) = &r.truth {
                     cdr::encode(g, &mut buf);
-                    put(&mut w, c_truth, 5, t, &buf, &mut seq)?;
+                    out.put(5, t, &buf)?;
                 }
                 if let Some(s) = &r.stats {
                     cdr::encode(s, &mut buf);
-                    put(&mut w, c_loop, 6, t, &buf, &mut seq)?;
+                    out.put(6, t, &buf)?;
                 }
                 if let Some(d) = &r.door {
                     cdr::encode(d, &mut buf);
-                    put(&mut w, c_door, 10, t, &buf, &mut seq)?;
+                    out.put(10, t, &buf)?;
                 }
                 summary.ticks += 1;
                 if t >= next_viz {
                     next_viz = t + viz_period_ns;
-                    put(&mut w, c_tf, 7, t, tf_json(t, &r, world_odom, camera.as_ref()).as_bytes(), &mut seq)?;
-                    put(&mut w, c_scene, 8, t, viz.scene_update(t, &r).as_bytes(), &mut seq)?;
+                    out.put(7, t, tf_json(t, &r, world_odom, camera.as_ref()).as_bytes())?;
+                    out.put(8, t, viz.scene_update(t, &r).as_bytes())?;
                 }
             }
         }
     }
-    w.finish().map_err(e)?;
+    if let Some(w) = out.w.as_mut() {
+        w.finish().map_err(e)?;
+    }
     for (k, topic) in TOPICS.iter().enumerate() {
-        summary.messages.insert(topic.to_string(), seq[k] as u64);
+        summary.messages.insert(topic.to_string(), out.seq[k] as u64);
     }
     Ok(summary)
 }

@@ -29,6 +29,7 @@ fn main() {
         pace: 1.0,
         max_ticks: None,
         run_info: RunInfo { backend: "sim".into(), ..Default::default() },
+        live: None,
     };
     let scene = edan_sim::scene::Scene::load(scene).unwrap();
     let be = SimBackend::new(scene, 1).unwrap();

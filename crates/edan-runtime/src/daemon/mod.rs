@@ -53,6 +53,9 @@ pub struct DaemonOptions {
     /// What the recording says of the backend (`backend`, `seed`, a simulator's scene);
     /// the daemon fills in the clock, the configuration, the URDF and the tasks.
     pub run_info: RunInfo,
+    /// The live view (Foxglove's WebSocket protocol), served from the recorder's thread with
+    /// the recording's channels.
+    pub live: Option<crate::live::Live>,
 }
 
 /// How the daemon ended.
@@ -141,7 +144,7 @@ impl Services {
 /// reads the backend's ground truth for the recording, if it has any; `world` draws the
 /// world around the robot in the recording's 3D view.
 pub fn run<B: Backend>(
-    opts: DaemonOptions,
+    mut opts: DaemonOptions,
     backend: B,
     truth: Option<TruthFn<B>>,
     world: Option<Box<dyn WorldView>>,
@@ -161,9 +164,12 @@ pub fn run<B: Backend>(
         tasks_toml: cfg.task_texts.clone(),
         ..opts.run_info.clone()
     };
-    let recorder = match &opts.record {
-        Some(p) => Some(Recorder::start(p, &info, cfg.daemon.record_queue, !opts.realtime, cfg.daemon.viz_rate_hz, world)?),
-        None => None,
+    let live = opts.live.take();
+    let recorder = match (&opts.record, live) {
+        (None, None) => None,
+        (p, live) => {
+            Some(Recorder::start_with(p.as_deref(), live, &info, cfg.daemon.record_queue, !opts.realtime, cfg.daemon.viz_rate_hz, world)?)
+        }
     };
     let depth_record_every = camera.map_or(1, |c| ((c.rate_hz / cfg.daemon.depth_record_hz).round() as u64).max(1));
     // Wall clock: door perception (milliseconds, allocating) on its own thread, started

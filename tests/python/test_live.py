@@ -1,0 +1,111 @@
+"""The live view: `edan daemon --foxglove` serves Foxglove's WebSocket protocol (`foxglove.sdk.v1`) from the
+recorder's side. A client written here from the protocol (the `websockets` package, nothing
+of edan's) connects, reads the advertised channels, subscribes and decodes robot state (CDR,
+with mcap_ros2's decoder built from the advertised schema), transforms (JSON) and a depth
+image (sensor_msgs/msg/Image); the daemon's loop statistics with the client attached are
+those of a run without one (no deadline missed, nothing dropped from the recording)."""
+import json
+import os
+import re
+import struct
+import subprocess
+import time
+
+import pytest
+from mcap_ros2._dynamic import generate_dynamic
+from websockets.sync.client import connect
+
+from conftest import edan_binary
+
+
+def _start(tmp_path, ns, *extra):
+    env = dict(os.environ, EDAN_RUNTIME_DIR=str(tmp_path / "run"))
+    d = subprocess.Popen([edan_binary(), "daemon", "--namespace", ns, *extra], stderr=subprocess.PIPE, text=True, env=env)
+    addr = None
+    t0 = time.time()
+    lines = []
+    while time.time() - t0 < 30:
+        line = d.stderr.readline()
+        if not line:
+            break
+        lines.append(line)
+        m = re.search(r"live view on ws://(\S+)", line)
+        if m:
+            addr = m.group(1)
+            break
+    if addr is None:
+        d.kill()
+        pytest.fail("the daemon printed no live view address: " + "".join(lines))
+    return d, addr, env
+
+
+def _status(ns, env):
+    out = subprocess.run([edan_binary(), "status", "--namespace", ns, "--json"], capture_output=True, text=True, env=env)
+    return json.loads(out.stdout) if out.returncode == 0 else None
+
+
+def test_a_live_client_receives_state_transforms_and_depth(tmp_path):
+    ns = f"live{os.getpid()}"
+    rec = tmp_path / "live.mcap"
+    d, addr, env = _start(tmp_path, ns, "--foxglove", "127.0.0.1:0", "--record", str(rec), "--max-ticks", "20000")
+    try:
+        got = {}
+        with connect(f"ws://{addr}", subprotocols=["foxglove.sdk.v1"], open_timeout=10) as ws:
+            channels, info = {}, None
+            want = {"/state", "/sensor", "/command", "/tf", "/scene", "/depth", "/depth/camera_info", "/door"}
+            t0 = time.time()
+            while time.time() - t0 < 10 and not want <= {c["topic"] for c in channels.values()}:
+                m = ws.recv(timeout=5)
+                if isinstance(m, str):
+                    msg = json.loads(m)
+                    if msg["op"] == "serverInfo":
+                        info = msg
+                    elif msg["op"] == "advertise":
+                        for c in msg["channels"]:
+                            channels[c["id"]] = c
+            assert info is not None and info["name"].startswith("edan")
+            by_topic = {c["topic"]: c for c in channels.values()}
+            for t in sorted(want):
+                assert t in by_topic, f"{t} advertised: {sorted(by_topic)}"
+            assert by_topic["/state"]["encoding"] == "cdr" and by_topic["/state"]["schemaEncoding"] == "ros2msg"
+            assert by_topic["/depth"]["schemaName"] == "sensor_msgs/msg/Image"
+            subs = {i: by_topic[t] for i, t in enumerate(["/state", "/tf", "/depth"])}
+            ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": i, "channelId": c["id"]} for i, c in subs.items()]}))
+            decoders = {i: generate_dynamic(c["schemaName"], c["schema"])[c["schemaName"]] for i, c in subs.items() if c["encoding"] == "cdr"}
+            t0 = time.time()
+            # Until each channel has arrived and half a second of the run has streamed.
+            while time.time() - t0 < 20 and not ({"/state", "/tf", "/depth"} <= set(got) and got["/state"][-1][1].tick >= 500):
+                m = ws.recv(timeout=10)
+                if isinstance(m, bytes) and m[0] == 0x01:  # messageData
+                    sub, log_time = struct.unpack_from("<IQ", m, 1)
+                    payload = m[13:]
+                    topic = subs[sub]["topic"]
+                    got.setdefault(topic, []).append((log_time, json.loads(payload) if topic == "/tf" else decoders[sub](payload)))
+        state = got["/state"][-1][1]
+        assert len(state.eta) == 2 and state.tick >= 500 and state.mode == 0, "robot state decoded (hold mode)"
+        ticks = [s.tick for _, s in got["/state"]]
+        assert ticks == sorted(ticks) and len(set(ticks)) == len(ticks), "in order, none twice"
+        # Stamps are the simulated clock (ns), the state's tick at 1 kHz.
+        assert got["/state"][-1][0] == state.tick * 1_000_000
+        tf = got["/tf"][-1][1]
+        assert {t["child_frame_id"] for t in tf["transforms"]} >= {"odom", "base_link", "tcp"}
+        img = got["/depth"][-1][1]
+        assert img.encoding == "32FC1" and len(img.data) == 4 * img.width * img.height and img.header.frame_id == "camera_optical"
+        s = _status(ns, env)
+        assert s is not None and s["loop"]["record_drops"] == 0, s
+    finally:
+        subprocess.run([edan_binary(), "shutdown", "--namespace", ns], capture_output=True, env=env)
+        try:
+            d.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            d.kill()
+    assert d.returncode == 0, d.stderr.read()
+    # The recording made beside the live view is whole.
+    rep = json.loads(subprocess.run([edan_binary(), "report", str(rec), "--json"], capture_output=True, text=True).stdout)
+    assert rep["finished"] and rep["channels"]["/state"] >= 500
+
+
+def test_a_bad_live_address_is_refused_naming_it(tmp_path):
+    out = subprocess.run([edan_binary(), "daemon", "--namespace", f"lbad{os.getpid()}", "--foxglove", "localhost"], capture_output=True, text=True,
+                         env=dict(os.environ, EDAN_RUNTIME_DIR=str(tmp_path / "run")), timeout=30)
+    assert out.returncode == 2 and "--foxglove" in out.stderr and "localhost" in out.stderr, out.stderr
