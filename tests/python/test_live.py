@@ -6,6 +6,7 @@ image (sensor_msgs/msg/Image); the daemon's loop statistics with the client atta
 those of a run without one (no deadline missed, nothing dropped from the recording)."""
 import json
 import os
+import pathlib
 import re
 import struct
 import subprocess
@@ -109,3 +110,44 @@ def test_a_bad_live_address_is_refused_naming_it(tmp_path):
     out = subprocess.run([edan_binary(), "daemon", "--namespace", f"lbad{os.getpid()}", "--foxglove", "localhost"], capture_output=True, text=True,
                          env=dict(os.environ, EDAN_RUNTIME_DIR=str(tmp_path / "run")), timeout=30)
     assert out.returncode == 2 and "--foxglove" in out.stderr and "localhost" in out.stderr, out.stderr
+
+
+def _panels(node):
+    if isinstance(node, str):
+        return [node]
+    return _panels(node["first"]) + _panels(node["second"])
+
+
+def test_the_packaged_foxglove_layout_names_what_a_recording_has(tmp_path):
+    """assets/foxglove/edan.json: every panel in its tree is configured and every configured
+    panel placed; every topic and message path it names exists in a door run's recording
+    (the field decoded, the index inside the array)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    import edan_wbc
+
+    layout = json.loads((pathlib.Path(__file__).resolve().parents[2] / "assets" / "foxglove" / "edan.json").read_text())
+    placed = _panels(layout["layout"])
+    assert sorted(placed) == sorted(layout["configById"]), "each panel placed once and configured"
+    rec = tmp_path / "door.mcap"
+    edan_wbc.run_scenario("door", overrides={"scenario.duration": 1.0}, record=str(rec))
+    first = {}
+    with open(rec, "rb") as f:
+        for _, channel, _, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(topics=["/state", "/depth", "/depth/camera_info"]):
+            first.setdefault(channel.topic, msg)
+    paths, topics = [], set()
+    for pid, cfg in layout["configById"].items():
+        paths += [p["value"] for p in cfg.get("paths", [])]
+        topics |= {v for k, v in cfg.get("imageMode", {}).items() if k.endswith("Topic")}
+        topics |= set(cfg.get("topics", {})) - {"/depth"} if pid.startswith("3D") else set()
+    for t in topics:
+        assert t in first or t == "/scene", f"layout topic {t} not in the recording"
+    for p in paths:
+        m = re.fullmatch(r"(/[\w/]+)\.(\w+)(?:\[(\d+)\])?", p)
+        assert m, f"message path {p!r}"
+        topic, field, idx = m.group(1), m.group(2), m.group(3)
+        msg = first[topic]
+        assert hasattr(msg, field), f"{p}: {topic} has no field {field}"
+        if idx is not None:
+            assert int(idx) < len(getattr(msg, field)), f"{p}: index beyond the array"
