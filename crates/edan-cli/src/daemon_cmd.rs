@@ -203,7 +203,7 @@ fn report_exit(exit: &DaemonExit) {
     if exit.wake.count() > 0 {
         eprintln!("  wake-up lateness: {}", exit.wake.summary());
     }
-    if let Some(r) = &exit.record {
+    if let Some(r) = exit.record.as_ref().filter(|r| !r.path.as_os_str().is_empty()) {
         eprintln!("recorded {} ({} ticks)", r.path.display(), r.ticks);
     }
 }

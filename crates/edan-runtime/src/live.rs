@@ -3,7 +3,9 @@
 //! the channels a recording has, with the same schemas, while the robot runs. Never touched
 //! by the control thread: the recorder hands each message over, and the server's own
 //! threads send it to subscribed clients (a slow client loses messages from its own
-//! backlog; the recorder never waits for it).
+//! backlog; the recorder never waits for it). The server advertises no capabilities: a
+//! client can watch, not publish, call services or set parameters (commands reach the robot
+//! only as signed requests, `access`). It listens on 127.0.0.1 unless told otherwise.
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
