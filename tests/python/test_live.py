@@ -14,6 +14,7 @@ import time
 
 import pytest
 from mcap_ros2._dynamic import generate_dynamic
+from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
 from conftest import edan_binary
@@ -104,6 +105,56 @@ def test_a_live_client_receives_state_transforms_and_depth(tmp_path):
     # The recording made beside the live view is whole.
     rep = json.loads(subprocess.run([edan_binary(), "report", str(rec), "--json"], capture_output=True, text=True).stdout)
     assert rep["finished"] and rep["channels"]["/state"] >= 500
+
+
+def test_a_scenario_run_is_watched_live_in_ros2_form_at_its_pace(tmp_path):
+    """`edan sim run --foxglove --ros2 --pace 4`: the live view of a scenario run serves the
+    ROS 2 form of the channels (`/tf` as tf2_msgs/msg/TFMessage, CDR), decoded from the
+    advertised schemas; the run is paced (4x real time: never faster than 12 s / 4) and
+    still passes and records whole."""
+    rec = tmp_path / "drive.mcap"
+    p = subprocess.Popen([edan_binary(), "sim", "run", "manual_drive", "--foxglove", "127.0.0.1:0", "--ros2", "--pace", "4",
+                          "--record", str(rec), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    try:
+        addr = None
+        while addr is None:
+            line = p.stderr.readline()
+            assert line, "the run printed no live view address"
+            m = re.search(r"live view on ws://(\S+)", line)
+            addr = m and m.group(1)
+        got = {}
+        with connect(f"ws://{addr}", subprotocols=["foxglove.sdk.v1"], open_timeout=10) as ws:
+            channels = {}
+            while not {"/state", "/tf"} <= {c["topic"] for c in channels.values()}:
+                msg = json.loads(ws.recv(timeout=10))
+                if msg["op"] == "advertise":
+                    channels.update({c["id"]: c for c in msg["channels"]})
+            by_topic = {c["topic"]: c for c in channels.values()}
+            assert by_topic["/tf"]["schemaName"] == "tf2_msgs/msg/TFMessage" and by_topic["/tf"]["encoding"] == "cdr"
+            subs = {0: by_topic["/state"], 1: by_topic["/tf"]}
+            ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": i, "channelId": c["id"]} for i, c in subs.items()]}))
+            dec = {i: generate_dynamic(c["schemaName"], c["schema"])[c["schemaName"]] for i, c in subs.items()}
+            # Watch to the end, as a viewer does: the run closes the connection when it ends.
+            try:
+                while True:
+                    m = ws.recv(timeout=30)
+                    if isinstance(m, bytes) and m[0] == 0x01:
+                        sub, _ = struct.unpack_from("<IQ", m, 1)
+                        got.setdefault(subs[sub]["topic"], []).append(dec[sub](m[13:]))
+            except ConnectionClosed:
+                pass
+        assert len(got["/tf"]) >= 2 and len(got["/state"]) >= 100, {k: len(v) for k, v in got.items()}
+        assert {t.child_frame_id for t in got["/tf"][-1].transforms} >= {"odom", "base_link", "tcp"}
+        ticks = [s.tick for s in got["/state"]]
+        assert ticks == sorted(ticks)
+        out, err = p.communicate(timeout=60)
+    finally:
+        p.kill()
+    assert p.returncode == 0, err
+    run = json.loads(out)
+    assert run["passed"] and run["wall_secs"] >= 12.0 / 4
+    rep = json.loads(subprocess.run([edan_binary(), "report", str(rec), "--json"], capture_output=True, text=True).stdout)
+    assert rep["finished"] and rep["channels"]["/state"] == 12000
 
 
 def test_a_bad_live_address_is_refused_naming_it(tmp_path):

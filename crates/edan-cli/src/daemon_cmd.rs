@@ -6,7 +6,7 @@ use edan_runtime::Controller;
 use edan_runtime::config::{EdanConfig, default_config_path, valid_namespace};
 use edan_runtime::daemon::{self, DaemonExit, DaemonOptions};
 use edan_runtime::loopback::LoopbackBackend;
-use edan_runtime::record::RunInfo;
+use edan_runtime::record::{Format, RunInfo};
 use edan_scenario::sim_backend::SimBackend;
 use edan_scenario::sim_process::SimProcessBackend;
 use edan_scenario::world_view::SceneView;
@@ -75,20 +75,30 @@ fn load_scene(cfg: &EdanConfig, path: &std::path::Path) -> Result<(Scene, String
     Ok((scene, text))
 }
 
+/// Where the daemon's messages go: `--record`, `--foxglove`, `--ros2`.
+pub struct Out {
+    /// The recording.
+    pub record: Option<PathBuf>,
+    /// The live view's address.
+    pub foxglove: Option<String>,
+    /// Record (and serve) in ROS 2 form.
+    pub ros2: bool,
+}
+
 #[allow(clippy::too_many_arguments)]
 pub fn daemon(
     config: Option<PathBuf>,
     namespace: Option<String>,
     backend: Backend,
     scene: Option<PathBuf>,
-    record: Option<PathBuf>,
+    out: Out,
     realtime: bool,
     pace: f64,
     max_ticks: Option<u64>,
     seed: Option<u64>,
     faults: Option<PathBuf>,
-    foxglove: Option<String>,
 ) -> Result<ExitCode> {
+    let Out { record, foxglove, ros2 } = out;
     let path = match config {
         Some(p) => p,
         None => default_config_path()?,
@@ -138,6 +148,7 @@ pub fn daemon(
         max_ticks,
         run_info: RunInfo { backend: backend.name().into(), ..Default::default() },
         live,
+        format: if ros2 { Format::Ros2 } else { Format::Edan },
     };
     let exit = match backend {
         Backend::Loopback => {

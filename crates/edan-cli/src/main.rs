@@ -92,6 +92,11 @@ enum Cmd {
         /// the robot runs) on HOST:PORT; port 0 picks a free one, printed at start.
         #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
         foxglove: Option<String>,
+        /// Record in ROS 2 form: rosbag2's MCAP profile, every channel CDR with its ROS 2
+        /// definition (tf2_msgs, sensor_msgs, foxglove_msgs, and edan_msgs: `edan msgs`), so
+        /// `ros2 bag` and rosbag2 readers open the file; edan reads both forms.
+        #[arg(long)]
+        ros2: bool,
     },
     /// Where the packaged URDF, configuration, scenes, scenarios and tasks are, and their
     /// names (`edan sim run door`, `edan daemon --scene open_floor`).
@@ -100,6 +105,17 @@ enum Cmd {
     )]
     Assets {
         /// Copy the packaged files into this (new or empty) directory.
+        #[arg(long, value_name = "DIR")]
+        export: Option<PathBuf>,
+    },
+    /// The ROS 2 definitions of the edan_msgs types the recordings use; --export writes the
+    /// edan_msgs package (package.xml, CMakeLists.txt, msg/*.msg), for colcon, so ROS 2
+    /// tools decode a --ros2 recording with the package built.
+    #[command(
+        after_help = "Examples:\n  edan msgs\n  edan msgs --export ~/ros2_ws/src   # then: cd ~/ros2_ws && colcon build --packages-select edan_msgs"
+    )]
+    Msgs {
+        /// Write the package into DIR/edan_msgs (its generated files are replaced).
         #[arg(long, value_name = "DIR")]
         export: Option<PathBuf>,
     },
@@ -192,6 +208,19 @@ enum Cmd {
         /// Where to write the recording (default: door.mcap here).
         #[arg(long)]
         record: Option<PathBuf>,
+        /// Record in ROS 2 form: rosbag2's MCAP profile, every channel CDR with its ROS 2
+        /// definition (tf2_msgs, sensor_msgs, foxglove_msgs, and edan_msgs: `edan msgs`), so
+        /// `ros2 bag` and rosbag2 readers open the file; edan reads both forms.
+        #[arg(long)]
+        ros2: bool,
+        /// Serve the live view (Foxglove's WebSocket protocol: the recording's channels while
+        /// the run goes) on HOST:PORT; port 0 picks a free one, printed at start. Paces the
+        /// run at real time unless --pace says otherwise.
+        #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+        foxglove: Option<String>,
+        /// Pace relative to real time (0: as fast as possible, the default without --foxglove).
+        #[arg(long)]
+        pace: Option<f64>,
         #[command(flatten)]
         out: Output,
     },
@@ -329,6 +358,19 @@ enum SimCmd {
         /// Do not record.
         #[arg(long, conflicts_with = "record")]
         no_record: bool,
+        /// Record in ROS 2 form: rosbag2's MCAP profile, every channel CDR with its ROS 2
+        /// definition (tf2_msgs, sensor_msgs, foxglove_msgs, and edan_msgs: `edan msgs`), so
+        /// `ros2 bag` and rosbag2 readers open the file; edan reads both forms.
+        #[arg(long)]
+        ros2: bool,
+        /// Serve the live view (Foxglove's WebSocket protocol: the recording's channels while
+        /// the run goes) on HOST:PORT; port 0 picks a free one, printed at start. Paces the
+        /// run at real time unless --pace says otherwise.
+        #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+        foxglove: Option<String>,
+        /// Pace relative to real time (0: as fast as possible, the default without --foxglove).
+        #[arg(long)]
+        pace: Option<f64>,
         #[command(flatten)]
         out: Output,
         /// Where the simulator runs: in this process, or as its own process.
@@ -403,6 +445,29 @@ fn assets_cmd(export: Option<PathBuf>) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+fn msgs_cmd(export: Option<PathBuf>) -> anyhow::Result<ExitCode> {
+    use edan_runtime::ros2;
+    match export {
+        Some(dir) => {
+            let root = dir.join("edan_msgs");
+            let files = ros2::edan_msgs_package();
+            for (rel, text) in &files {
+                let p = root.join(rel);
+                let parent = p.parent().unwrap_or(&root);
+                std::fs::create_dir_all(parent).map_err(|e| anyhow::anyhow!("--export: {}: {e}", parent.display()))?;
+                std::fs::write(&p, text).map_err(|e| anyhow::anyhow!("--export: {}: {e}", p.display()))?;
+            }
+            println!("edan_msgs: {} files in {} (colcon build --packages-select edan_msgs)", files.len(), root.display());
+        }
+        None => {
+            for d in ros2::edan_msgs() {
+                println!("# {}\n{}", d.type_name, d.text);
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 /// `I/N` of `--shard`: shard I of N, 0 <= I < N.
 fn parse_shard(s: &str) -> Result<(u32, u32), String> {
     let (i, n) = s.split_once('/').ok_or_else(|| format!("{s:?}: expected I/N, e.g. 0/4"))?;
@@ -425,7 +490,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let res = match cli.cmd {
         Cmd::Model { urdf, q, out: Output { json } } => model::model_cmd(urdf, q, json).map(|_| ExitCode::SUCCESS),
-        Cmd::Daemon { config, namespace, backend, scene, record, lockstep: _, realtime, pace, max_ticks, seed, faults, foxglove } => {
+        Cmd::Daemon { config, namespace, backend, scene, record, lockstep: _, realtime, pace, max_ticks, seed, faults, foxglove, ros2 } => {
             let backend = match backend {
                 BackendArg::Sim => daemon_cmd::Backend::Sim,
                 BackendArg::SimProcess => daemon_cmd::Backend::SimProcess,
@@ -435,7 +500,8 @@ fn main() -> ExitCode {
             let scene = if matches!(backend, daemon_cmd::Backend::Loopback) { Ok(scene) } else { named_opt(Kind::Scene, scene, "--scene") };
             match scene {
                 Ok(scene) => {
-                    daemon_cmd::daemon(config, namespace, backend, scene, record, realtime, pace, max_ticks, seed, faults, foxglove)
+                    let out = daemon_cmd::Out { record, foxglove, ros2 };
+                    daemon_cmd::daemon(config, namespace, backend, scene, out, realtime, pace, max_ticks, seed, faults)
                 }
                 Err(e) => Err(e),
             }
@@ -482,16 +548,19 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Cmd::Sim(SimCmd::Run { scenario, seed, record, no_record, out: Output { json }, backend }) => match backend {
+        Cmd::Sim(SimCmd::Run { scenario, seed, record, no_record, ros2, foxglove, pace, out: Output { json }, backend }) => match backend {
             BackendArg::Loopback => Err(anyhow::anyhow!("--backend loopback: a scenario runs on the simulator (sim or sim-process)")),
-            b => named(Kind::Scenario, scenario, "scenario")
-                .and_then(|s| offline::sim_run(&s, seed, record, no_record, json, matches!(b, BackendArg::SimProcess))),
+            b => named(Kind::Scenario, scenario, "scenario").and_then(|s| {
+                let view = offline::View { ros2, foxglove, pace };
+                offline::sim_run(&s, seed, record, no_record, view, json, matches!(b, BackendArg::SimProcess))
+            }),
         },
         Cmd::Sim(SimCmd::Serve { ns, scene, seed, scenario }) => named_opt(Kind::Scene, scene, "--scene")
             .and_then(|scene| Ok((scene, named_opt(Kind::Scenario, scenario, "--scenario")?)))
             .and_then(|(scene, scenario)| daemon_cmd::serve(&ns.namespace, scene, seed, scenario)),
-        Cmd::Demo { scenario, seed, record, out: Output { json } } => {
-            named_opt(Kind::Scenario, scenario, "--scenario").and_then(|s| offline::demo(s, seed, record, json))
+        Cmd::Demo { scenario, seed, record, ros2, foxglove, pace, out: Output { json } } => {
+            named_opt(Kind::Scenario, scenario, "--scenario")
+                .and_then(|s| offline::demo(s, seed, record, offline::View { ros2, foxglove, pace }, json))
         }
         Cmd::Sweep { scenario, runs, seed, jobs, only, record, closer_share, shard, list, out: Output { json } } => {
             let pick = offline::SweepPick { only, shard, list };
@@ -499,6 +568,7 @@ fn main() -> ExitCode {
                 .and_then(|s| offline::sweep(s, runs, seed, jobs, pick, record, closer_share, json))
         }
         Cmd::Assets { export } => assets_cmd(export),
+        Cmd::Msgs { export } => msgs_cmd(export),
         Cmd::Soak { minutes, record, out: Output { json } } => offline::soak(minutes, record, json),
         Cmd::Replay { file, verify, out: Output { json } } => offline::replay(&file, verify, json),
         Cmd::Report { file, out: Output { json } } => offline::report(&file, json),

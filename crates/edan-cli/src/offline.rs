@@ -33,11 +33,44 @@ fn bar(label: &str) -> impl FnMut(f64) {
     }
 }
 
+/// `--ros2`, `--foxglove` and `--pace` of a scenario run.
+pub struct View {
+    /// Record in ROS 2 form.
+    pub ros2: bool,
+    /// Serve the live view here.
+    pub foxglove: Option<String>,
+    /// Pace (default: real time with a live view, else as fast as possible).
+    pub pace: Option<f64>,
+}
+
+impl View {
+    /// The run's output: `record` in the asked format, the live view started.
+    fn output(self, record: Option<PathBuf>, who: &str) -> Result<scenario::RunOutput> {
+        let pace = match self.pace {
+            Some(p) if !(p.is_finite() && p >= 0.0) => return Err(anyhow!("--pace {p}: expected a factor ≥ 0 (0: as fast as possible)")),
+            Some(p) => p,
+            None if self.foxglove.is_some() => 1.0,
+            None => 0.0,
+        };
+        let live = match &self.foxglove {
+            Some(a) => {
+                let l = edan_runtime::live::Live::start(a, &format!("edan {who}")).map_err(|e| anyhow!("{e}"))?;
+                eprintln!("{who}: live view on ws://{} (Foxglove: Open connection, Foxglove WebSocket)", l.addr);
+                Some(l)
+            }
+            None => None,
+        };
+        let format = if self.ros2 { edan_runtime::record::Format::Ros2 } else { edan_runtime::record::Format::Edan };
+        Ok(scenario::RunOutput { record, format, live, pace })
+    }
+}
+
 pub fn sim_run(
     path: &Path,
     seed: Option<u64>,
     record: Option<PathBuf>,
     no_record: bool,
+    view: View,
     as_json: bool,
     sim_process: bool,
 ) -> Result<ExitCode> {
@@ -49,7 +82,8 @@ pub fn sim_run(
     } else {
         scenario::SimLocation::InProcess
     };
-    let out = scenario::run_with(&sc, seed, record.as_deref(), &at, &mut bar(&sc.scenario.name));
+    let output = view.output(record.clone(), "sim run")?;
+    let out = scenario::run_observed(&sc, seed, output, &at, &mut bar(&sc.scenario.name), &mut |_, _| {});
     if let scenario::SimLocation::Process { ns, .. } = &at {
         // The simulator process leaves when the runner's node is gone; then clean up.
         for _ in 0..50 {
@@ -114,7 +148,7 @@ pub fn demo_scenario() -> Result<PathBuf> {
 
 /// `edan demo`: the door task of the paper in the simulator, with a progress bar, a readable
 /// summary and the recording.
-pub fn demo(scenario_path: Option<PathBuf>, seed: Option<u64>, record: Option<PathBuf>, as_json: bool) -> Result<ExitCode> {
+pub fn demo(scenario_path: Option<PathBuf>, seed: Option<u64>, record: Option<PathBuf>, view: View, as_json: bool) -> Result<ExitCode> {
     let path = match scenario_path {
         Some(p) => p,
         None => demo_scenario()?,
@@ -127,7 +161,9 @@ pub fn demo(scenario_path: Option<PathBuf>, seed: Option<u64>, record: Option<Pa
         println!("  the simulated EDAN before a closed, latched door; the scripted user starts the door task and");
         println!("  gives 3D commands as the task asks (toward the handle, down on the lever, forward)");
     }
-    let out = scenario::run(&sc, seed, Some(&record), &mut bar("door")).map_err(|e| anyhow!("{e}"))?;
+    let output = view.output(Some(record.clone()), "demo")?;
+    let out = scenario::run_observed(&sc, seed, output, &scenario::SimLocation::InProcess, &mut bar("door"), &mut |_, _| {})
+        .map_err(|e| anyhow!("{e}"))?;
     let m = &out.metrics;
     let sim_secs = out.ticks as f64 * sc.config.dt();
     if as_json {

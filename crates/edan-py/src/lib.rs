@@ -477,9 +477,11 @@ fn py_to_toml(v: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
 /// may have and the file omits is added); an unknown key raises ValueError. `variation`
 /// `(index, sweep_seed)` runs variation `index` of `edan sweep --seed sweep_seed` (with
 /// `closer_share`), the same run as `edan sweep --only index` (its seed unless `seed` is
-/// given); it applies after the scene's overrides (and sets what it varies).
+/// given); it applies after the scene's overrides (and sets what it varies). `ros2=True`
+/// writes the recording in ROS 2 form (`edan sim run --ros2`: rosbag2's MCAP profile, every
+/// channel CDR).
 #[pyfunction]
-#[pyo3(signature = (path, seed=None, overrides=None, record=None, variation=None, closer_share=0.5))]
+#[pyo3(signature = (path, seed=None, overrides=None, record=None, variation=None, closer_share=0.5, ros2=false))]
 fn run_scenario<'py>(
     py: Python<'py>,
     path: PathBuf,
@@ -488,6 +490,7 @@ fn run_scenario<'py>(
     record: Option<PathBuf>,
     variation: Option<(u32, u64)>,
     closer_share: f64,
+    ros2: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let path =
         edan_model::assets::find(edan_model::assets::Kind::Scenario, &path).map_err(|e| PyFileNotFoundError::new_err(e.to_string()))?;
@@ -544,7 +547,11 @@ fn run_scenario<'py>(
         }
         None => None,
     };
-    let out = py.detach(|| scenario::run(&sc, run_seed, record.as_deref(), &mut |_| {})).map_err(verr)?;
+    let format = if ros2 { edan_runtime::record::Format::Ros2 } else { edan_runtime::record::Format::Edan };
+    let output = scenario::RunOutput { record: record.clone(), format, ..Default::default() };
+    let out = py
+        .detach(|| scenario::run_observed(&sc, run_seed, output, &scenario::SimLocation::InProcess, &mut |_| {}, &mut |_, _| {}))
+        .map_err(verr)?;
     let d = PyDict::new(py);
     let metrics = PyDict::new(py);
     for (k, v) in &out.metrics {

@@ -22,6 +22,7 @@ pub mod messages;
 pub mod perception;
 pub mod record;
 pub mod replay;
+pub mod ros2;
 pub mod services;
 pub mod viz;
 

@@ -7,7 +7,8 @@
 
 use crate::cdr::{self, Fields};
 use crate::messages::*;
-use crate::viz::WorldView;
+use crate::ros2;
+use crate::viz::{Entity, Tf, WorldView};
 use edan_hw::{CommandFrame, DepthImage, GroundTruth, InputFrame, SensorFrame};
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -178,10 +179,10 @@ pub enum RecordError {
 }
 
 impl Recorder {
-    /// Start a recorder writing `path`; `queue` ticks of buffer (allocated here, once);
-    /// `blocking` waits for room (lockstep) instead of dropping (wall clock). `viz_rate_hz`
-    /// is the rate of the Foxglove `/tf` and `/scene` topics; `world` draws what the robot
-    /// is in (the simulator's room), if the caller knows it.
+    /// Start a recorder writing `path` in the default format; `queue` ticks of buffer
+    /// (allocated here, once); `blocking` waits for room (lockstep) instead of dropping (wall
+    /// clock). `viz_rate_hz` is the rate of the `/tf` and `/scene` topics; `world` draws what
+    /// the robot is in (the simulator's room), if the caller knows it.
     pub fn start(
         path: &Path,
         info: &RunInfo,
@@ -190,22 +191,21 @@ impl Recorder {
         viz_rate_hz: f64,
         world: Option<Box<dyn WorldView>>,
     ) -> Result<Recorder, RecordError> {
-        Self::start_with(Some(path), None, info, queue, blocking, viz_rate_hz, world)
+        Self::start_with(Sink::file(path), info, queue, blocking, viz_rate_hz, world)
     }
 
-    /// [`Recorder::start`] writing `path` if given and serving the same messages on the live
-    /// view `live` if given (with neither, it only counts).
-    #[allow(clippy::too_many_arguments)]
+    /// [`Recorder::start`] writing to `sink`: its file if it has one, in its format, and
+    /// the same messages on its live view if it has one (with neither, it only counts).
     pub fn start_with(
-        path: Option<&Path>,
-        live: Option<crate::live::Live>,
+        sink: Sink,
         info: &RunInfo,
         queue: usize,
         blocking: bool,
         viz_rate_hz: f64,
         world: Option<Box<dyn WorldView>>,
     ) -> Result<Recorder, RecordError> {
-        let file = match path {
+        let Sink { path, live, format } = sink;
+        let file = match &path {
             Some(p) => Some(File::create(p).map_err(|source| RecordError::Create { path: p.display().to_string(), source })?),
             None => None,
         };
@@ -217,11 +217,11 @@ impl Recorder {
         }
         let pool_ret = pool_tx.clone();
         let info = info.clone();
-        let p = path.map(Path::to_path_buf).unwrap_or_default();
+        let p = path.unwrap_or_default();
         let viz_period_ns = (1e9 / viz_rate_hz.clamp(0.1, 100.0)) as u64;
         let thread = std::thread::Builder::new()
             .name("edan-recorder".into())
-            .spawn(move || write_loop(file, p, info, rx, pool_tx, viz_period_ns, world, live))
+            .spawn(move || write_loop(file, p, format, info, rx, pool_tx, viz_period_ns, world, live))
             .map_err(RecordError::Thread)?;
         Ok(Recorder { tx: Some(tx), pool, pool_ret, depth_drops: 0, thread: Some(thread), drops: 0, blocking })
     }
@@ -308,14 +308,7 @@ fn pose_of(m: &[f64; 16]) -> ([f64; 3], [f64; 4]) {
 /// [`world_to_odom`]), `odom → base_link` (odometry), `base_link → tcp`, `tcp_target`,
 /// `camera_optical` (once an image said where the camera is), and `world → base_link_true`
 /// (ground truth, in simulation).
-fn tf_json(t_ns: u64, r: &TickRecord, world_odom: [f64; 3], camera: Option<&[f64; 16]>) -> String {
-    let (sec, nsec) = (t_ns / 1_000_000_000, t_ns % 1_000_000_000);
-    let tr = |parent: &str, child: &str, p: [f64; 3], q: [f64; 4]| {
-        format!(
-            r#"{{"timestamp":{{"sec":{sec},"nsec":{nsec}}},"parent_frame_id":"{parent}","child_frame_id":"{child}","translation":{{"x":{},"y":{},"z":{}}},"rotation":{{"x":{},"y":{},"z":{},"w":{}}}}}"#,
-            p[0], p[1], p[2], q[0], q[1], q[2], q[3]
-        )
-    };
+pub fn transforms(r: &TickRecord, world_odom: [f64; 3], camera: Option<&[f64; 16]>) -> Vec<Tf> {
     let yaw = |th: f64| [0.0, 0.0, (0.5 * th).sin(), (0.5 * th).cos()];
     let rv = |v: &[f64]| {
         let a = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
@@ -328,135 +321,56 @@ fn tf_json(t_ns: u64, r: &TickRecord, world_odom: [f64; 3], camera: Option<&[f64
     };
     let s = &r.state;
     let mut v = vec![
-        tr("odom", "base_link", [s.chair_pose[0], s.chair_pose[1], 0.0], yaw(s.chair_pose[2])),
-        tr("world", "odom", [world_odom[0], world_odom[1], 0.0], yaw(world_odom[2])),
-        tr("base_link", "tcp", [s.ee_pose[0], s.ee_pose[1], s.ee_pose[2]], rv(&s.ee_pose[3..6])),
-        tr("base_link", "tcp_target", [s.ee_target[0], s.ee_target[1], s.ee_target[2]], rv(&s.ee_target[3..6])),
+        Tf { parent: "odom", child: "base_link", p: [s.chair_pose[0], s.chair_pose[1], 0.0], q: yaw(s.chair_pose[2]) },
+        Tf { parent: "world", child: "odom", p: [world_odom[0], world_odom[1], 0.0], q: yaw(world_odom[2]) },
+        Tf { parent: "base_link", child: "tcp", p: [s.ee_pose[0], s.ee_pose[1], s.ee_pose[2]], q: rv(&s.ee_pose[3..6]) },
+        Tf { parent: "base_link", child: "tcp_target", p: [s.ee_target[0], s.ee_target[1], s.ee_target[2]], q: rv(&s.ee_target[3..6]) },
     ];
     if let Some(m) = camera {
         let (p, q) = pose_of(m);
-        v.push(tr("base_link", CAMERA_FRAME, p, q));
+        v.push(Tf { parent: "base_link", child: CAMERA_FRAME, p, q });
     }
     if let Some(g) = &r.truth {
-        v.push(tr("world", "base_link_true", [g.chair[0], g.chair[1], 0.0], yaw(g.chair[2])));
+        v.push(Tf { parent: "world", child: "base_link_true", p: [g.chair[0], g.chair[1], 0.0], q: yaw(g.chair[2]) });
     }
-    format!(r#"{{"transforms":[{}]}}"#, v.join(","))
+    v
 }
 
-/// The separator between a ROS 2 message definition and its dependencies in an MCAP
-/// `ros2msg` schema.
-macro_rules! ros2_sep {
-    () => {
-        "================================================================================\n"
-    };
+/// How a recording encodes its channels.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Format {
+    /// MCAP profile `edan`: the loop's messages and the images as CDR, `/tf` and `/scene`
+    /// as Foxglove JSON (what Foxglove reads best).
+    #[default]
+    Edan,
+    /// MCAP profile `ros2`, as rosbag2's MCAP storage writes it: every channel CDR with its
+    /// ROS 2 definition (`/tf` as `tf2_msgs/msg/TFMessage`, `/scene` as
+    /// `foxglove_msgs/msg/SceneUpdate`, the images as `sensor_msgs`, the rest `edan_msgs`,
+    /// [`crate::ros2::edan_msgs_package`]) and each channel's QoS, so `ros2 bag` and
+    /// rosbag2 readers open it. edan's own readers read both.
+    Ros2,
 }
 
-/// `builtin_interfaces/Time` and `std_msgs/Header`, the dependencies of the image messages.
-macro_rules! ros2_header_deps {
-    () => {
-        concat!(
-            ros2_sep!(),
-            "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n",
-            ros2_sep!(),
-            "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
-        )
-    };
+/// Where a recorder's messages go.
+#[derive(Default)]
+pub struct Sink {
+    /// The MCAP file, if any.
+    pub path: Option<PathBuf>,
+    /// The live view, if any (it serves the same channels, in the same format).
+    pub live: Option<crate::live::Live>,
+    /// The encoding.
+    pub format: Format,
 }
 
-/// `sensor_msgs/msg/Image` (ROS 2), the schema of `/depth`: `32FC1`, metres along the
-/// optical axis (REP 118), in [`CAMERA_FRAME`].
-pub const IMAGE_SCHEMA: &str = concat!(
-    "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\nuint8 is_bigendian\nuint32 step\nuint8[] data\n",
-    ros2_header_deps!()
-);
-
-/// `sensor_msgs/msg/CameraInfo` (ROS 2), the schema of `/depth/camera_info`.
-pub const CAMERA_INFO_SCHEMA: &str = concat!(
-    "std_msgs/Header header\nuint32 height\nuint32 width\nstring distortion_model\nfloat64[] d\nfloat64[9] k\nfloat64[9] r\nfloat64[12] p\nuint32 binning_x\nuint32 binning_y\nsensor_msgs/RegionOfInterest roi\n",
-    ros2_header_deps!(),
-    ros2_sep!(),
-    "MSG: sensor_msgs/RegionOfInterest\nuint32 x_offset\nuint32 y_offset\nuint32 height\nuint32 width\nbool do_rectify\n"
-);
-
-/// A CDR (XCDR1, little endian) body after its 4-byte encapsulation header.
-struct Cdr<'a>(&'a mut Vec<u8>);
-impl<'a> Cdr<'a> {
-    fn new(out: &'a mut Vec<u8>) -> Self {
-        out.clear();
-        out.extend_from_slice(&[0, 1, 0, 0]);
-        Cdr(out)
+impl Sink {
+    /// A file in the default format.
+    pub fn file(path: &Path) -> Sink {
+        Sink { path: Some(path.to_path_buf()), ..Default::default() }
     }
-    fn align(&mut self, n: usize) {
-        while (self.0.len() - 4) % n != 0 {
-            self.0.push(0);
-        }
+    /// Whether anything is to be written or served.
+    pub fn is_some(&self) -> bool {
+        self.path.is_some() || self.live.is_some()
     }
-    fn u8(&mut self, x: u8) {
-        self.0.push(x);
-    }
-    fn u32(&mut self, x: u32) {
-        self.align(4);
-        self.0.extend_from_slice(&x.to_le_bytes());
-    }
-    fn f64(&mut self, x: f64) {
-        self.align(8);
-        self.0.extend_from_slice(&x.to_le_bytes());
-    }
-    fn string(&mut self, s: &str) {
-        self.u32(s.len() as u32 + 1);
-        self.0.extend_from_slice(s.as_bytes());
-        self.0.push(0);
-    }
-    fn header(&mut self, t_ns: u64, frame: &str) {
-        let sec = (t_ns / 1_000_000_000).min(i32::MAX as u64) as u32;
-        self.u32(sec);
-        self.u32((t_ns % 1_000_000_000) as u32);
-        self.string(frame);
-    }
-}
-
-/// CDR of a depth image as `sensor_msgs/msg/Image` ([`IMAGE_SCHEMA`]).
-pub fn encode_depth(img: &DepthImage, out: &mut Vec<u8>) {
-    let n = (img.width as usize * img.height as usize).min(img.depth_m.len());
-    let mut c = Cdr::new(out);
-    c.header(img.stamp.time_ns, CAMERA_FRAME);
-    c.u32(img.height);
-    c.u32(img.width);
-    c.string("32FC1");
-    c.u8(0);
-    c.u32(img.width * 4);
-    c.u32((n * 4) as u32);
-    for z in &img.depth_m[..n] {
-        c.0.extend_from_slice(&z.to_le_bytes());
-    }
-}
-
-/// CDR of the depth camera's calibration as `sensor_msgs/msg/CameraInfo`
-/// ([`CAMERA_INFO_SCHEMA`]): the pinhole of the image's intrinsics, no distortion.
-pub fn encode_camera_info(img: &DepthImage, out: &mut Vec<u8>) {
-    let k = img.intrinsics;
-    let mut c = Cdr::new(out);
-    c.header(img.stamp.time_ns, CAMERA_FRAME);
-    c.u32(img.height);
-    c.u32(img.width);
-    c.string("plumb_bob");
-    c.u32(5);
-    for _ in 0..5 {
-        c.f64(0.0);
-    }
-    for v in [k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0] {
-        c.f64(v);
-    }
-    for v in [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0] {
-        c.f64(v);
-    }
-    for v in [k.fx, 0.0, k.cx, 0.0, 0.0, k.fy, k.cy, 0.0, 0.0, 0.0, 1.0, 0.0] {
-        c.f64(v);
-    }
-    for _ in 0..6 {
-        c.u32(0); // binning x, y; roi x_offset, y_offset, height, width
-    }
-    c.u8(0); // roi do_rectify
 }
 
 /// Where the recorder's messages go: the MCAP file, the live view, or both.
@@ -466,6 +380,8 @@ struct Out {
     ids: [u16; TOPICS.len()],
     seq: [u32; TOPICS.len()],
     path: PathBuf,
+    /// Each channel's metadata (rosbag2's QoS in a ROS 2 recording).
+    channel_meta: BTreeMap<String, String>,
 }
 
 impl Out {
@@ -478,7 +394,7 @@ impl Out {
         let topic = TOPICS[idx];
         if let Some(w) = self.w.as_mut() {
             let r =
-                w.add_schema(schema_name, schema_encoding, schema).and_then(|sid| w.add_channel(sid, topic, encoding, &BTreeMap::new()));
+                w.add_schema(schema_name, schema_encoding, schema).and_then(|sid| w.add_channel(sid, topic, encoding, &self.channel_meta));
             match r {
                 Ok(id) => self.ids[idx] = id,
                 Err(x) => return Err(self.err(x)),
@@ -514,6 +430,7 @@ impl Out {
 fn write_loop(
     file: Option<File>,
     path: PathBuf,
+    format: Format,
     info: RunInfo,
     rx: Receiver<Item>,
     pool: SyncSender<Box<DepthImage>>,
@@ -522,10 +439,11 @@ fn write_loop(
     live: Option<crate::live::Live>,
 ) -> Result<RecordSummary, RecordError> {
     let e = |x: mcap::McapError| RecordError::Write { path: path.display().to_string(), what: x.to_string() };
+    let ros = format == Format::Ros2;
     let opts = mcap::WriteOptions::new()
         .compression(Some(mcap::Compression::Lz4))
         .chunk_size(Some(256 * 1024))
-        .profile("edan")
+        .profile(if ros { "ros2" } else { "edan" })
         .library(concat!("edan ", env!("CARGO_PKG_VERSION")));
     let w = match file {
         Some(f) => {
@@ -535,7 +453,11 @@ fn write_loop(
         }
         None => None,
     };
-    let mut out = Out { w, live, ids: [0; TOPICS.len()], seq: [0; TOPICS.len()], path: path.clone() };
+    let mut channel_meta = BTreeMap::new();
+    if ros {
+        channel_meta.insert("offered_qos_profiles".to_string(), ros2::QOS_PROFILES.to_string());
+    }
+    let mut out = Out { w, live, ids: [0; TOPICS.len()], seq: [0; TOPICS.len()], path: path.clone(), channel_meta };
     out.cdr(0, SensorFrame_TYPE, &cdr::schema::<SensorFrame>())?;
     out.cdr(1, <InputFrame as Fields>::TYPE, &cdr::schema::<InputFrame>())?;
     out.cdr(2, <EventFrame as Fields>::TYPE, &cdr::schema::<EventFrame>())?;
@@ -543,11 +465,17 @@ fn write_loop(
     out.cdr(4, <RobotState as Fields>::TYPE, &cdr::schema::<RobotState>())?;
     out.cdr(5, <GroundTruth as Fields>::TYPE, &cdr::schema::<GroundTruth>())?;
     out.cdr(6, <LoopStats as Fields>::TYPE, &cdr::schema::<LoopStats>())?;
-    out.channel(7, "json", "foxglove.FrameTransforms", "jsonschema", crate::viz::schema::frame_transforms().as_bytes())?;
-    out.channel(8, "json", "foxglove.SceneUpdate", "jsonschema", crate::viz::schema::scene_update().as_bytes())?;
-    out.cdr(9, "sensor_msgs/msg/Image", IMAGE_SCHEMA)?;
+    if ros {
+        out.cdr(7, "tf2_msgs/msg/TFMessage", ros2::TF_SCHEMA)?;
+        out.cdr(8, "foxglove_msgs/msg/SceneUpdate", ros2::SCENE_SCHEMA)?;
+    } else {
+        out.channel(7, "json", "foxglove.FrameTransforms", "jsonschema", crate::viz::schema::frame_transforms().as_bytes())?;
+        out.channel(8, "json", "foxglove.SceneUpdate", "jsonschema", crate::viz::schema::scene_update().as_bytes())?;
+    }
+    out.cdr(9, "sensor_msgs/msg/Image", ros2::IMAGE_SCHEMA)?;
     out.cdr(10, <DoorMsg as Fields>::TYPE, &cdr::schema::<DoorMsg>())?;
-    out.cdr(11, "sensor_msgs/msg/CameraInfo", CAMERA_INFO_SCHEMA)?;
+    out.cdr(11, "sensor_msgs/msg/CameraInfo", ros2::CAMERA_INFO_SCHEMA)?;
+    let mut entities: Vec<Entity> = Vec::new();
     let mut viz = crate::viz::Viz::new(&info, world);
     let mut world_odom = None;
     let mut camera: Option<[f64; 16]> = None;
@@ -557,9 +485,9 @@ fn write_loop(
     for item in rx {
         match item {
             Item::Depth(img) => {
-                encode_depth(&img, &mut buf);
+                ros2::encode_depth(&img, &mut buf);
                 out.put(9, img.stamp.time_ns, &buf)?;
-                encode_camera_info(&img, &mut buf);
+                ros2::encode_camera_info(&img, &mut buf);
                 out.put(11, img.stamp.time_ns, &buf)?;
                 camera = Some(img.x_camera_in_chair);
                 let _ = pool.try_send(img);
@@ -594,8 +522,17 @@ fn write_loop(
                 summary.ticks += 1;
                 if t >= next_viz {
                     next_viz = t + viz_period_ns;
-                    out.put(7, t, tf_json(t, &r, world_odom, camera.as_ref()).as_bytes())?;
-                    out.put(8, t, viz.scene_update(t, &r).as_bytes())?;
+                    let tfs = transforms(&r, world_odom, camera.as_ref());
+                    viz.scene(&r, &mut entities);
+                    if ros {
+                        ros2::encode_tf(t, &tfs, &mut buf);
+                        out.put(7, t, &buf)?;
+                        ros2::encode_scene(t, &entities, &mut buf);
+                        out.put(8, t, &buf)?;
+                    } else {
+                        out.put(7, t, crate::viz::tf_json(t, &tfs).as_bytes())?;
+                        out.put(8, t, crate::viz::scene_json(t, &entities).as_bytes())?;
+                    }
                 }
             }
         }

@@ -2,19 +2,61 @@
 //! `/scene` (`foxglove.SceneUpdate`): the robot's links as the URDF's visual primitives,
 //! posed by forward kinematics of the recorded joint angles on the chair's true pose (or the
 //! odometry pose without ground truth), and whatever the caller's [`WorldView`] draws of
-//! the world around it (the simulator's room and door). JSON encoding with a JSON schema,
-//! which Foxglove reads as is.
+//! the world around it (the simulator's room and door). Built as [`Entity`]s and [`Tf`]s,
+//! then encoded as JSON with a JSON schema (the default recording, which Foxglove reads as
+//! is) or as CDR `foxglove_msgs`/`tf2_msgs` (a ROS 2 recording, [`crate::ros2`]).
 
 use crate::record::{RunInfo, TickRecord};
 use edan_model::{Data, FrameIndex, Model, Se3, edan, forward_kinematics, update_frame_placement};
 use nalgebra::{Rotation3, UnitQuaternion};
 
+/// The frame every `/scene` entity is in.
+pub const WORLD_FRAME: &str = "world";
+
 /// What the recorder draws of the world beyond the robot (a simulated backend knows its
 /// scene; a hardware backend may know a map). Runs on the recorder thread.
 pub trait WorldView: Send {
-    /// Append the world's entities at this tick (JSON objects of `foxglove.SceneEntity`,
-    /// made with [`entity`]).
-    fn entities(&mut self, stamp_json: &str, r: &TickRecord, out: &mut Vec<String>);
+    /// Append the world's entities at this tick (in [`WORLD_FRAME`]).
+    fn entities(&mut self, r: &TickRecord, out: &mut Vec<Entity>);
+}
+
+/// A solid primitive of an [`Entity`]: a box (`size` its edges), a cylinder along its z
+/// (`size`: the diameters along x and y, the length) or a sphere (`size`: its diameters).
+#[derive(Clone, Copy, Debug)]
+pub struct Solid {
+    /// Its centre and orientation in [`WORLD_FRAME`].
+    pub pose: Se3,
+    /// Its size (m).
+    pub size: [f64; 3],
+    /// RGBA in 0..1.
+    pub color: [f64; 4],
+}
+
+/// One `SceneEntity`: the robot, the room, the door.
+#[derive(Clone, Debug, Default)]
+pub struct Entity {
+    /// Its id (an update replaces the entity of the same id).
+    pub id: String,
+    /// Boxes.
+    pub cubes: Vec<Solid>,
+    /// Cylinders.
+    pub cylinders: Vec<Solid>,
+    /// Spheres.
+    pub spheres: Vec<Solid>,
+}
+
+/// One transform of `/tf`: `child` in `parent`, translation `p` and unit quaternion `q`
+/// (x, y, z, w).
+#[derive(Clone, Copy, Debug)]
+pub struct Tf {
+    /// Parent frame.
+    pub parent: &'static str,
+    /// Child frame.
+    pub child: &'static str,
+    /// Translation (m).
+    pub p: [f64; 3],
+    /// Rotation.
+    pub q: [f64; 4],
 }
 
 /// JSON schemas of the Foxglove message types written, every field typed (Foxglove's plot
@@ -190,8 +232,11 @@ pub struct Viz {
     world: Option<Box<dyn WorldView>>,
 }
 
-/// A pose as Foxglove's JSON `Pose`.
-pub fn pose_json(x: &Se3) -> String {
+fn stamp_json(t_ns: u64) -> String {
+    format!(r#"{{"sec":{},"nsec":{}}}"#, t_ns / 1_000_000_000, t_ns % 1_000_000_000)
+}
+
+fn pose_json(x: &Se3) -> String {
     let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(x.rot));
     format!(
         r#"{{"position":{{"x":{},"y":{},"z":{}}},"orientation":{{"x":{},"y":{},"z":{},"w":{}}}}}"#,
@@ -199,25 +244,53 @@ pub fn pose_json(x: &Se3) -> String {
     )
 }
 
-/// A colour as Foxglove's JSON `Color`.
-pub fn color(r: f64, g: f64, b: f64, a: f64) -> String {
-    format!(r#"{{"r":{r},"g":{g},"b":{b},"a":{a}}}"#)
-}
-
-/// A `foxglove.SceneEntity` in the frame `world` of cubes, cylinders and spheres (JSON
-/// primitives), stamped with `stamp_json` (`{"sec":..,"nsec":..}`).
-pub fn entity(stamp_json: &str, id: &str, cubes: &[String], cylinders: &[String], spheres: &[String]) -> String {
+fn solid_json(s: &Solid, extra: &str) -> String {
+    let c = s.color;
     format!(
-        r#"{{"timestamp":{stamp_json},"frame_id":"world","id":"{id}","lifetime":{{"sec":0,"nsec":0}},"frame_locked":false,"metadata":[],"arrows":[],"cubes":[{}],"spheres":[{}],"cylinders":[{}],"lines":[],"triangles":[],"texts":[],"models":[]}}"#,
-        cubes.join(","),
-        spheres.join(","),
-        cylinders.join(",")
+        r#"{{"pose":{},"size":{{"x":{},"y":{},"z":{}}},{extra}"color":{{"r":{},"g":{},"b":{},"a":{}}}}}"#,
+        pose_json(&s.pose),
+        s.size[0],
+        s.size[1],
+        s.size[2],
+        c[0],
+        c[1],
+        c[2],
+        c[3]
     )
 }
 
-/// A JSON `CubePrimitive` of `size` at `x`.
-pub fn cube(x: &Se3, size: [f64; 3], color_json: &str) -> String {
-    format!(r#"{{"pose":{},"size":{{"x":{},"y":{},"z":{}}},"color":{color_json}}}"#, pose_json(x), size[0], size[1], size[2])
+/// `/scene` as Foxglove JSON (`foxglove.SceneUpdate`, [`schema::scene_update`]).
+pub fn scene_json(t_ns: u64, entities: &[Entity]) -> String {
+    let stamp = stamp_json(t_ns);
+    let e: Vec<String> = entities
+        .iter()
+        .map(|e| {
+            let list = |v: &[Solid], extra: &str| v.iter().map(|s| solid_json(s, extra)).collect::<Vec<_>>().join(",");
+            format!(
+                r#"{{"timestamp":{stamp},"frame_id":"{WORLD_FRAME}","id":"{}","lifetime":{{"sec":0,"nsec":0}},"frame_locked":false,"metadata":[],"arrows":[],"cubes":[{}],"spheres":[{}],"cylinders":[{}],"lines":[],"triangles":[],"texts":[],"models":[]}}"#,
+                e.id,
+                list(&e.cubes, ""),
+                list(&e.spheres, ""),
+                list(&e.cylinders, r#""bottom_scale":1,"top_scale":1,"#)
+            )
+        })
+        .collect();
+    format!(r#"{{"deletions":[],"entities":[{}]}}"#, e.join(","))
+}
+
+/// `/tf` as Foxglove JSON (`foxglove.FrameTransforms`, [`schema::frame_transforms`]).
+pub fn tf_json(t_ns: u64, tfs: &[Tf]) -> String {
+    let stamp = stamp_json(t_ns);
+    let v: Vec<String> = tfs
+        .iter()
+        .map(|t| {
+            format!(
+                r#"{{"timestamp":{stamp},"parent_frame_id":"{}","child_frame_id":"{}","translation":{{"x":{},"y":{},"z":{}}},"rotation":{{"x":{},"y":{},"z":{},"w":{}}}}}"#,
+                t.parent, t.child, t.p[0], t.p[1], t.p[2], t.q[0], t.q[1], t.q[2], t.q[3]
+            )
+        })
+        .collect();
+    format!(r#"{{"transforms":[{}]}}"#, v.join(","))
 }
 
 impl Viz {
@@ -246,11 +319,9 @@ impl Viz {
         Viz { model, data, parts, world }
     }
 
-    /// The `/scene` message for a tick.
-    pub fn scene_update(&mut self, t_ns: u64, r: &TickRecord) -> String {
-        let (sec, nsec) = (t_ns / 1_000_000_000, t_ns % 1_000_000_000);
-        let stamp = format!(r#"{{"sec":{sec},"nsec":{nsec}}}"#);
-        let mut entities = Vec::new();
+    /// The entities of `/scene` at a tick, into `out` (cleared).
+    pub fn scene(&mut self, r: &TickRecord, out: &mut Vec<Entity>) {
+        out.clear();
         // The robot on the chair's pose in the floor frame.
         let xi = match &r.truth {
             Some(g) => g.chair,
@@ -260,31 +331,21 @@ impl Viz {
         if let (Some(m), Some(d)) = (&self.model, self.data.as_mut()) {
             if r.sensor.arm.q.iter().all(|x| x.is_finite()) {
                 forward_kinematics(m, d, &r.sensor.arm.q);
-                let (mut cubes, mut cyls, mut sph) = (Vec::new(), Vec::new(), Vec::new());
-                let grey = color(0.55, 0.6, 0.65, 1.0);
+                let mut robot = Entity { id: "robot".into(), ..Default::default() };
+                let grey = [0.55, 0.6, 0.65, 1.0];
                 for p in &self.parts {
-                    let x = x_fc.mul(&update_frame_placement(m, d, p.frame)).mul(&p.origin);
+                    let pose = x_fc.mul(&update_frame_placement(m, d, p.frame)).mul(&p.origin);
                     match p.shape {
-                        Shape::Cube(s) => cubes.push(cube(&x, s, &grey)),
-                        Shape::Cylinder(rad, len) => cyls.push(format!(
-                            r#"{{"pose":{},"size":{{"x":{},"y":{},"z":{len}}},"bottom_scale":1,"top_scale":1,"color":{grey}}}"#,
-                            pose_json(&x),
-                            2.0 * rad,
-                            2.0 * rad
-                        )),
-                        Shape::Sphere(rad) => sph.push(format!(
-                            r#"{{"pose":{},"size":{{"x":{d},"y":{d},"z":{d}}},"color":{grey}}}"#,
-                            pose_json(&x),
-                            d = 2.0 * rad
-                        )),
+                        Shape::Cube(size) => robot.cubes.push(Solid { pose, size, color: grey }),
+                        Shape::Cylinder(rad, len) => robot.cylinders.push(Solid { pose, size: [2.0 * rad, 2.0 * rad, len], color: grey }),
+                        Shape::Sphere(rad) => robot.spheres.push(Solid { pose, size: [2.0 * rad; 3], color: grey }),
                     }
                 }
-                entities.push(entity(&stamp, "robot", &cubes, &cyls, &sph));
+                out.push(robot);
             }
         }
         if let Some(w) = self.world.as_mut() {
-            w.entities(&stamp, r, &mut entities);
+            w.entities(r, out);
         }
-        format!(r#"{{"deletions":[],"entities":[{}]}}"#, entities.join(","))
     }
 }

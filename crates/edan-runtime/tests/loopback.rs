@@ -29,6 +29,7 @@ fn the_daemon_runs_on_the_loopback_backend_and_its_recording_replays() {
         max_ticks: Some(4000),
         run_info: RunInfo { backend: "loopback".into(), ..Default::default() },
         live: None,
+        format: Default::default(),
     };
     static STOP: AtomicBool = AtomicBool::new(false);
     let daemon = std::thread::spawn(move || daemon::run(opts, be, None, None, &STOP));

@@ -30,6 +30,7 @@ fn main() {
         max_ticks: None,
         run_info: RunInfo { backend: "sim".into(), ..Default::default() },
         live: None,
+        format: Default::default(),
     };
     let scene = edan_sim::scene::Scene::load(scene).unwrap();
     let be = SimBackend::new(scene, 1).unwrap();

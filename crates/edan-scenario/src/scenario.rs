@@ -13,7 +13,7 @@ use edan_runtime::config::{EdanConfig, default_config_path};
 use edan_runtime::controller::Controller;
 use edan_runtime::executor::Executor;
 use edan_runtime::messages::*;
-use edan_runtime::record::{RecordSummary, Recorder, RunInfo};
+use edan_runtime::record::{Format, RecordSummary, Recorder, RunInfo, Sink};
 use edan_sim::scene::Scene;
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -468,6 +468,26 @@ pub fn run(sc: &LoadedScenario, seed: Option<u64>, record: Option<&Path>, progre
     run_with(sc, seed, record, &SimLocation::InProcess, progress)
 }
 
+/// Where a run's messages go and how fast it runs.
+#[derive(Default)]
+pub struct RunOutput {
+    /// The recording's file, if any.
+    pub record: Option<PathBuf>,
+    /// How the recording (and the live view) encode their channels.
+    pub format: Format,
+    /// The live view, if any: the recording's channels while the run goes.
+    pub live: Option<edan_runtime::live::Live>,
+    /// Pace relative to real time (0: as fast as possible; 1 for someone watching live).
+    pub pace: f64,
+}
+
+impl RunOutput {
+    /// Record to `path` (if given) in the default format, as fast as possible.
+    pub fn file(path: Option<&Path>) -> RunOutput {
+        RunOutput { record: path.map(Path::to_path_buf), ..Default::default() }
+    }
+}
+
 /// [`run`] with the simulator in process or in its own process.
 pub fn run_with(
     sc: &LoadedScenario,
@@ -476,14 +496,15 @@ pub fn run_with(
     at: &SimLocation,
     progress: &mut dyn FnMut(f64),
 ) -> Result<RunOutcome> {
-    run_observed(sc, seed, record, at, progress, &mut |_, _| {})
+    run_observed(sc, seed, RunOutput::file(record), at, progress, &mut |_, _| {})
 }
 
-/// [`run_with`], calling `observe(tick, executor)` after every tick (the soak's probes).
+/// [`run_with`] writing and serving to `out`, calling `observe(tick, executor)` after every
+/// tick (the soak's probes).
 pub fn run_observed(
     sc: &LoadedScenario,
     seed: Option<u64>,
-    record: Option<&Path>,
+    out: RunOutput,
     at: &SimLocation,
     progress: &mut dyn FnMut(f64),
     observe: &mut dyn FnMut(u64, &Executor<SimHost>),
@@ -503,16 +524,19 @@ pub fn run_observed(
         SimLocation::InProcess => SimHost::InProcess(sc.sim_backend(seed)?),
         SimLocation::Process { exe, ns } => SimHost::Process(SimProcessBackend::spawn(exe, ns, &sc.scene_path, seed, Some(&sc.path))?),
     };
-    let rec = match record {
-        Some(p) => Some(Recorder::start(
-            p,
+    let RunOutput { record, format, live, pace } = out;
+    let sink = Sink { path: record, live, format };
+    let rec = if sink.is_some() {
+        Some(Recorder::start_with(
+            sink,
             &info,
             cfg.daemon.record_queue,
             true,
             cfg.daemon.viz_rate_hz,
             Some(Box::new(crate::world_view::SceneView::new(&sc.scene))),
-        )?),
-        None => None,
+        )?)
+    } else {
+        None
     };
     let mut ex = Executor::new(ctl, backend, rec);
     ex.truth = Some(SimHost::ground_truth);
@@ -527,7 +551,16 @@ pub fn run_observed(
     let mut user = ScriptedUser::default();
     let mut phases = Vec::new();
     let mut last_phase = (0u8, 0u8);
+    let pace_period = if pace > 0.0 && pace.is_finite() { Some(dt / pace) } else { None };
     for k in 0..n {
+        if let Some(p) = pace_period {
+            // Paced for a watcher: tick k no earlier than k periods after the start.
+            let due = t0 + std::time::Duration::from_secs_f64(k as f64 * p);
+            let now = std::time::Instant::now();
+            if due > now {
+                std::thread::sleep(due - now);
+            }
+        }
         // The scripted user acts on the devices at this tick.
         user.act(&sc.scenario, k, dt, &mut step_i, ex.backend.sim());
         user.react(&sc.reactions, ex.ctl.task(), ex.backend.sim());

@@ -115,6 +115,6 @@ pub fn run(
             sum_ns = 0;
         }
     };
-    let outcome = scenario::run_observed(&sc, seed, record, &SimLocation::InProcess, progress, &mut observe)?;
+    let outcome = scenario::run_observed(&sc, seed, scenario::RunOutput::file(record), &SimLocation::InProcess, progress, &mut observe)?;
     Ok((out, outcome))
 }

@@ -5,11 +5,12 @@
 - ``edan_wbc.read_log(path)``: an MCAP recording decoded (in Rust) into numpy columns per
   channel; ``.to_pandas(channel)``.
 - ``edan_wbc.run_scenario(path, seed=None, overrides=None, record=None, variation=None,
-  closer_share=0.5)``: a scenario run in this process with the GIL released; returns plain
+  closer_share=0.5, ros2=False)``: a scenario run in this process with the GIL released; returns plain
   data (metrics, verdict, the variation). ``overrides`` sets configuration, scenario and
   scene keys (``"scene.door.closer_torque": 20.0``); ``variation=(index, sweep_seed)`` is run
   ``index`` of ``edan sweep --seed sweep_seed``, so a sweep can be mapped over any engine
-  (Dask: ``client.map(lambda i: edan_wbc.run_scenario("door", variation=(i, 1)), range(500))``).
+  (Dask: ``client.map(lambda i: edan_wbc.run_scenario("door", variation=(i, 1)), range(500))``);
+  ``ros2=True`` records in ROS 2 form (what ``rosbags`` and ``ros2 bag`` read).
 """
 from __future__ import annotations
 

@@ -47,4 +47,5 @@ def run_scenario(
     record: str | None = None,
     variation: tuple[int, int] | None = None,
     closer_share: float = 0.5,
+    ros2: bool = False,
 ) -> dict[str, Any]: ...

@@ -27,7 +27,7 @@ use crate::error::{Error, Result};
 use crate::executor::{Executor, TruthFn};
 use crate::messages::*;
 use crate::perception::Perception;
-use crate::record::{RecordSummary, Recorder, RunInfo};
+use crate::record::{RecordSummary, Recorder, RunInfo, Sink};
 use crate::services::{self, topic};
 use crate::viz::WorldView;
 use clock::Pacer;
@@ -56,6 +56,8 @@ pub struct DaemonOptions {
     /// The live view (Foxglove's WebSocket protocol), served from the recorder's thread with
     /// the recording's channels.
     pub live: Option<crate::live::Live>,
+    /// How the recording and the live view encode their channels.
+    pub format: crate::record::Format,
 }
 
 /// How the daemon ended.
@@ -165,11 +167,11 @@ pub fn run<B: Backend>(
         ..opts.run_info.clone()
     };
     let live = opts.live.take();
-    let recorder = match (&opts.record, live) {
-        (None, None) => None,
-        (p, live) => {
-            Some(Recorder::start_with(p.as_deref(), live, &info, cfg.daemon.record_queue, !opts.realtime, cfg.daemon.viz_rate_hz, world)?)
-        }
+    let sink = Sink { path: opts.record.clone(), live, format: opts.format };
+    let recorder = if sink.is_some() {
+        Some(Recorder::start_with(sink, &info, cfg.daemon.record_queue, !opts.realtime, cfg.daemon.viz_rate_hz, world)?)
+    } else {
+        None
     };
     let depth_record_every = camera.map_or(1, |c| ((c.rate_hz / cfg.daemon.depth_record_hz).round() as u64).max(1));
     // Wall clock: door perception (milliseconds, allocating) on its own thread, started
