@@ -219,7 +219,7 @@ enum Cmd {
         #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
         foxglove: Option<String>,
         /// Pace relative to real time (0: as fast as possible, the default without --foxglove).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         pace: Option<f64>,
         #[command(flatten)]
         out: Output,
@@ -258,6 +258,33 @@ enum Cmd {
         /// Print the variations that would run (index, seed, door) and exit.
         #[arg(long)]
         list: bool,
+        /// Each run on its own robot too: a plant drawn with the run's seed from the scene's
+        /// [plant] ranges, or the typical spread of a built robot (`edan plants`).
+        #[arg(long)]
+        plants: bool,
+        #[command(flatten)]
+        out: Output,
+    },
+    /// A scenario over seeded plants: each run on a robot drawn from the scene's [plant]
+    /// ranges (or the typical spread of a built EDAN: link masses ±10 %, friction ±40 %,
+    /// torque sensor offsets, tyre radii and track ±1 %, the power module's gains ±15 % and
+    /// ramps ±20 %) that the controller does not know; each expectation's median and worst.
+    /// Exit 0 only if every run meets its scenario's expectations.
+    #[command(
+        after_help = "Examples:\n  edan plants odometry --runs 20        # Fig. 4 on 20 chairs\n  edan plants velocity_tracking --runs 20 --json\n  edan plants following --runs 20 --seed 3"
+    )]
+    Plants {
+        /// Scenario: a file, or the name of a packaged one.
+        scenario: PathBuf,
+        /// Number of plants.
+        #[arg(long, default_value_t = 20)]
+        runs: u32,
+        /// Seed of the plants (run k has seed + k).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Parallel runs.
+        #[arg(long, default_value_t = 2)]
+        jobs: usize,
         #[command(flatten)]
         out: Output,
     },
@@ -369,7 +396,7 @@ enum SimCmd {
         #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
         foxglove: Option<String>,
         /// Pace relative to real time (0: as fast as possible, the default without --foxglove).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         pace: Option<f64>,
         #[command(flatten)]
         out: Output,
@@ -562,10 +589,13 @@ fn main() -> ExitCode {
             named_opt(Kind::Scenario, scenario, "--scenario")
                 .and_then(|s| offline::demo(s, seed, record, offline::View { ros2, foxglove, pace }, json))
         }
-        Cmd::Sweep { scenario, runs, seed, jobs, only, record, closer_share, shard, list, out: Output { json } } => {
-            let pick = offline::SweepPick { only, shard, list };
+        Cmd::Sweep { scenario, runs, seed, jobs, only, record, closer_share, shard, list, plants, out: Output { json } } => {
+            let pick = offline::SweepPick { only, shard, list, plants };
             named_opt(Kind::Scenario, scenario, "--scenario")
                 .and_then(|s| offline::sweep(s, runs, seed, jobs, pick, record, closer_share, json))
+        }
+        Cmd::Plants { scenario, runs, seed, jobs, out: Output { json } } => {
+            named(Kind::Scenario, scenario, "scenario").and_then(|s| offline::plants(&s, runs, seed, jobs, json))
         }
         Cmd::Assets { export } => assets_cmd(export),
         Cmd::Msgs { export } => msgs_cmd(export),

@@ -264,6 +264,118 @@ pub struct SweepPick {
     pub only: Option<u32>,
     pub shard: Option<(u32, u32)>,
     pub list: bool,
+    pub plants: bool,
+}
+
+/// The median of `v` (NaN when empty).
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    let n = v.len();
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+}
+
+/// `edan plants`: a scenario over seeded plants the controller does not know.
+pub fn plants(path: &Path, runs: u32, seed: u64, jobs: usize, as_json: bool) -> Result<ExitCode> {
+    use edan_scenario::sweep::{Ranges, sweep_indices};
+    if runs == 0 || runs > 10_000 {
+        eprintln!("error: --runs {runs}: expected 1..=10000");
+        return Ok(ExitCode::from(2));
+    }
+    let sc = LoadedScenario::load(path).map_err(|e| anyhow!("{e}"))?;
+    let typical = sc.scene.plant.is_nominal();
+    let r = Ranges { vary_door: false, plants: true, ..Ranges::default() };
+    let indices: Vec<u32> = (0..runs).collect();
+    let tty = std::io::stderr().is_terminal();
+    let t0 = std::time::Instant::now();
+    let res = sweep_indices(&sc, &indices, seed, &r, jobs.max(1), None, &|done, n| {
+        if tty {
+            eprint!("\rplants: {done}/{n} runs");
+            let _ = std::io::stderr().flush();
+        }
+    });
+    if tty {
+        eprintln!();
+    }
+    // The plant each run had (drawn again from the same table and seed: ground truth).
+    let table = if typical { edan_sim::plant::PlantConfig::typical() } else { sc.scene.plant.clone() };
+    let plant_of = |seed: u64| table.draw(seed);
+    let passed = res.iter().filter(|x| x.outcome.as_ref().map(|o| o.passed).unwrap_or(false)).count();
+    // Per expectation: the median and the worst (toward the bound it has).
+    let mut summary = Vec::new();
+    for e in &sc.scenario.expect {
+        let mut vals: Vec<f64> = res
+            .iter()
+            .filter_map(|x| x.outcome.as_ref().ok().and_then(|o| o.metrics.get(&e.metric).copied()))
+            .filter(|v| v.is_finite())
+            .collect();
+        let worst =
+            if e.max.is_some() { vals.iter().copied().fold(f64::NAN, f64::max) } else { vals.iter().copied().fold(f64::NAN, f64::min) };
+        let ok = res
+            .iter()
+            .filter(|x| x.outcome.as_ref().ok().and_then(|o| o.checks.iter().find(|c| c.metric == e.metric)).is_some_and(|c| c.passed))
+            .count();
+        summary.push((e.metric.clone(), median(&mut vals), worst, e.min, e.max, ok));
+    }
+    if as_json {
+        let rows: Vec<_> = res
+            .iter()
+            .map(|x| {
+                let p = plant_of(x.variation.seed);
+                let (passed, metrics, error) = match &x.outcome {
+                    Ok(o) => (o.passed, metrics_json(&o.metrics), Value::Null),
+                    Err(e) => (false, Value::Null, json!(e.to_string())),
+                };
+                json!({"index": x.variation.index, "seed": x.variation.seed, "passed": passed, "metrics": metrics, "error": error,
+                       "plant": {"link_mass": p.link_mass, "payload_kg": p.payload, "joint_friction": p.joint_friction,
+                                 "torque_offset": p.torque_offset, "torque_scale": p.torque_scale, "wheel_radius": p.wheel_radius,
+                                 "track": p.track, "power_gain": p.power_gain, "power_ramp": p.power_ramp}})
+            })
+            .collect();
+        let sum: Vec<_> = summary
+            .iter()
+            .map(|(m, med, worst, lo, hi, ok)| json!({"metric": m, "median": num(*med), "worst": num(*worst), "min": lo, "max": hi, "passed": ok}))
+            .collect();
+        let v = json!({"scenario": sc.scenario.name, "runs": runs, "passed": passed, "plant_table": if typical { "typical" } else { "scene" },
+                       "wall_secs": t0.elapsed().as_secs_f64(), "summary": sum, "results": rows});
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "scenario {} on {runs} plants (seeds {seed}..{}; {}):",
+            sc.scenario.name,
+            seed + runs as u64 - 1,
+            if typical { "the typical spread of a built EDAN" } else { "the scene's [plant] ranges" }
+        );
+        println!("  run  seed  wheel r/l       track   gain lo/hi   result");
+        for x in &res {
+            let p = plant_of(x.variation.seed);
+            let verdict = match &x.outcome {
+                Ok(o) if o.passed => "ok".to_string(),
+                Ok(o) => {
+                    format!("FAIL {}", o.checks.iter().filter(|c| !c.passed).map(|c| c.metric.as_str()).collect::<Vec<_>>().join(", "))
+                }
+                Err(e) => format!("ERROR {e}"),
+            };
+            println!(
+                "  {:3}  {:4}  {:.4}/{:.4}  {:.4}  {:.3}/{:.3}  {verdict}",
+                x.variation.index, x.variation.seed, p.wheel_radius[0], p.wheel_radius[1], p.track, p.power_gain[0], p.power_gain[1]
+            );
+        }
+        println!("  {:<30} {:>12} {:>12}  bound        passed", "expectation", "median", "worst");
+        for (m, med, worst, lo, hi, ok) in &summary {
+            let b = match (lo, hi) {
+                (Some(a), Some(b)) => format!("[{a}, {b}]"),
+                (Some(a), None) => format!(">= {a}"),
+                (None, Some(b)) => format!("<= {b}"),
+                _ => String::new(),
+            };
+            println!("  {m:<30} {med:>12.5} {worst:>12.5}  {b:<12} {ok}/{runs}");
+        }
+        println!("{passed}/{runs} plants passed, {:.0} s wall on {} threads", t0.elapsed().as_secs_f64(), jobs.max(1));
+    }
+    Ok(if passed == runs as usize { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
 /// `edan sweep`: the door task over seeded variations of the door and its sensors.
@@ -309,7 +421,7 @@ pub fn sweep(
         eprintln!("error: --closer-share {closer_share}: expected a share from 0 to 1");
         return Ok(ExitCode::from(2));
     }
-    let r = Ranges { closer_share, ..Ranges::default() };
+    let r = Ranges { closer_share, plants: pick.plants, ..Ranges::default() };
     let variation_json = |v: &edan_scenario::sweep::Variation| {
         json!({"index": v.index, "seed": v.seed, "shift": v.shift, "yaw_rad": v.yaw, "noise_at_1m": v.noise_at_1m,
                "hinge_friction": v.hinge_friction, "closer_torque": v.closer_torque})

@@ -788,6 +788,8 @@ fn out_of_range_cli_arguments_are_refused_naming_the_argument() {
         (vec!["sweep", "--runs", "3", "--shard", "x"], "--shard"),
         (vec!["sweep", "--runs", "2", "--shard", "2/4"], "--shard 2/4"),
         (vec!["sweep", "--runs", "3", "--shard", "0/2", "--only", "1"], "--shard"),
+        (vec!["plants", "manual_drive", "--runs", "0"], "--runs"),
+        (vec!["sim", "run", "manual_drive", "--pace", "-2"], "--pace"),
         (vec!["soak", "--minutes", "0"], "--minutes"),
         (vec!["soak", "--minutes", "99999999999999999999999"], "minutes"),
         (vec!["mode", "warp-drive"], "warp-drive"),

@@ -1,6 +1,9 @@
 //! Robustness sweeps: the same scenario over seeded variations of its door (nearer or
-//! farther, to either side, rotated), depth noise, hinge friction and the door's closer, run
-//! in parallel.
+//! farther, to either side, rotated), depth noise, hinge friction and the door's closer, and
+//! of the robot itself (a plant drawn from the scene's `[plant]` ranges, or the typical spread
+//! of a built robot when the scene has none: `edan_sim::plant::PlantConfig::typical`), run in
+//! parallel. Without the door (`vary_door = false`) it is the scenario over seeded plants
+//! (`edan plants`: the paper's experiments on robots the controller does not know exactly).
 
 use crate::scenario::{self, LoadedScenario, RunOutcome};
 use edan_sim::scene::Scene;
@@ -25,6 +28,11 @@ pub struct Ranges {
     pub closer_share: f64,
     /// The closer's torque near closed where there is one, N·m (from, to).
     pub closer: [f64; 2],
+    /// Vary the door (and the depth noise): the door sweep. Off: only the run's seed and the
+    /// plant vary.
+    pub vary_door: bool,
+    /// Vary the robot (the plant) with the run's seed.
+    pub plants: bool,
 }
 
 impl Default for Ranges {
@@ -37,6 +45,10 @@ impl Default for Ranges {
             hinge_friction: [0.5, 2.0],
             closer_share: 0.5,
             closer: [10.0, 25.0],
+            vary_door: true,
+            // Off by default until the door task holds on plants it does not know (issue 19:
+            // measured in BENCHMARKS.md); `edan sweep --plants` turns it on.
+            plants: false,
         }
     }
 }
@@ -58,6 +70,10 @@ pub struct Variation {
     pub hinge_friction: f64,
     /// The closer's torque, N·m (0: no closer).
     pub closer_torque: f64,
+    /// Whether the door fields apply.
+    pub door: bool,
+    /// Whether the robot is a plant drawn with `seed` (else the scene's own).
+    pub plant: bool,
 }
 
 fn splitmix(x: &mut u64) -> f64 {
@@ -82,11 +98,22 @@ impl Variation {
             hinge_friction: u(r.hinge_friction[0], r.hinge_friction[1]),
             // Drawn after the others: the earlier fields of a variation stay what they were.
             closer_torque: if u(0.0, 1.0) < r.closer_share { u(r.closer[0], r.closer[1]) } else { 0.0 },
+            door: r.vary_door,
+            plant: r.plants,
         }
     }
 
-    /// Apply to a scene: walls and door moved rigidly about the opening's centre.
+    /// Apply to a scene: walls and door moved rigidly about the opening's centre; the
+    /// robot drawn from the scene's `[plant]` ranges with the run's seed, or from the typical
+    /// spread where the scene has none.
     pub fn apply(&self, scene: &mut Scene) -> crate::Result<()> {
+        scene.sim.seed = self.seed;
+        if self.plant && scene.plant.is_nominal() {
+            scene.plant = edan_sim::plant::PlantConfig::typical();
+        }
+        if !self.door {
+            return Ok(());
+        }
         let d = scene.door.as_mut().ok_or(crate::Error::Sweep { what: "the scene has no door to vary".into() })?;
         let n = d.along[0].hypot(d.along[1]);
         let c = [d.hinge[0] + d.along[0] / n * 0.5 * d.width, d.hinge[1] + d.along[1] / n * 0.5 * d.width];
@@ -106,7 +133,6 @@ impl Variation {
             w.yaw += self.yaw;
         }
         scene.camera.noise_at_1m = self.noise_at_1m;
-        scene.sim.seed = self.seed;
         Ok(())
     }
 }

@@ -227,8 +227,28 @@ fn the_door_task_succeeds_at_opposite_corners_of_the_sweep_ranges() {
     let sc = LoadedScenario::load(asset("scenarios/door.toml")).unwrap();
     let deg = 10f64.to_radians();
     let corners = [
-        Variation { index: 0, seed: 11, shift: [0.3, 0.2], yaw: deg, noise_at_1m: 0.006, hinge_friction: 2.0, closer_torque: 0.0 },
-        Variation { index: 1, seed: 12, shift: [-0.3, -0.2], yaw: -deg, noise_at_1m: 0.002, hinge_friction: 0.5, closer_torque: 0.0 },
+        Variation {
+            index: 0,
+            seed: 11,
+            shift: [0.3, 0.2],
+            yaw: deg,
+            noise_at_1m: 0.006,
+            hinge_friction: 2.0,
+            closer_torque: 0.0,
+            door: true,
+            plant: false,
+        },
+        Variation {
+            index: 1,
+            seed: 12,
+            shift: [-0.3, -0.2],
+            yaw: -deg,
+            noise_at_1m: 0.002,
+            hinge_friction: 0.5,
+            closer_torque: 0.0,
+            door: true,
+            plant: false,
+        },
     ];
     // The variation moves walls and door rigidly: the opening keeps its width.
     let mut moved = sc.scene.clone();
@@ -334,4 +354,37 @@ fn fig5_gain_scheduling_tracks_better_than_the_fixed_low_speed_gains() {
     let b = LoadedScenario::load(asset("scenarios/velocity_tracking_fixed.toml")).unwrap();
     assert_eq!(b.config.control.velocity.high, a.config.control.velocity.low);
     assert_ne!(a.config.text, b.config.text);
+}
+
+#[test]
+fn a_plant_the_controller_does_not_know_changes_the_world_as_physics_says() {
+    // Drive tyres 2 % larger than the URDF says: the controller drives by its encoders and
+    // its model's radius, so the chair covers 2 % more floor on the same path (the oracle is
+    // rolling kinematics, s = r φ; slip moves it by well under 0.5 %).
+    let sc = LoadedScenario::load(asset("scenarios/odometry.toml")).unwrap();
+    let mut big = sc.clone();
+    big.scene.plant.wheel_radius_scale = edan_sim::plant::Spread::Value(1.02);
+    let (a, b) = std::thread::scope(|s| {
+        let (sc, big) = (&sc, &big);
+        let a = s.spawn(move || scenario::run(sc, None, None, &mut |_| {}).unwrap());
+        let b = s.spawn(move || scenario::run(big, None, None, &mut |_| {}).unwrap());
+        (a.join().unwrap(), b.join().unwrap())
+    });
+    let ratio = b.metrics["chair_path_m"] / a.metrics["chair_path_m"];
+    println!("true path {:.3} m vs {:.3} m: ratio {ratio:.4}", b.metrics["chair_path_m"], a.metrics["chair_path_m"]);
+    assert!((ratio - 1.02).abs() < 0.005, "ratio {ratio}");
+    assert!(b.metrics["odometry_drift_per_m"] > a.metrics["odometry_drift_per_m"] + 0.005, "the odometry does not know the tyres");
+    // A sweep over plants gives each run its own robot, drawn from its seed alone.
+    let r = edan_scenario::sweep::Ranges { vary_door: false, plants: true, ..Default::default() };
+    let (v1, v2) = (edan_scenario::sweep::Variation::draw(1, 5, &r), edan_scenario::sweep::Variation::draw(2, 5, &r));
+    let (mut s1, mut s1b, mut s2) = (sc.scene.clone(), sc.scene.clone(), sc.scene.clone());
+    v1.apply(&mut s1).unwrap();
+    v1.apply(&mut s1b).unwrap();
+    v2.apply(&mut s2).unwrap();
+    assert!(!s1.plant.is_nominal());
+    let (p1, p1b, p2) = (s1.plant.draw(s1.sim.seed), s1b.plant.draw(s1b.sim.seed), s2.plant.draw(s2.sim.seed));
+    assert_eq!(p1, p1b);
+    assert_ne!(p1, p2);
+    // The door fields are left alone when only plants vary.
+    assert_eq!(format!("{:?}", s1.walls), format!("{:?}", sc.scene.walls));
 }

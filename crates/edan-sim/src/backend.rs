@@ -258,7 +258,9 @@ impl TorqueArm for SimRobot {
             // reach it through them), with noise.
             let applied = if self.braked { 0.0 } else { self.applied_tau[k] };
             let drive = self.sim.robot.dynamics.drive_tau[self.sim.map.arm[k] - 1];
-            s.tau_sensed[k] = applied + drive + sigma * self.sim.rng.gaussian();
+            // The sensor's own gain and offset error (the plant's; nominal: 1 and 0).
+            let (gain, offset) = (self.sim.plant.torque_scale[k], self.sim.plant.torque_offset[k]);
+            s.tau_sensed[k] = gain * (applied + drive) + offset + sigma * self.sim.rng.gaussian();
             if let Some(f) = self.faults.active(FaultKind::TorqueSpike, k, self.sim.steps) {
                 s.tau_sensed[k] += f.value.unwrap_or(400.0);
             }

@@ -22,6 +22,7 @@ pub mod door;
 pub mod dynamics;
 pub mod error;
 pub mod faults;
+pub mod plant;
 pub mod power_module;
 pub mod rng;
 pub mod robot;

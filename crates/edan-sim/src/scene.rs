@@ -46,6 +46,9 @@ pub struct Scene {
     /// The person in the seat.
     #[serde(default)]
     pub user: UserConfig,
+    /// How the true robot differs from its model (nominal without the table).
+    #[serde(default)]
+    pub plant: crate::plant::PlantConfig,
     /// Directory of the scene file (for relative paths); set by the loader.
     #[serde(skip)]
     pub dir: PathBuf,
@@ -496,6 +499,7 @@ impl Scene {
             nonneg(&format!("contact.{name}.friction"), m.friction)?;
         }
         pos("contact.slip_velocity", c.slip_velocity)?;
+        self.plant.validate(name)?;
         let u = &self.user;
         for (k, o) in u.offset.iter().enumerate() {
             if !(o.is_finite() && o.abs() <= 0.3) {

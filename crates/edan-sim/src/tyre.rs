@@ -23,8 +23,10 @@ use edan_model::platform::PlatformParams;
 pub struct TyreParams {
     /// Friction coefficient.
     pub mu: f64,
-    /// Effective rolling radius of the drive wheels, m.
-    pub r_eff: f64,
+    /// Effective rolling radius of the right and left drive wheel, m.
+    pub r_eff: [f64; 2],
+    /// Distance between the drive wheels' contacts, m.
+    pub track: f64,
     /// Longitudinal slip scale of the drive wheels, m/s (slip stiffness μN/v).
     pub v_long: f64,
     /// Lateral slip scale of the drive wheels, m/s.
@@ -77,7 +79,8 @@ impl Tyres {
     /// carrying the weight `w` at the centre of mass `(xc, yc)` (chair frame).
     pub fn normal_loads(&self, w: f64, xc: f64, yc: f64) -> [f64; 4] {
         let g = &self.geom;
-        let pts = [(0.0, -0.5 * g.track), (0.0, 0.5 * g.track), (g.casters[0].px, g.casters[0].py), (g.casters[1].px, g.casters[1].py)];
+        let pts =
+            [(0.0, -0.5 * self.p.track), (0.0, 0.5 * self.p.track), (g.casters[0].px, g.casters[0].py), (g.casters[1].px, g.casters[1].py)];
         let mut a = nalgebra::Matrix3::zeros();
         for &(x, y) in &pts {
             let r = nalgebra::Vector3::new(1.0, x, y);
@@ -123,13 +126,13 @@ impl Tyres {
             let bound = |n: f64, meff: f64| mu * n * dt / (0.5 * meff);
             let (e, nn, q, spin, radius, body, v_s);
             if k < 2 {
-                let y = if k == 0 { -0.5 * g.track } else { 0.5 * g.track };
+                let y = if k == 0 { -0.5 * self.p.track } else { 0.5 * self.p.track };
                 let phid = robot.joint_state(map.wheels[k]).1;
                 e = (1.0, 0.0);
                 nn = (0.0, 1.0);
                 q = (0.0, y);
                 spin = phid;
-                radius = self.p.r_eff;
+                radius = self.p.r_eff[k];
                 body = map.wheels[k];
                 v_s = [self.p.v_long.max(bound(n, self.m_eff[0])), self.p.v_lat.max(bound(n, self.m_eff[3]))];
                 let vq = (vx - w * q.1, vy + w * q.0);
@@ -168,7 +171,7 @@ impl Tyres {
             st.force[k] = f;
             let fw = world_dir(e.0, e.1) * f[0] + world_dir(nn.0, nn.1) * f[1];
             // Drive wheels roll on their effective radius: the contact is that far below the axle.
-            let z = if k < 2 { g.wheel_radius - self.p.r_eff } else { 0.0 };
+            let z = if k < 2 { g.wheel_radius - self.p.r_eff[k] } else { 0.0 };
             let point = nalgebra::Vector3::new(xi[0] + c * q.0 - s * q.1, xi[1] + s * q.0 + c * q.1, z);
             robot.apply_point_force(body, &point, &fw);
         }

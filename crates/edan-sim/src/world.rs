@@ -49,6 +49,8 @@ pub struct SimWorld {
     pub door: Option<Door>,
     /// The scene it was built from.
     pub scene: Scene,
+    /// The true robot's differences from its model, as drawn (ground truth).
+    pub plant: crate::plant::Plant,
     /// Noise source.
     pub rng: SimRng,
     /// The depth camera's own noise stream (so that rendering images or not leaves every
@@ -122,7 +124,7 @@ impl SimWorld {
         let urdf_err = |what: String| SimError::Urdf { path: p.clone(), what };
         let text = std::fs::read_to_string(&urdf_path).map_err(|e| urdf_err(e.to_string()))?;
         // The chair on a planar root: coordinates x, y, θ of C, then every URDF joint.
-        let model = Model::from_urdf_str_with(&text, &edan::whole_body_options()).map_err(|e| urdf_err(e.to_string()))?;
+        let mut model = Model::from_urdf_str_with(&text, &edan::whole_body_options()).map_err(|e| urdf_err(e.to_string()))?;
         let urdf = urdf_rs::read_from_string(&text).map_err(|e| urdf_err(e.to_string()))?;
         let id = |n: &str| model.joint_id(n).map_err(SimError::from);
         let map = JointMap {
@@ -138,7 +140,11 @@ impl SimWorld {
             caster_wheels: [id(edan::CASTER_3.1)?, id(edan::CASTER_4.1)?],
         };
         let ee_frame = model.frame_id(edan::FRAME_EE)?;
+        // The platform's nominal geometry (what the power module's electronics assume), then
+        // the true robot: the plant's drawn differences from the URDF.
         let params = edan_model::platform::PlatformParams::from_model(&model)?;
+        let plant = scene.plant.draw(scene.sim.seed);
+        plant.apply_inertias(&mut model, &map.arm, ee_frame);
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -edan_model::urdf::STANDARD_GRAVITY);
         world.integration_parameters.dt = scene.sim.dt;
@@ -221,8 +227,8 @@ impl SimWorld {
             // keeps the explicit tyre forces stable at 1 ms with stiff slip (see `tyre`).
             let dy = &mut robot.dynamics;
             for k in 0..8 {
-                dy.coulomb[map.arm[k] - 1] = scene.robot.joint_friction[k];
-                dy.viscous[map.arm[k] - 1] = scene.robot.joint_viscous[k];
+                dy.coulomb[map.arm[k] - 1] = scene.robot.joint_friction[k] * plant.joint_friction[k];
+                dy.viscous[map.arm[k] - 1] = scene.robot.joint_viscous[k] * plant.joint_viscous[k];
             }
             for &w in &map.wheels {
                 dy.coulomb[w - 1] = scene.robot.wheel_rolling_resistance;
@@ -237,7 +243,8 @@ impl SimWorld {
                 dy.armature[w - 1] = CASTER_ARMATURE;
             }
         }
-        let r_eff = params.wheel_radius * scene.tyres.rolling_radius_scale;
+        let r_nom = params.wheel_radius * scene.tyres.rolling_radius_scale;
+        let r_eff = [r_nom * plant.wheel_radius[0], r_nom * plant.wheel_radius[1]];
         let sw = map.swivels[0] - 1;
         let cw = map.caster_wheels[0] - 1;
         let wh = map.wheels[0] - 1;
@@ -245,13 +252,14 @@ impl SimWorld {
             p: TyreParams {
                 mu: scene.tyres.friction,
                 r_eff,
+                track: params.track * plant.track,
                 v_long: scene.tyres.slip_scale,
                 v_lat: scene.tyres.lateral_slip_scale,
                 v_caster: scene.tyres.caster_slip_scale,
             },
             geom: params,
             m_eff: [
-                (m_diag[wh] + scene.robot.wheel_motor_inertia) / (r_eff * r_eff),
+                (m_diag[wh] + scene.robot.wheel_motor_inertia) / (r_nom * r_nom),
                 (m_diag[cw] + CASTER_ARMATURE) / params.casters[0].radius.powi(2),
                 (m_diag[sw] + CASTER_ARMATURE) / params.casters[0].trail.powi(2),
                 total_mass,
@@ -266,7 +274,14 @@ impl SimWorld {
             Some(d) => Some(Door::build(&mut world, d)?),
             None => None,
         };
-        let power = PowerModule::new(scene.power_module.clone(), scene.analog_port, params.wheel_radius, params.track);
+        let mut pm = scene.power_module.clone();
+        pm.gain_low *= plant.power_gain[0];
+        pm.gain_high *= plant.power_gain[1];
+        pm.accel *= plant.power_ramp[0];
+        pm.decel *= plant.power_ramp[1];
+        pm.turn_accel *= plant.power_ramp[2];
+        pm.turn_decel *= plant.power_ramp[3];
+        let power = PowerModule::new(pm, scene.analog_port, params.wheel_radius, params.track);
         let nv = robot.model.nv();
         let rng = SimRng::new(scene.sim.seed);
         let camera_rng = SimRng::new(scene.sim.seed ^ 0x00ca_3e4a_d3b7_0001);
@@ -295,6 +310,7 @@ impl SimWorld {
         let neutral = scene.analog_port.reference_volts;
         let scene_contact = scene.contact;
         Ok(SimWorld {
+            plant,
             world,
             tyres,
             robot,
