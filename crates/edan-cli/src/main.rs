@@ -285,9 +285,16 @@ enum Cmd {
         /// Parallel runs.
         #[arg(long, default_value_t = 2)]
         jobs: usize,
+        /// Calibrate each plant's odometry first (`edan calibrate odometry --sim`), as on a
+        /// new chair, and run with that calibration.
+        #[arg(long)]
+        calibrate: bool,
         #[command(flatten)]
         out: Output,
     },
+    /// Calibrate a chair (`edan calibrate odometry`).
+    #[command(subcommand)]
+    Calibrate(CalibrateCmd),
     /// A long lockstep run of mixed modes and tasks; memory, tick work and recorder drops
     /// per simulated minute (RELIABILITY.md).
     #[command(after_help = "Examples:\n  edan soak --minutes 60 --record soak.mcap\n  edan soak --minutes 2 --json")]
@@ -365,6 +372,50 @@ enum BackendArg {
     SimProcess,
     /// No robot: commands echoed as states (the daemon and the CLI without hardware or simulator).
     Loopback,
+}
+
+#[derive(Subcommand)]
+enum CalibrateCmd {
+    /// The odometry's tyre radii and track: from a straight run and a turn on the spot
+    /// measured on the floor by hand (a tape measure from a start mark), or driven on the
+    /// simulated chair (--sim, the floor's readings from the simulator's final pose). Prints
+    /// the [hardware.odometry] table for the configuration.
+    #[command(
+        after_help = "By hand, on the chair (manual-base mode, `edan status` for the odometry):\n  1. Mark the floor under the chair's reference point and along its heading. Drive straight\n     ahead 5 m or more; note the odometry's distance and heading change; measure the\n     distance along the start heading and the lateral offset (left positive).\n  2. Drive back, set the calibration printed so far aside, and turn on the spot two turns\n     or more; note the odometry's angle; count the turns and measure the final heading.\n\nExamples:\n  edan calibrate odometry --straight-odometry 5.02 --straight-floor 4.97,0.06 --spin-odometry 720 --spin-floor 711\n  edan calibrate odometry --sim --typical-plant --seed 3"
+    )]
+    Odometry {
+        /// Drive both runs on the simulated chair instead of taking measurements.
+        #[arg(long, conflicts_with_all = ["straight_odometry", "straight_floor", "spin_odometry", "spin_floor"])]
+        sim: bool,
+        /// The simulated world (--sim; default open_floor).
+        #[arg(long, requires = "sim")]
+        scene: Option<PathBuf>,
+        /// Seed of the simulated chair (--sim).
+        #[arg(long, requires = "sim")]
+        seed: Option<u64>,
+        /// A chair that is not its URDF (--sim): a plant drawn with the seed from the typical
+        /// spread of a built EDAN, when the scene has no [plant] table.
+        #[arg(long, requires = "sim")]
+        typical_plant: bool,
+        /// Straight run: the odometry's distance, m.
+        #[arg(long, value_name = "M", required_unless_present = "sim")]
+        straight_odometry: Option<f64>,
+        /// Straight run: the odometry's heading change, degrees.
+        #[arg(long, value_name = "DEG", default_value_t = 0.0, allow_negative_numbers = true)]
+        straight_heading: f64,
+        /// Straight run: measured on the floor, the distance along the start heading and the
+        /// lateral offset (left positive), m.
+        #[arg(long, value_name = "X,Y", value_delimiter = ',', allow_negative_numbers = true, required_unless_present = "sim")]
+        straight_floor: Option<Vec<f64>>,
+        /// Turn on the spot: the odometry's angle, degrees (left positive).
+        #[arg(long, value_name = "DEG", allow_negative_numbers = true, required_unless_present = "sim")]
+        spin_odometry: Option<f64>,
+        /// Turn on the spot: the turned angle measured on the floor, degrees.
+        #[arg(long, value_name = "DEG", allow_negative_numbers = true, required_unless_present = "sim")]
+        spin_floor: Option<f64>,
+        #[command(flatten)]
+        out: Output,
+    },
 }
 
 #[derive(Subcommand)]
@@ -594,8 +645,26 @@ fn main() -> ExitCode {
             named_opt(Kind::Scenario, scenario, "--scenario")
                 .and_then(|s| offline::sweep(s, runs, seed, jobs, pick, record, closer_share, json))
         }
-        Cmd::Plants { scenario, runs, seed, jobs, out: Output { json } } => {
-            named(Kind::Scenario, scenario, "scenario").and_then(|s| offline::plants(&s, runs, seed, jobs, json))
+        Cmd::Plants { scenario, runs, seed, jobs, calibrate, out: Output { json } } => {
+            named(Kind::Scenario, scenario, "scenario").and_then(|s| offline::plants(&s, runs, seed, jobs, calibrate, json))
+        }
+        Cmd::Calibrate(CalibrateCmd::Odometry {
+            sim,
+            scene,
+            seed,
+            typical_plant,
+            straight_odometry,
+            straight_heading,
+            straight_floor,
+            spin_odometry,
+            spin_floor,
+            out: Output { json },
+        }) => {
+            let measured = offline::Measured { straight_odometry, straight_heading, straight_floor, spin_odometry, spin_floor };
+            match sim {
+                true => named_opt(Kind::Scene, scene, "--scene").and_then(|scene| offline::calibrate_sim(scene, seed, typical_plant, json)),
+                false => offline::calibrate_measured(&measured, json),
+            }
         }
         Cmd::Assets { export } => assets_cmd(export),
         Cmd::Msgs { export } => msgs_cmd(export),

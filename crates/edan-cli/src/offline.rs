@@ -278,7 +278,7 @@ fn median(v: &mut [f64]) -> f64 {
 }
 
 /// `edan plants`: a scenario over seeded plants the controller does not know.
-pub fn plants(path: &Path, runs: u32, seed: u64, jobs: usize, as_json: bool) -> Result<ExitCode> {
+pub fn plants(path: &Path, runs: u32, seed: u64, jobs: usize, calibrate: bool, as_json: bool) -> Result<ExitCode> {
     use edan_scenario::sweep::{Ranges, sweep_indices};
     if runs == 0 || runs > 10_000 {
         eprintln!("error: --runs {runs}: expected 1..=10000");
@@ -286,7 +286,7 @@ pub fn plants(path: &Path, runs: u32, seed: u64, jobs: usize, as_json: bool) -> 
     }
     let sc = LoadedScenario::load(path).map_err(|e| anyhow!("{e}"))?;
     let typical = sc.scene.plant.is_nominal();
-    let r = Ranges { vary_door: false, plants: true, ..Ranges::default() };
+    let r = Ranges { vary_door: false, plants: true, calibrate, ..Ranges::default() };
     let indices: Vec<u32> = (0..runs).collect();
     let tty = std::io::stderr().is_terminal();
     let t0 = std::time::Instant::now();
@@ -338,15 +338,16 @@ pub fn plants(path: &Path, runs: u32, seed: u64, jobs: usize, as_json: bool) -> 
             .iter()
             .map(|(m, med, worst, lo, hi, ok)| json!({"metric": m, "median": num(*med), "worst": num(*worst), "min": lo, "max": hi, "passed": ok}))
             .collect();
-        let v = json!({"scenario": sc.scenario.name, "runs": runs, "passed": passed, "plant_table": if typical { "typical" } else { "scene" },
+        let v = json!({"scenario": sc.scenario.name, "runs": runs, "passed": passed, "plant_table": if typical { "typical" } else { "scene" }, "calibrated": calibrate,
                        "wall_secs": t0.elapsed().as_secs_f64(), "summary": sum, "results": rows});
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         println!(
-            "scenario {} on {runs} plants (seeds {seed}..{}; {}):",
+            "scenario {} on {runs} plants (seeds {seed}..{}; {}){}:",
             sc.scenario.name,
             seed + runs as u64 - 1,
-            if typical { "the typical spread of a built EDAN" } else { "the scene's [plant] ranges" }
+            if typical { "the typical spread of a built EDAN" } else { "the scene's [plant] ranges" },
+            if calibrate { ", each calibrated first" } else { "" }
         );
         println!("  run  seed  wheel r/l       track   gain lo/hi   result");
         for x in &res {
@@ -683,4 +684,93 @@ pub fn soak(minutes: u64, record: Option<PathBuf>, as_json: bool) -> Result<Exit
         }
     }
     Ok(if out.passed && drops == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+/// `edan calibrate odometry`'s measured values.
+pub struct Measured {
+    pub straight_odometry: Option<f64>,
+    pub straight_heading: f64,
+    pub straight_floor: Option<Vec<f64>>,
+    pub spin_odometry: Option<f64>,
+    pub spin_floor: Option<f64>,
+}
+
+fn print_calibration(cal: &edan_runtime::config::OdometryCalibration, extra: Value, as_json: bool) -> Result<ExitCode> {
+    if as_json {
+        let mut v = json!({"wheel_radius_scale": cal.wheel_radius_scale, "track_scale": cal.track_scale, "toml": cal.to_toml()});
+        if let (Some(o), Value::Object(e)) = (v.as_object_mut(), extra) {
+            o.extend(e);
+        }
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!("# add to the configuration (assets/edan.toml or --config):\n{}", cal.to_toml());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `edan calibrate odometry` from measurements taken by hand.
+pub fn calibrate_measured(m: &Measured, as_json: bool) -> Result<ExitCode> {
+    use edan_scenario::calibrate::{Measure, from_measures};
+    let (Some(d), Some(floor), Some(so), Some(sf)) = (m.straight_odometry, m.straight_floor.as_ref(), m.spin_odometry, m.spin_floor) else {
+        return Err(anyhow!("give --straight-odometry, --straight-floor X,Y, --spin-odometry and --spin-floor (or --sim)"));
+    };
+    if floor.len() != 2 {
+        return Err(anyhow!("--straight-floor {floor:?}: expected X,Y in metres"));
+    }
+    for (name, v) in [("--straight-odometry", d), ("--straight-heading", m.straight_heading), ("--spin-odometry", so), ("--spin-floor", sf)]
+    {
+        if !v.is_finite() {
+            return Err(anyhow!("{name} {v}: expected a finite number"));
+        }
+    }
+    // The controller's track: the packaged URDF's (the one the configuration names).
+    let cfg = edan_runtime::EdanConfig::load(edan_runtime::config::default_config_path()?).map_err(|e| anyhow!("{e}"))?;
+    let (urdf, _) = cfg.read_urdf().map_err(|e| anyhow!("{e}"))?;
+    let track = edan_runtime::Controller::from_config(&cfg, &urdf, &cfg.urdf_name()).map_err(|e| anyhow!("{e}"))?.platform_params().track;
+    let straight = Measure { odometry: [d, 0.0, m.straight_heading.to_radians()], floor: [floor[0], floor[1], f64::NAN] };
+    let spin = Measure { odometry: [0.0, 0.0, so.to_radians()], floor: [0.0, 0.0, sf.to_radians()] };
+    let cal = from_measures(&Default::default(), &straight, &spin, track).map_err(|e| anyhow!("{e}"))?;
+    print_calibration(&cal, json!({"track_m": track}), as_json)
+}
+
+/// `edan calibrate odometry --sim`: both runs on the simulated chair.
+pub fn calibrate_sim(scene: Option<PathBuf>, seed: Option<u64>, typical_plant: bool, as_json: bool) -> Result<ExitCode> {
+    let scene = match scene {
+        Some(s) => s,
+        None => edan_model::assets::path("scenes/open_floor.toml")?,
+    };
+    let scene = std::path::absolute(&scene).unwrap_or(scene);
+    // A scenario on that scene (its script is replaced by the calibration's drives).
+    let text = format!(
+        "name = \"calibrate\"\ndescription = \"odometry calibration\"\nscene = {:?}\nduration = 1.0\n",
+        scene.display().to_string()
+    );
+    let mut sc = LoadedScenario::parse(&text, &scene).map_err(|e| anyhow!("{e}"))?;
+    let seed = seed.unwrap_or(sc.scene.sim.seed);
+    sc.scene.sim.seed = seed;
+    if typical_plant && sc.scene.plant.is_nominal() {
+        sc.scene.plant = edan_sim::plant::PlantConfig::typical();
+    }
+    let (cal, drives) = edan_scenario::calibrate::calibrate_in_sim(&sc, Some(seed)).map_err(|e| anyhow!("{e}"))?;
+    let p = sc.scene.plant.draw(seed);
+    let k = sc.scene.tyres.rolling_radius_scale;
+    let names = ["straight ahead", "on the spot, left", "on the spot, right", "curve left", "curve right"];
+    if !as_json {
+        println!("run                  odometry x, y, θ°              floor x, y, θ°");
+        for (n, d) in names.iter().zip(&drives) {
+            let (o, f) = (d.measure.odometry, d.measure.floor);
+            println!("{n:<20} {:7.3} {:7.3} {:8.1}     {:7.3} {:7.3} {:8.1}", o[0], o[1], o[2].to_degrees(), f[0], f[1], f[2].to_degrees());
+        }
+        println!(
+            "the simulated chair (ground truth, for comparison): tyres {:.4} / {:.4}, track {:.4} of the URDF's",
+            p.wheel_radius[0] * k,
+            p.wheel_radius[1] * k,
+            p.track
+        );
+    }
+    let runs: Vec<_> =
+        names.iter().zip(&drives).map(|(n, d)| json!({"run": n, "odometry": d.measure.odometry, "floor": d.measure.floor})).collect();
+    let extra = json!({"seed": seed, "runs": runs,
+                       "truth": {"wheel_radius_scale": [p.wheel_radius[0] * k, p.wheel_radius[1] * k], "track_scale": p.track}});
+    print_calibration(&cal, extra, as_json)
 }

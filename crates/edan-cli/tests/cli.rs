@@ -1001,3 +1001,49 @@ fn a_recording_without_a_channel_the_readers_need_is_refused_naming_it() {
         std::fs::remove_file(f).ok();
     }
 }
+
+#[test]
+fn odometry_calibration_from_measurements_taken_by_hand() {
+    // A chair that drove 5 m by its odometry, 5.05 m on the floor ending 5 cm to the left
+    // (its right tyre the larger), and turned 710° where the odometry said 720°.
+    let o = edan(&[
+        "calibrate",
+        "odometry",
+        "--straight-odometry",
+        "5.0",
+        "--straight-floor",
+        "5.05,0.05",
+        "--spin-odometry",
+        "720",
+        "--spin-floor",
+        "710",
+        "--json",
+    ]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {t}"));
+    let w: Vec<f64> = v["wheel_radius_scale"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let (track, l) = (v["track_scale"].as_f64().unwrap(), v["track_m"].as_f64().unwrap());
+    // The arc on the chord (5.05, 0.05), over the odometry's 5 m, is the mean radius factor;
+    // the heading it turned (twice the chord's angle), times the track over 5 m, the difference.
+    let th = 2.0 * 0.05f64.atan2(5.05);
+    let arc = 5.05f64.hypot(0.05) * (0.5 * th) / (0.5 * th).sin();
+    assert!((0.5 * (w[0] + w[1]) - arc / 5.0).abs() < 1e-6, "{w:?}");
+    assert!((w[0] - w[1] - th * l / 5.0).abs() < 1e-6, "{w:?}");
+    assert!((track - 720.0 / 710.0 * 0.5 * (w[0] + w[1])).abs() < 1e-6, "{track}");
+    assert!(v["toml"].as_str().unwrap().contains("[hardware.odometry]"));
+    // Readings no run gives are refused, naming what is wrong.
+    for (args, needle) in [
+        (vec!["--straight-odometry", "5", "--straight-floor", "5,0", "--spin-odometry", "720", "--spin-floor", "-700"], "opposite"),
+        (vec!["--straight-odometry", "0.3", "--straight-floor", "0.3,0", "--spin-odometry", "720", "--spin-floor", "700"], "1 m"),
+        (vec!["--straight-odometry", "5", "--straight-floor", "5", "--spin-odometry", "720", "--spin-floor", "700"], "--straight-floor"),
+        (vec!["--straight-odometry", "5", "--straight-floor", "6.5,0", "--spin-odometry", "720", "--spin-floor", "700"], "10 %"),
+    ] {
+        let mut a = vec!["calibrate", "odometry"];
+        a.extend(args);
+        let o = edan(&a);
+        let t = text(&o);
+        assert_eq!(o.status.code(), Some(2), "{a:?}: {t}");
+        assert!(t.contains(needle), "{a:?} names {needle}: {t}");
+    }
+}

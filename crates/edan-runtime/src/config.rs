@@ -60,6 +60,37 @@ pub struct HardwareConfig {
     pub analog_port: edan_hw::AnalogPortConfig,
     /// The chair's static input map (its power module's programmed settings).
     pub chair_map: edan_hw::ChairInputMap,
+    /// The odometry's calibration of this chair (`edan calibrate odometry`): the tyres'
+    /// rolling radii and the track as measured, over the URDF's. Absent: the URDF's.
+    #[serde(default)]
+    pub odometry: OdometryCalibration,
+}
+
+/// `[hardware.odometry]`: what a calibration found of the chair's wheels (UMBmark-style: a
+/// straight run and a turn on the spot, each measured on the floor by hand).
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OdometryCalibration {
+    /// Effective rolling radius of the right and left drive wheel over the URDF's.
+    pub wheel_radius_scale: [f64; 2],
+    /// The track (contact to contact) over the URDF's.
+    pub track_scale: f64,
+}
+
+impl Default for OdometryCalibration {
+    fn default() -> Self {
+        OdometryCalibration { wheel_radius_scale: [1.0; 2], track_scale: 1.0 }
+    }
+}
+
+impl OdometryCalibration {
+    /// `[hardware.odometry]` as TOML text.
+    pub fn to_toml(&self) -> String {
+        format!(
+            "[hardware.odometry]\nwheel_radius_scale = [{:.6}, {:.6}]  # right, left: rolling radius over the URDF's\ntrack_scale = {:.6}\n",
+            self.wheel_radius_scale[0], self.wheel_radius_scale[1], self.track_scale
+        )
+    }
 }
 
 /// The whole file.
@@ -182,6 +213,20 @@ impl EdanConfig {
     /// This configuration with the `[control.*]` values of `over` replacing its own (a
     /// scenario's `[control]` table), checked like the file; the text it records is the merged one.
     pub fn with_control(&self, over: &toml::Table, name: &str) -> Result<EdanConfig, ConfigError> {
+        self.with_table("control", over, name)
+    }
+
+    /// This configuration with `[hardware.odometry]` set to `cal` (the text too, so that a
+    /// recording carries what the controller ran with).
+    pub fn with_odometry_calibration(&self, cal: &OdometryCalibration, name: &str) -> Result<EdanConfig, ConfigError> {
+        let t: toml::Table = toml::from_str(&cal.to_toml()).map_err(|e| ConfigError::Parse { path: name.into(), what: e.to_string() })?;
+        match t.get("hardware") {
+            Some(toml::Value::Table(h)) => self.with_table("hardware", h, name),
+            _ => unreachable!("to_toml writes [hardware.odometry]"),
+        }
+    }
+
+    fn with_table(&self, key: &str, over: &toml::Table, name: &str) -> Result<EdanConfig, ConfigError> {
         fn merge(into: &mut toml::Table, from: &toml::Table) {
             for (k, v) in from {
                 match (into.get_mut(k), v) {
@@ -193,9 +238,9 @@ impl EdanConfig {
             }
         }
         let mut t: toml::Table = toml::from_str(&self.text).map_err(|e| ConfigError::Parse { path: name.into(), what: e.to_string() })?;
-        match t.get_mut("control") {
+        match t.get_mut(key) {
             Some(toml::Value::Table(c)) => merge(c, over),
-            _ => return Err(ConfigError::Invalid { path: name.into(), what: "the configuration has no [control] table".into() }),
+            _ => return Err(ConfigError::Invalid { path: name.into(), what: format!("the configuration has no [{key}] table") }),
         }
         let text = toml::to_string(&t).map_err(|e| ConfigError::Parse { path: name.into(), what: e.to_string() })?;
         let mut c = Self::parse(&text, name)?;
@@ -260,6 +305,12 @@ impl EdanConfig {
         }
         h.analog_port.validate().map_err(|e| ConfigError::Invalid { path: name.into(), what: format!("hardware.analog_port: {e}") })?;
         h.chair_map.validate().map_err(|e| ConfigError::Invalid { path: name.into(), what: format!("hardware.chair_map: {e}") })?;
+        let o = &h.odometry;
+        if !o.wheel_radius_scale.iter().chain([&o.track_scale]).all(|x| x.is_finite() && (0.9..=1.1).contains(x)) {
+            return bad(format!(
+                "hardware.odometry = {o:?}: expected each wheel_radius_scale and the track_scale in [0.9, 1.1] (a chair within 10 % of its URDF)"
+            ));
+        }
         if h.encoders.counts_per_rev == 0 || h.encoders.sign.iter().any(|s| *s != 1 && *s != -1) {
             return bad(format!("hardware.encoders = {:?}: expected counts_per_rev > 0 and each sign +1 or -1", h.encoders));
         }

@@ -12,6 +12,7 @@
 
 #![warn(missing_docs)]
 
+pub mod calibrate;
 pub mod error;
 pub mod legacy;
 pub mod metrics;

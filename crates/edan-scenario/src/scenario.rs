@@ -172,6 +172,22 @@ impl LoadedScenario {
         Self::parse(&text, path)
     }
 
+    /// Another script (`text`, a scenario whose `scene` is ignored) on `base`'s world and
+    /// robot as loaded (its scene, with any variation or plant applied, and its configuration,
+    /// with any override or calibration): the calibration's drives.
+    pub fn with_script(base: &LoadedScenario, text: &str) -> Result<LoadedScenario> {
+        let mut t: toml::Table = toml::from_str(text).map_err(|e| bad("a generated script", format!("{e}")))?;
+        let scene = std::path::absolute(&base.scene_path).unwrap_or_else(|_| base.scene_path.clone());
+        t.insert("scene".into(), toml::Value::String(scene.display().to_string()));
+        t.remove("config");
+        let text = toml::to_string(&t).map_err(|e| bad("a generated script", format!("{e}")))?;
+        let mut sc = LoadedScenario::parse(&text, &base.path)?;
+        sc.scene = base.scene.clone();
+        sc.scene_text = base.scene_text.clone();
+        sc.config = base.config.clone();
+        Ok(sc)
+    }
+
     /// Parse scenario text as if read from `path` (relative paths resolve against it).
     pub fn parse(text: &str, path: &Path) -> Result<LoadedScenario> {
         let p = path.display().to_string();

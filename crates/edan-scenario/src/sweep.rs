@@ -33,6 +33,9 @@ pub struct Ranges {
     pub vary_door: bool,
     /// Vary the robot (the plant) with the run's seed.
     pub plants: bool,
+    /// Calibrate each run's odometry on its own robot before the run
+    /// ([`crate::calibrate::calibrate_in_sim`]), as on a new chair.
+    pub calibrate: bool,
 }
 
 impl Default for Ranges {
@@ -49,6 +52,7 @@ impl Default for Ranges {
             // Off by default until the door task holds on plants it does not know (issue 19:
             // measured in BENCHMARKS.md); `edan sweep --plants` turns it on.
             plants: false,
+            calibrate: false,
         }
     }
 }
@@ -184,7 +188,17 @@ pub fn sweep_indices(
                     let v = Variation::draw(i, base_seed, ranges);
                     let mut one = sc.clone();
                     let file = record_dir.map(|d| d.join(format!("run_{i}.mcap")));
-                    let outcome = v.apply(&mut one.scene).and_then(|_| scenario::run(&one, Some(v.seed), file.as_deref(), &mut |_| {}));
+                    let outcome = v
+                        .apply(&mut one.scene)
+                        .and_then(|_| {
+                            if ranges.calibrate {
+                                let (cal, _) = crate::calibrate::calibrate_in_sim(&one, Some(v.seed))
+                                    .map_err(|e| crate::Error::Sweep { what: format!("calibration: {e}") })?;
+                                one.config = one.config.with_odometry_calibration(&cal, "the calibrated configuration")?;
+                            }
+                            Ok(())
+                        })
+                        .and_then(|_| scenario::run(&one, Some(v.seed), file.as_deref(), &mut |_| {}));
                     out.lock().unwrap_or_else(|e| e.into_inner()).push(SweepRun { variation: v, outcome });
                     progress(done.fetch_add(1, Ordering::SeqCst) as u32 + 1, runs);
                 }

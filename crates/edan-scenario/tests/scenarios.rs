@@ -388,3 +388,33 @@ fn a_plant_the_controller_does_not_know_changes_the_world_as_physics_says() {
     // The door fields are left alone when only plants vary.
     assert_eq!(format!("{:?}", s1.walls), format!("{:?}", sc.scene.walls));
 }
+
+#[test]
+fn calibrating_a_chair_finds_its_tyres_and_its_odometry_then_keeps_the_paper_bound() {
+    // A chair drawn from the typical spread (tyres 1.0020 and 0.9961 of the URDF's, track
+    // 1.0062): the calibration's five runs, read off the floor at their ends only, find the
+    // ratio of the two tyres (pure kinematics: a slip the same on both sides cancels) to
+    // 1e-3 of it, and the odometry of Fig. 4 on that chair then drifts less than the paper's
+    // 1 cm/m where it drifted 5 cm/m uncalibrated.
+    let mut sc = LoadedScenario::load(asset("scenarios/odometry.toml")).unwrap();
+    let r = edan_scenario::sweep::Ranges { vary_door: false, plants: true, ..Default::default() };
+    let v = edan_scenario::sweep::Variation::draw(4, 1, &r);
+    v.apply(&mut sc.scene).unwrap();
+    assert_eq!(v.seed, 5);
+    let truth = sc.scene.plant.draw(v.seed);
+    let (cal, _) = edan_scenario::calibrate::calibrate_in_sim(&sc, Some(v.seed)).unwrap();
+    let (found, real) = (cal.wheel_radius_scale[0] / cal.wheel_radius_scale[1], truth.wheel_radius[0] / truth.wheel_radius[1]);
+    println!("calibration {cal:?}; tyre ratio {found:.5} (truth {real:.5})");
+    assert!((found - real).abs() < 1e-3, "{found} vs {real}");
+    let mut calibrated = sc.clone();
+    calibrated.config = sc.config.with_odometry_calibration(&cal, "calibrated").unwrap();
+    let (a, b) = std::thread::scope(|s| {
+        let (sc, calibrated) = (&sc, &calibrated);
+        let a = s.spawn(move || scenario::run(sc, Some(v.seed), None, &mut |_| {}).unwrap());
+        let b = s.spawn(move || scenario::run(calibrated, Some(v.seed), None, &mut |_| {}).unwrap());
+        (a.join().unwrap(), b.join().unwrap())
+    });
+    let (before, after) = (a.metrics["odometry_drift_per_m"], b.metrics["odometry_drift_per_m"]);
+    println!("drift {before:.4} → {after:.4} per metre");
+    assert!(before > 0.02 && after <= 0.01, "{before} → {after}");
+}

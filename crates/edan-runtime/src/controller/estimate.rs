@@ -26,7 +26,13 @@ impl Controller {
     pub(super) fn estimate(&mut self, s: &SensorFrame) -> Estimate {
         let tick = s.stamp.tick;
         let dt = self.hw.dt;
-        let phi = self.encoders.update(s.encoders.counts);
+        // Wheel angles as angles of the URDF's wheel: each scaled by its calibrated rolling
+        // radius over the URDF's (the distance its tyre rolls is r·s·φ).
+        let phi = {
+            let p = self.encoders.update(s.encoders.counts);
+            let k = self.hw.odometry.wheel_radius_scale;
+            [p[0] * k[0], p[1] * k[1]]
+        };
         // An implausible jump (a failing encoder; the supervisor latches it below) is not
         // integrated: the casters' sub-stepped integration of a huge path would take
         // milliseconds (found by the controller's fuzz target).

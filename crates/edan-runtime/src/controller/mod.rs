@@ -51,13 +51,15 @@ pub struct HardwareInfo {
     pub chair_map: ChairInputMap,
     /// Control period, s.
     pub dt: f64,
+    /// The odometry's calibration (tyre radii and track over the URDF's).
+    pub odometry: crate::config::OdometryCalibration,
 }
 
 impl HardwareInfo {
     /// The hardware `cfg` describes (its `[hardware]` table and `daemon.period_ns`).
     pub fn from_config(cfg: &EdanConfig) -> HardwareInfo {
         let h = &cfg.hardware;
-        HardwareInfo { encoders: h.encoders, analog_port: h.analog_port, chair_map: h.chair_map, dt: cfg.dt() }
+        HardwareInfo { encoders: h.encoders, analog_port: h.analog_port, chair_map: h.chair_map, dt: cfg.dt(), odometry: h.odometry }
     }
 }
 
@@ -154,7 +156,9 @@ impl Controller {
         let p_user_in_chair = x_seat_in_chair.trans;
         let protection =
             Protection::new(&model, cfg.protection, &x_seat_in_chair, edan::FRAME_USER, ee).map_err(|e| robot(e.to_string()))?;
-        let params = PlatformParams::from_model(&model).map_err(|e| robot(e.to_string()))?;
+        let mut params = PlatformParams::from_model(&model).map_err(|e| robot(e.to_string()))?;
+        // The calibrated track; the calibrated radii scale the wheel angles (estimate.rs).
+        params.track *= hw.odometry.track_scale;
         let impedance = WholeBodyImpedance::new(&model, cfg.impedance, ee, elbow);
         let mut observer = MomentumObserver::new(&model, cfg.following.observer_gain);
         observer.fast_gain = cfg.contact.observer_gain;
