@@ -208,19 +208,8 @@ enum Cmd {
         /// Where to write the recording (default: door.mcap here).
         #[arg(long)]
         record: Option<PathBuf>,
-        /// Record in ROS 2 form: rosbag2's MCAP profile, every channel CDR with its ROS 2
-        /// definition (tf2_msgs, sensor_msgs, foxglove_msgs, and edan_msgs: `edan msgs`), so
-        /// `ros2 bag` and rosbag2 readers open the file; edan reads both forms.
-        #[arg(long)]
-        ros2: bool,
-        /// Serve the live view (Foxglove's WebSocket protocol: the recording's channels while
-        /// the run goes) on HOST:PORT; port 0 picks a free one, printed at start. Paces the
-        /// run at real time unless --pace says otherwise.
-        #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
-        foxglove: Option<String>,
-        /// Pace relative to real time (0: as fast as possible, the default without --foxglove).
-        #[arg(long, allow_negative_numbers = true)]
-        pace: Option<f64>,
+        #[command(flatten)]
+        view: offline::View,
         #[command(flatten)]
         out: Output,
     },
@@ -436,19 +425,8 @@ enum SimCmd {
         /// Do not record.
         #[arg(long, conflicts_with = "record")]
         no_record: bool,
-        /// Record in ROS 2 form: rosbag2's MCAP profile, every channel CDR with its ROS 2
-        /// definition (tf2_msgs, sensor_msgs, foxglove_msgs, and edan_msgs: `edan msgs`), so
-        /// `ros2 bag` and rosbag2 readers open the file; edan reads both forms.
-        #[arg(long)]
-        ros2: bool,
-        /// Serve the live view (Foxglove's WebSocket protocol: the recording's channels while
-        /// the run goes) on HOST:PORT; port 0 picks a free one, printed at start. Paces the
-        /// run at real time unless --pace says otherwise.
-        #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
-        foxglove: Option<String>,
-        /// Pace relative to real time (0: as fast as possible, the default without --foxglove).
-        #[arg(long, allow_negative_numbers = true)]
-        pace: Option<f64>,
+        #[command(flatten)]
+        view: offline::View,
         #[command(flatten)]
         out: Output,
         /// Where the simulator runs: in this process, or as its own process.
@@ -626,19 +604,16 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Cmd::Sim(SimCmd::Run { scenario, seed, record, no_record, ros2, foxglove, pace, out: Output { json }, backend }) => match backend {
+        Cmd::Sim(SimCmd::Run { scenario, seed, record, no_record, view, out: Output { json }, backend }) => match backend {
             BackendArg::Loopback => Err(anyhow::anyhow!("--backend loopback: a scenario runs on the simulator (sim or sim-process)")),
-            b => named(Kind::Scenario, scenario, "scenario").and_then(|s| {
-                let view = offline::View { ros2, foxglove, pace };
-                offline::sim_run(&s, seed, record, no_record, view, json, matches!(b, BackendArg::SimProcess))
-            }),
+            b => named(Kind::Scenario, scenario, "scenario")
+                .and_then(|s| offline::sim_run(&s, seed, record, no_record, view, json, matches!(b, BackendArg::SimProcess))),
         },
         Cmd::Sim(SimCmd::Serve { ns, scene, seed, scenario }) => named_opt(Kind::Scene, scene, "--scene")
             .and_then(|scene| Ok((scene, named_opt(Kind::Scenario, scenario, "--scenario")?)))
             .and_then(|(scene, scenario)| daemon_cmd::serve(&ns.namespace, scene, seed, scenario)),
-        Cmd::Demo { scenario, seed, record, ros2, foxglove, pace, out: Output { json } } => {
-            named_opt(Kind::Scenario, scenario, "--scenario")
-                .and_then(|s| offline::demo(s, seed, record, offline::View { ros2, foxglove, pace }, json))
+        Cmd::Demo { scenario, seed, record, view, out: Output { json } } => {
+            named_opt(Kind::Scenario, scenario, "--scenario").and_then(|s| offline::demo(s, seed, record, view, json))
         }
         Cmd::Sweep { scenario, runs, seed, jobs, only, record, closer_share, shard, list, plants, out: Output { json } } => {
             let pick = offline::SweepPick { only, shard, list, plants };

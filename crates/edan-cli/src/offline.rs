@@ -34,12 +34,20 @@ fn bar(label: &str) -> impl FnMut(f64) {
 }
 
 /// `--ros2`, `--foxglove` and `--pace` of a scenario run.
+#[derive(clap::Args)]
 pub struct View {
-    /// Record in ROS 2 form.
+    /// Record in ROS 2 form: rosbag2's MCAP profile, every channel CDR with its ROS 2
+    /// definition (tf2_msgs, sensor_msgs, foxglove_msgs, and edan_msgs: `edan msgs`), so
+    /// `ros2 bag` and rosbag2 readers open the file; edan reads both forms.
+    #[arg(long)]
     pub ros2: bool,
-    /// Serve the live view here.
+    /// Serve the live view (Foxglove's WebSocket protocol: the recording's channels while
+    /// the run goes) on HOST:PORT; port 0 picks a free one, printed at start. Paces the
+    /// run at real time unless --pace says otherwise.
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
     pub foxglove: Option<String>,
-    /// Pace (default: real time with a live view, else as fast as possible).
+    /// Pace relative to real time (0: as fast as possible, the default without --foxglove).
+    #[arg(long, allow_negative_numbers = true)]
     pub pace: Option<f64>,
 }
 
