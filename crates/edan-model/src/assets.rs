@@ -46,6 +46,9 @@ pub enum AssetError {
     /// A path (it has a directory part) to no file.
     #[error("{0}: no such file")]
     NoFile(String),
+    /// A path to a directory where a file was asked for.
+    #[error("{0}: a directory, not a {1} file")]
+    Directory(String, &'static str),
     /// A name that is neither a file nor a packaged asset.
     #[error("{arg}: no such file, and no packaged {kind} of that name (packaged: {available})")]
     Unknown {
@@ -266,11 +269,16 @@ pub fn names(kind: Kind) -> Vec<String> {
 /// A file argument: the file itself when it exists (paths take precedence), else, when it is a
 /// bare name (no directory part; `.toml` optional), the packaged one of that kind.
 pub fn find(kind: Kind, arg: &Path) -> Result<PathBuf, AssetError> {
-    if arg.exists() {
+    // A file wins; a directory of the same name as a packaged asset (`edan sweep --record
+    // door` makes one) does not hide it.
+    if arg.exists() && !arg.is_dir() {
         return Ok(arg.to_path_buf());
     }
     let unknown = || AssetError::Unknown { arg: arg.display().to_string(), kind: kind.noun(), available: names(kind).join(", ") };
     let bare = arg.components().count() == 1 && arg.file_name().is_some();
+    if !bare && arg.is_dir() {
+        return Err(AssetError::Directory(arg.display().to_string(), kind.noun()));
+    }
     if !bare {
         return Err(AssetError::NoFile(arg.display().to_string()));
     }
@@ -351,6 +359,10 @@ mod tests {
         assert!(e.contains("dor") && e.contains("no packaged scenario") && e.contains("door, door_sequential"), "{e}");
         let e = find(Kind::Task, &own.join("nope.toml")).unwrap_err().to_string();
         assert!(e.contains("nope.toml: no such file"), "{e}");
+        // A directory given where a file is asked for is named as such.
+        std::fs::create_dir_all(own.join("runs")).unwrap();
+        let e = find(Kind::Scenario, &own.join("runs")).unwrap_err().to_string();
+        assert!(e.contains("runs: a directory, not a scenario file"), "{e}");
         assert!(names(Kind::Task).contains(&"door".to_string()));
         std::fs::remove_dir_all(&own).unwrap();
     }
