@@ -281,7 +281,7 @@ enum Cmd {
         #[command(flatten)]
         out: Output,
     },
-    /// Calibrate a chair (`edan calibrate odometry`).
+    /// Calibrate a chair (`edan calibrate odometry`, `edan calibrate chair`).
     #[command(subcommand)]
     Calibrate(CalibrateCmd),
     /// A long lockstep run of mixed modes and tasks; memory, tick work and recorder drops
@@ -402,6 +402,43 @@ enum CalibrateCmd {
         /// Turn on the spot: the turned angle measured on the floor, degrees.
         #[arg(long, value_name = "DEG", allow_negative_numbers = true, required_unless_present = "sim")]
         spin_floor: Option<f64>,
+        #[command(flatten)]
+        out: Output,
+    },
+    /// The chair's input map (deadband, shaping, full-scale speeds, turn at speed): a
+    /// staircase of analog commands held open loop on the simulated chair with the arm braked,
+    /// each level's steady speed from the wheel encoders, then a least-squares fit. Prints the
+    /// [hardware.chair_map] table for the configuration (run `edan calibrate odometry` first:
+    /// the speeds are read through its wheel radii and track).
+    #[command(after_help = "By hand, on the chair (a free, level floor, a tape and a stopwatch):
+  max_forward / max_reverse: time the chair over 5 m at full deflection, forward and back
+  max_turn: time three turns on the spot at full deflection
+  turn_at_max_speed: the yaw rate at full forward deflection with the stick half to a side,
+    over the yaw rate standing at the same deflection
+  deadband: the smallest deflection that moves the chair; shaping_exponent: the R-net's
+    programming tool shows the curve
+  and write them into [hardware.chair_map].
+
+Examples:
+  edan calibrate chair --typical-plant --seed 3
+  edan calibrate chair --config my_edan.toml --json")]
+    Chair {
+        /// The simulated world (default open_floor: the staircase drives about 12 m forward
+        /// and 5 m back).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// The configuration whose analog port, encoders and odometry calibration are used
+        /// (default: the packaged one).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Seed of the simulated chair.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// A chair that is not its URDF and whose R-net is programmed otherwise than the
+        /// configuration says: a plant drawn with the seed from the typical spread of a built
+        /// EDAN with its input map varied, when the scene has no [plant] table.
+        #[arg(long)]
+        typical_plant: bool,
         #[command(flatten)]
         out: Output,
     },
@@ -640,6 +677,9 @@ fn main() -> ExitCode {
                 true => named_opt(Kind::Scene, scene, "--scene").and_then(|scene| offline::calibrate_sim(scene, seed, typical_plant, json)),
                 false => offline::calibrate_measured(&measured, json),
             }
+        }
+        Cmd::Calibrate(CalibrateCmd::Chair { scene, config, seed, typical_plant, out: Output { json } }) => {
+            named_opt(Kind::Scene, scene, "--scene").and_then(|scene| offline::calibrate_chair(scene, config, seed, typical_plant, json))
         }
         Cmd::Assets { export } => assets_cmd(export),
         Cmd::Msgs { export } => msgs_cmd(export),

@@ -339,7 +339,7 @@ pub fn plants(path: &Path, runs: u32, seed: u64, jobs: usize, calibrate: bool, a
                 json!({"index": x.variation.index, "seed": x.variation.seed, "passed": passed, "metrics": metrics, "error": error,
                        "plant": {"link_mass": p.link_mass, "payload_kg": p.payload, "joint_friction": p.joint_friction,
                                  "torque_offset": p.torque_offset, "torque_scale": p.torque_scale, "wheel_radius": p.wheel_radius,
-                                 "track": p.track, "power_gain": p.power_gain, "power_ramp": p.power_ramp}})
+                                 "track": p.track, "power_gain": p.power_gain, "power_ramp": p.power_ramp, "chair_map": p.chair_map}})
             })
             .collect();
         let sum: Vec<_> = summary
@@ -781,4 +781,59 @@ pub fn calibrate_sim(scene: Option<PathBuf>, seed: Option<u64>, typical_plant: b
     let extra = json!({"seed": seed, "runs": runs,
                        "truth": {"wheel_radius_scale": [p.wheel_radius[0] * k, p.wheel_radius[1] * k], "track_scale": p.track}});
     print_calibration(&cal, extra, as_json)
+}
+
+/// `edan calibrate chair`: the input map of the simulated chair.
+pub fn calibrate_chair(
+    scene: Option<PathBuf>,
+    config: Option<PathBuf>,
+    seed: Option<u64>,
+    typical_plant: bool,
+    as_json: bool,
+) -> Result<ExitCode> {
+    let scene = match scene {
+        Some(s) => s,
+        None => edan_model::assets::path("scenes/open_floor.toml")?,
+    };
+    let scene = std::path::absolute(&scene).unwrap_or(scene);
+    let config_line = match &config {
+        Some(c) => format!("config = {:?}\n", std::path::absolute(c).unwrap_or(c.clone()).display().to_string()),
+        None => String::new(),
+    };
+    let text = format!(
+        "name = \"calibrate\"\ndescription = \"chair calibration\"\nscene = {:?}\n{config_line}duration = 1.0\n",
+        scene.display().to_string()
+    );
+    let mut sc = LoadedScenario::parse(&text, &scene).map_err(|e| anyhow!("{e}"))?;
+    let seed = seed.unwrap_or(sc.scene.sim.seed);
+    if typical_plant && sc.scene.plant.is_nominal() {
+        sc.scene.plant = edan_sim::plant::PlantConfig::reprogrammed();
+    }
+    let (m, levels) = edan_scenario::chair_calibration::calibrate_in_sim(&sc, seed).map_err(|e| anyhow!("{e}"))?;
+    let truth = sc.scene.plant.draw(seed).chair_map(&sc.scene.power_module.input_map);
+    let was = sc.config.hardware.chair_map;
+    if as_json {
+        let map = |m: &edan_hw::ChairInputMap| {
+            json!({"deadband": m.deadband, "shaping_exponent": m.shaping_exponent, "max_forward": m.max_forward,
+                   "max_reverse": m.max_reverse, "max_turn": m.max_turn, "turn_at_max_speed": m.turn_at_max_speed})
+        };
+        let lv: Vec<_> = levels.iter().map(|l| json!({"u": l.u, "eta": l.eta})).collect();
+        let v = json!({"seed": seed, "chair_map": map(&m), "configured": map(&was), "truth": map(&truth), "levels": lv,
+                       "toml": edan_runtime::config::chair_map_toml(&m)});
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!("                     identified   configured   the simulated chair (ground truth, for comparison)");
+        for (k, a, b, c) in [
+            ("deadband", m.deadband, was.deadband, truth.deadband),
+            ("shaping_exponent", m.shaping_exponent, was.shaping_exponent, truth.shaping_exponent),
+            ("max_forward", m.max_forward, was.max_forward, truth.max_forward),
+            ("max_reverse", m.max_reverse, was.max_reverse, truth.max_reverse),
+            ("max_turn", m.max_turn, was.max_turn, truth.max_turn),
+            ("turn_at_max_speed", m.turn_at_max_speed, was.turn_at_max_speed, truth.turn_at_max_speed),
+        ] {
+            println!("{k:<20} {a:10.4} {b:12.4} {c:12.4}");
+        }
+        println!("\n# into the configuration:\n{}", edan_runtime::config::chair_map_toml(&m));
+    }
+    Ok(ExitCode::SUCCESS)
 }

@@ -226,6 +226,17 @@ impl EdanConfig {
         }
     }
 
+    /// The same configuration with the chair's input map `m` in `[hardware.chair_map]` (the
+    /// output of `edan calibrate chair`); `name` names the result in errors.
+    pub fn with_chair_map(&self, m: &edan_hw::ChairInputMap, name: &str) -> Result<EdanConfig, ConfigError> {
+        let t: toml::Table =
+            toml::from_str(&chair_map_toml(m)).map_err(|e| ConfigError::Parse { path: name.into(), what: e.to_string() })?;
+        match t.get("hardware") {
+            Some(toml::Value::Table(h)) => self.with_table("hardware", h, name),
+            _ => unreachable!("chair_map_toml writes [hardware.chair_map]"),
+        }
+    }
+
     fn with_table(&self, key: &str, over: &toml::Table, name: &str) -> Result<EdanConfig, ConfigError> {
         fn merge(into: &mut toml::Table, from: &toml::Table) {
             for (k, v) in from {
@@ -381,4 +392,12 @@ impl EdanConfig {
     pub fn dt(&self) -> f64 {
         self.daemon.period_ns as f64 * 1e-9
     }
+}
+
+/// `[hardware.chair_map]` with the values of `m`, as the configuration file holds it.
+pub fn chair_map_toml(m: &edan_hw::ChairInputMap) -> String {
+    format!(
+        "[hardware.chair_map]\ndeadband = {:.4}\nshaping_exponent = {:.4}\nmax_forward = {:.4}\nmax_reverse = {:.4}\nmax_turn = {:.4}\nturn_at_max_speed = {:.4}\n",
+        m.deadband, m.shaping_exponent, m.max_forward, m.max_reverse, m.max_turn, m.turn_at_max_speed
+    )
 }

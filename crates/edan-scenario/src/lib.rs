@@ -13,6 +13,7 @@
 #![warn(missing_docs)]
 
 pub mod calibrate;
+pub mod chair_calibration;
 pub mod error;
 pub mod legacy;
 pub mod metrics;

@@ -418,3 +418,63 @@ fn calibrating_a_chair_finds_its_tyres_and_its_odometry_then_keeps_the_paper_bou
     println!("drift {before:.4} → {after:.4} per metre");
     assert!(before > 0.02 && after <= 0.01, "{before} → {after}");
 }
+
+#[test]
+fn calibrating_a_chair_identifies_its_input_map_from_the_encoders() {
+    // Three chairs drawn from the typical spread (their R-nets programmed otherwise than the
+    // configuration says). The staircase reads each level's steady speed from the encoders
+    // alone. The chair's own wheel loops explain the one-sided errors: they start the chair
+    // only once their torque breaks it away (the deadband found later, never earlier, by at
+    // most 0.03 of deflection) and lose speed to rolling resistance and scrub, more at speed
+    // where their gain is low (full-scale speeds found up to 5 % slow, never more than 1 %
+    // fast). Where a chair differs from the configuration by more than that, the identified
+    // value is nearer the truth.
+    let sc = LoadedScenario::load(asset("scenarios/odometry.toml")).unwrap();
+    let r = edan_scenario::sweep::Ranges { vary_door: false, plants: true, ..Default::default() };
+    let chairs: Vec<_> = (0..3).map(|k| edan_scenario::sweep::Variation::draw(k, 11, &r)).collect();
+    let found: Vec<_> = std::thread::scope(|s| {
+        let handles: Vec<_> = chairs
+            .iter()
+            .map(|v| {
+                let mut one = sc.clone();
+                one.scene.plant = edan_sim::plant::PlantConfig::reprogrammed();
+                v.apply(&mut one.scene).unwrap();
+                let seed = v.seed;
+                s.spawn(move || {
+                    let truth = one.scene.plant.draw(seed).chair_map(&one.scene.power_module.input_map);
+                    (edan_scenario::chair_calibration::calibrate_in_sim(&one, seed).unwrap().0, truth)
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let configured = sc.config.hardware.chair_map;
+    for (m, t) in &found {
+        println!("identified {m:?}\n     truth {t:?}");
+        assert!(m.deadband >= t.deadband - 0.002 && m.deadband <= t.deadband + 0.03, "deadband {} vs {}", m.deadband, t.deadband);
+        for (k, a, b) in [
+            ("max_forward", m.max_forward, t.max_forward),
+            ("max_reverse", m.max_reverse, t.max_reverse),
+            ("max_turn", m.max_turn, t.max_turn),
+        ] {
+            assert!((0.95..=1.01).contains(&(a / b)), "{k} {a} vs {b}");
+        }
+        assert!((m.shaping_exponent - t.shaping_exponent).abs() <= 0.1, "shaping {} vs {}", m.shaping_exponent, t.shaping_exponent);
+        assert!(
+            (m.turn_at_max_speed - t.turn_at_max_speed).abs() <= 0.1,
+            "turn at speed {} vs {}",
+            m.turn_at_max_speed,
+            t.turn_at_max_speed
+        );
+        for (k, a, b, c, tol) in [
+            ("deadband", m.deadband, t.deadband, configured.deadband, 0.03),
+            ("max_forward", m.max_forward, t.max_forward, configured.max_forward, 0.05 * t.max_forward),
+            ("max_reverse", m.max_reverse, t.max_reverse, configured.max_reverse, 0.05 * t.max_reverse),
+            ("max_turn", m.max_turn, t.max_turn, configured.max_turn, 0.05 * t.max_turn),
+        ] {
+            if (c - b).abs() > tol {
+                assert!((a - b).abs() < (c - b).abs(), "{k}: identified {a}, configured {c}, truth {b}");
+            }
+        }
+    }
+}

@@ -8,7 +8,8 @@
 //! - arm joints: Coulomb and viscous friction scaled; the torque sensors' offset and scale;
 //! - platform: each drive wheel's rolling radius scaled on its own (unequal tyres turn the
 //!   chair as it drives straight), the contact track scaled; the power module's gains
-//!   (low and high speed) and ramps scaled.
+//!   (low and high speed) and ramps scaled, and its programmed input map (deadband, shaping,
+//!   full-scale speeds, turn reduction) other than the configuration's `[hardware.chair_map]`.
 //!
 //! Without a `[plant]` table every value is nominal and the run is the one it always was
 //! (nothing is drawn: the other noise streams are untouched).
@@ -76,6 +77,14 @@ pub struct PlantConfig {
     /// The power module's ramps (`accel`, `decel`, `turn_accel`, `turn_decel`), each over
     /// the scene's.
     pub power_ramp_scale: Spread,
+    /// The power module's deadband over the scene's input map.
+    pub chair_deadband_scale: Spread,
+    /// Its shaping exponent over the scene's.
+    pub chair_shaping_scale: Spread,
+    /// Its full-scale forward, reverse and turn speeds, each over the scene's.
+    pub chair_speed_scale: Spread,
+    /// Its turn reduction at speed (`turn_at_max_speed`) over the scene's, at most 1.
+    pub chair_turn_reduction_scale: Spread,
 }
 
 impl Default for PlantConfig {
@@ -94,6 +103,10 @@ impl Default for PlantConfig {
             track_scale: Spread::Value(1.0),
             power_gain_scale: Spread::Value(1.0),
             power_ramp_scale: Spread::Value(1.0),
+            chair_deadband_scale: Spread::Value(1.0),
+            chair_shaping_scale: Spread::Value(1.0),
+            chair_speed_scale: Spread::Value(1.0),
+            chair_turn_reduction_scale: Spread::Value(1.0),
         }
     }
 }
@@ -128,6 +141,28 @@ impl PlantConfig {
             // a dealer's adjustment: ±15 % on the loop gains, ±20 % on the ramps.
             power_gain_scale: Spread::Range([0.85, 1.15]),
             power_ramp_scale: Spread::Range([0.8, 1.2]),
+            // The R-net's programme as the configuration has it: [`Self::reprogrammed`] varies it
+            // (not yet part of the typical spread: the plant results in BENCHMARKS.md were
+            // measured without it).
+            chair_deadband_scale: Spread::Value(1.0),
+            chair_shaping_scale: Spread::Value(1.0),
+            chair_speed_scale: Spread::Value(1.0),
+            chair_turn_reduction_scale: Spread::Value(1.0),
+        }
+    }
+
+    /// The typical spread with the R-net programmed otherwise than the configuration says (the
+    /// dealer's or the therapist's programme: deadband, the shaping of the curve, the
+    /// full-scale speeds and the turn at speed are set per user): deadband ×0.6–1.5, shaping
+    /// ×0.85–1.15, speeds ×0.85–1.15, turn at speed ×0.8–1.2 (`edan calibrate chair`
+    /// measures them).
+    pub fn reprogrammed() -> PlantConfig {
+        PlantConfig {
+            chair_deadband_scale: Spread::Range([0.6, 1.5]),
+            chair_shaping_scale: Spread::Range([0.85, 1.15]),
+            chair_speed_scale: Spread::Range([0.85, 1.15]),
+            chair_turn_reduction_scale: Spread::Range([0.8, 1.2]),
+            ..PlantConfig::typical()
         }
     }
 
@@ -145,6 +180,10 @@ impl PlantConfig {
             && self.track_scale.is_nominal(1.0)
             && self.power_gain_scale.is_nominal(1.0)
             && self.power_ramp_scale.is_nominal(1.0)
+            && self.chair_deadband_scale.is_nominal(1.0)
+            && self.chair_shaping_scale.is_nominal(1.0)
+            && self.chair_speed_scale.is_nominal(1.0)
+            && self.chair_turn_reduction_scale.is_nominal(1.0)
     }
 
     /// Check every value; errors name the scene file and the key.
@@ -163,6 +202,10 @@ impl PlantConfig {
             ("track_scale", self.track_scale, 0.95, 1.05),
             ("power_gain_scale", self.power_gain_scale, 0.5, 2.0),
             ("power_ramp_scale", self.power_ramp_scale, 0.5, 2.0),
+            ("chair_deadband_scale", self.chair_deadband_scale, 0.0, 3.0),
+            ("chair_shaping_scale", self.chair_shaping_scale, 0.5, 2.0),
+            ("chair_speed_scale", self.chair_speed_scale, 0.5, 2.0),
+            ("chair_turn_reduction_scale", self.chair_turn_reduction_scale, 0.2, 2.0),
         ] {
             let [a, b] = s.bounds();
             if !(a.is_finite() && b.is_finite() && a <= b && a >= lo && b <= hi) {
@@ -203,6 +246,15 @@ impl PlantConfig {
         for r in &mut p.power_ramp {
             *r = self.power_ramp_scale.draw(&mut rng);
         }
+        // Drawn after the others: a plant of an older table keeps its earlier values.
+        p.chair_map = [
+            self.chair_deadband_scale.draw(&mut rng),
+            self.chair_shaping_scale.draw(&mut rng),
+            self.chair_speed_scale.draw(&mut rng),
+            self.chair_speed_scale.draw(&mut rng),
+            self.chair_speed_scale.draw(&mut rng),
+            self.chair_turn_reduction_scale.draw(&mut rng),
+        ];
         p
     }
 }
@@ -235,6 +287,9 @@ pub struct Plant {
     pub power_gain: [f64; 2],
     /// Power module ramp factors (accel, decel, turn_accel, turn_decel).
     pub power_ramp: [f64; 4],
+    /// Input map factors (deadband, shaping exponent, max_forward, max_reverse, max_turn,
+    /// turn_at_max_speed).
+    pub chair_map: [f64; 6],
 }
 
 impl Plant {
@@ -253,6 +308,20 @@ impl Plant {
             track: 1.0,
             power_gain: [1.0; 2],
             power_ramp: [1.0; 4],
+            chair_map: [1.0; 6],
+        }
+    }
+
+    /// The power module's input map of this plant from the scene's `m`.
+    pub fn chair_map(&self, m: &edan_hw::ChairInputMap) -> edan_hw::ChairInputMap {
+        let f = self.chair_map;
+        edan_hw::ChairInputMap {
+            deadband: (m.deadband * f[0]).min(0.45),
+            shaping_exponent: m.shaping_exponent * f[1],
+            max_forward: m.max_forward * f[2],
+            max_reverse: m.max_reverse * f[3],
+            max_turn: m.max_turn * f[4],
+            turn_at_max_speed: (m.turn_at_max_speed * f[5]).min(1.0),
         }
     }
 

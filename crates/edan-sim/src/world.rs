@@ -281,6 +281,7 @@ impl SimWorld {
         pm.decel *= plant.power_ramp[1];
         pm.turn_accel *= plant.power_ramp[2];
         pm.turn_decel *= plant.power_ramp[3];
+        pm.input_map = plant.chair_map(&pm.input_map);
         let power = PowerModule::new(pm, scene.analog_port, params.wheel_radius, params.track);
         let nv = robot.model.nv();
         let rng = SimRng::new(scene.sim.seed);
