@@ -257,7 +257,8 @@ enum Cmd {
     /// A scenario over seeded plants: each run on a robot drawn from the scene's [plant]
     /// ranges (or the typical spread of a built EDAN: link masses ±10 %, friction ±40 %,
     /// torque sensor offsets, tyre radii and track ±1 %, the power module's gains ±15 % and
-    /// ramps ±20 %) that the controller does not know; each expectation's median and worst.
+    /// ramps ±20 %, its input map's deadband, curve and speeds) that the controller does not
+    /// know; each expectation's median and worst.
     /// Exit 0 only if every run meets its scenario's expectations.
     #[command(
         after_help = "Examples:\n  edan plants odometry --runs 20        # Fig. 4 on 20 chairs\n  edan plants velocity_tracking --runs 20 --json\n  edan plants following --runs 20 --seed 3"
@@ -274,8 +275,8 @@ enum Cmd {
         /// Parallel runs.
         #[arg(long, default_value_t = 2)]
         jobs: usize,
-        /// Calibrate each plant's odometry first (`edan calibrate odometry --sim`), as on a
-        /// new chair, and run with that calibration.
+        /// Calibrate each plant's odometry and then its input map first (`edan calibrate
+        /// odometry --sim`, `edan calibrate chair`), as on a new chair, and run with both.
         #[arg(long)]
         calibrate: bool,
         #[command(flatten)]
@@ -436,7 +437,7 @@ Examples:
         seed: Option<u64>,
         /// A chair that is not its URDF and whose R-net is programmed otherwise than the
         /// configuration says: a plant drawn with the seed from the typical spread of a built
-        /// EDAN with its input map varied, when the scene has no [plant] table.
+        /// EDAN, when the scene has no [plant] table.
         #[arg(long)]
         typical_plant: bool,
         #[command(flatten)]

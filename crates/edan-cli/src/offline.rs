@@ -807,7 +807,7 @@ pub fn calibrate_chair(
     let mut sc = LoadedScenario::parse(&text, &scene).map_err(|e| anyhow!("{e}"))?;
     let seed = seed.unwrap_or(sc.scene.sim.seed);
     if typical_plant && sc.scene.plant.is_nominal() {
-        sc.scene.plant = edan_sim::plant::PlantConfig::reprogrammed();
+        sc.scene.plant = edan_sim::plant::PlantConfig::typical();
     }
     let (m, levels) = edan_scenario::chair_calibration::calibrate_in_sim(&sc, seed).map_err(|e| anyhow!("{e}"))?;
     let truth = sc.scene.plant.draw(seed).chair_map(&sc.scene.power_module.input_map);

@@ -1047,3 +1047,29 @@ fn odometry_calibration_from_measurements_taken_by_hand() {
         assert!(t.contains(needle), "{a:?} names {needle}: {t}");
     }
 }
+
+#[test]
+fn chair_calibration_prints_the_input_map_for_the_configuration() {
+    let o = edan(&["calibrate", "chair", "--typical-plant", "--seed", "3", "--json"]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {t}"));
+    let toml = v["toml"].as_str().unwrap();
+    assert!(toml.starts_with("[hardware.chair_map]"), "{toml}");
+    // What it prints is what a configuration accepts, value for value.
+    let table: toml::Table = toml::from_str(toml).unwrap();
+    let m = &table["hardware"]["chair_map"];
+    for k in ["deadband", "shaping_exponent", "max_forward", "max_reverse", "max_turn", "turn_at_max_speed"] {
+        let (a, b) = (m[k].as_float().unwrap(), v["chair_map"][k].as_f64().unwrap());
+        assert!((a - b).abs() < 1e-4, "{k}: {a} in the TOML, {b} identified");
+    }
+    // The chair's truth is printed beside it for comparison (its full-scale speed found within
+    // the wheel loops' 5 % droop), and its levels.
+    let (f, tf) = (v["chair_map"]["max_forward"].as_f64().unwrap(), v["truth"]["max_forward"].as_f64().unwrap());
+    assert!((0.95..=1.01).contains(&(f / tf)), "{f} vs {tf}");
+    assert!(v["levels"].as_array().unwrap().len() > 20);
+    // A configuration that does not exist is named.
+    let o = edan(&["calibrate", "chair", "--config", "/nonexistent/edan.toml"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("/nonexistent/edan.toml"), "{}", text(&o));
+}

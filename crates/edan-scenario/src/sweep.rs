@@ -34,7 +34,8 @@ pub struct Ranges {
     /// Vary the robot (the plant) with the run's seed.
     pub plants: bool,
     /// Calibrate each run's odometry on its own robot before the run
-    /// ([`crate::calibrate::calibrate_in_sim`]), as on a new chair.
+    /// ([`crate::calibrate::calibrate_in_sim`]) and then its input map
+    /// ([`crate::chair_calibration::calibrate_in_sim`]), as on a new chair.
     pub calibrate: bool,
 }
 
@@ -195,6 +196,10 @@ pub fn sweep_indices(
                                 let (cal, _) = crate::calibrate::calibrate_in_sim(&one, Some(v.seed))
                                     .map_err(|e| crate::Error::Sweep { what: format!("calibration: {e}") })?;
                                 one.config = one.config.with_odometry_calibration(&cal, "the calibrated configuration")?;
+                                // Then the input map, read through the calibrated odometry.
+                                let (map, _) = crate::chair_calibration::calibrate_in_sim(&one, v.seed)
+                                    .map_err(|e| crate::Error::Sweep { what: format!("chair calibration: {e}") })?;
+                                one.config = one.config.with_chair_map(&map, "the calibrated configuration")?;
                             }
                             Ok(())
                         })

@@ -141,28 +141,15 @@ impl PlantConfig {
             // a dealer's adjustment: ±15 % on the loop gains, ±20 % on the ramps.
             power_gain_scale: Spread::Range([0.85, 1.15]),
             power_ramp_scale: Spread::Range([0.8, 1.2]),
-            // The R-net's programme as the configuration has it: [`Self::reprogrammed`] varies it
-            // (not yet part of the typical spread: the plant results in BENCHMARKS.md were
-            // measured without it).
-            chair_deadband_scale: Spread::Value(1.0),
-            chair_shaping_scale: Spread::Value(1.0),
-            chair_speed_scale: Spread::Value(1.0),
-            chair_turn_reduction_scale: Spread::Value(1.0),
-        }
-    }
-
-    /// The typical spread with the R-net programmed otherwise than the configuration says (the
-    /// dealer's or the therapist's programme: deadband, the shaping of the curve, the
-    /// full-scale speeds and the turn at speed are set per user): deadband ×0.6–1.5, shaping
-    /// ×0.85–1.15, speeds ×0.85–1.15, turn at speed ×0.8–1.2 (`edan calibrate chair`
-    /// measures them).
-    pub fn reprogrammed() -> PlantConfig {
-        PlantConfig {
+            // The R-net's programme (the dealer's or the therapist's: deadband, the shaping of
+            // the curve, the full-scale speeds and the turn at speed are set per user), so the
+            // configuration's copy of it is off unless measured (`edan calibrate chair`):
+            // the deadband between 5 % and 12 % of deflection, the curve's exponent and the
+            // speeds ±15 %, the turn left at speed ±20 %.
             chair_deadband_scale: Spread::Range([0.6, 1.5]),
             chair_shaping_scale: Spread::Range([0.85, 1.15]),
             chair_speed_scale: Spread::Range([0.85, 1.15]),
             chair_turn_reduction_scale: Spread::Range([0.8, 1.2]),
-            ..PlantConfig::typical()
         }
     }
 
