@@ -380,6 +380,11 @@ enum CalibrateCmd {
         /// The simulated world (--sim; default open_floor).
         #[arg(long, requires = "sim")]
         scene: Option<PathBuf>,
+        /// The configuration the readings were taken with (default: the packaged one): its
+        /// URDF's track, and its [hardware.odometry], which the result composes with (by hand:
+        /// the odometry read was already calibrated by it) or drives with (--sim).
+        #[arg(long)]
+        config: Option<PathBuf>,
         /// Seed of the simulated chair (--sim).
         #[arg(long, requires = "sim")]
         seed: Option<u64>,
@@ -664,6 +669,7 @@ fn main() -> ExitCode {
         Cmd::Calibrate(CalibrateCmd::Odometry {
             sim,
             scene,
+            config,
             seed,
             typical_plant,
             straight_odometry,
@@ -673,9 +679,10 @@ fn main() -> ExitCode {
             spin_floor,
             out: Output { json },
         }) => {
-            let measured = offline::Measured { straight_odometry, straight_heading, straight_floor, spin_odometry, spin_floor };
+            let measured = offline::Measured { straight_odometry, straight_heading, straight_floor, spin_odometry, spin_floor, config };
             match sim {
-                true => named_opt(Kind::Scene, scene, "--scene").and_then(|scene| offline::calibrate_sim(scene, seed, typical_plant, json)),
+                true => named_opt(Kind::Scene, scene, "--scene")
+                    .and_then(|scene| offline::calibrate_sim(scene, measured.config.clone(), seed, typical_plant, json)),
                 false => offline::calibrate_measured(&measured, json),
             }
         }

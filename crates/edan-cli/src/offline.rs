@@ -701,6 +701,16 @@ pub struct Measured {
     pub straight_floor: Option<Vec<f64>>,
     pub spin_odometry: Option<f64>,
     pub spin_floor: Option<f64>,
+    /// The configuration the readings were taken with.
+    pub config: Option<PathBuf>,
+}
+
+/// `config = "…"` for a scenario text, or nothing (the packaged configuration).
+fn config_line(config: &Option<PathBuf>) -> String {
+    match config {
+        Some(c) => format!("config = {:?}\n", std::path::absolute(c).unwrap_or(c.clone()).display().to_string()),
+        None => String::new(),
+    }
 }
 
 fn print_calibration(cal: &edan_runtime::config::OdometryCalibration, extra: Value, as_json: bool) -> Result<ExitCode> {
@@ -731,18 +741,29 @@ pub fn calibrate_measured(m: &Measured, as_json: bool) -> Result<ExitCode> {
             return Err(anyhow!("{name} {v}: expected a finite number"));
         }
     }
-    // The controller's track: the packaged URDF's (the one the configuration names).
-    let cfg = edan_runtime::EdanConfig::load(edan_runtime::config::default_config_path()?).map_err(|e| anyhow!("{e}"))?;
+    // The controller's track as the configuration the readings were taken with has it (its
+    // URDF's, times its calibration), and that calibration, which the result composes with.
+    let path = match &m.config {
+        Some(p) => p.clone(),
+        None => edan_runtime::config::default_config_path()?,
+    };
+    let cfg = edan_runtime::EdanConfig::load(&path).map_err(|e| anyhow!("{e}"))?;
     let (urdf, _) = cfg.read_urdf().map_err(|e| anyhow!("{e}"))?;
     let track = edan_runtime::Controller::from_config(&cfg, &urdf, &cfg.urdf_name()).map_err(|e| anyhow!("{e}"))?.platform_params().track;
     let straight = Measure { odometry: [d, 0.0, m.straight_heading.to_radians()], floor: [floor[0], floor[1], f64::NAN] };
     let spin = Measure { odometry: [0.0, 0.0, so.to_radians()], floor: [0.0, 0.0, sf.to_radians()] };
-    let cal = from_measures(&Default::default(), &straight, &spin, track).map_err(|e| anyhow!("{e}"))?;
+    let cal = from_measures(&cfg.hardware.odometry, &straight, &spin, track).map_err(|e| anyhow!("{e}"))?;
     print_calibration(&cal, json!({"track_m": track}), as_json)
 }
 
 /// `edan calibrate odometry --sim`: both runs on the simulated chair.
-pub fn calibrate_sim(scene: Option<PathBuf>, seed: Option<u64>, typical_plant: bool, as_json: bool) -> Result<ExitCode> {
+pub fn calibrate_sim(
+    scene: Option<PathBuf>,
+    config: Option<PathBuf>,
+    seed: Option<u64>,
+    typical_plant: bool,
+    as_json: bool,
+) -> Result<ExitCode> {
     let scene = match scene {
         Some(s) => s,
         None => edan_model::assets::path("scenes/open_floor.toml")?,
@@ -750,8 +771,9 @@ pub fn calibrate_sim(scene: Option<PathBuf>, seed: Option<u64>, typical_plant: b
     let scene = std::path::absolute(&scene).unwrap_or(scene);
     // A scenario on that scene (its script is replaced by the calibration's drives).
     let text = format!(
-        "name = \"calibrate\"\ndescription = \"odometry calibration\"\nscene = {:?}\nduration = 1.0\n",
-        scene.display().to_string()
+        "name = \"calibrate\"\ndescription = \"odometry calibration\"\nscene = {:?}\n{}duration = 1.0\n",
+        scene.display().to_string(),
+        config_line(&config)
     );
     let mut sc = LoadedScenario::parse(&text, &scene).map_err(|e| anyhow!("{e}"))?;
     let seed = seed.unwrap_or(sc.scene.sim.seed);
@@ -796,13 +818,10 @@ pub fn calibrate_chair(
         None => edan_model::assets::path("scenes/open_floor.toml")?,
     };
     let scene = std::path::absolute(&scene).unwrap_or(scene);
-    let config_line = match &config {
-        Some(c) => format!("config = {:?}\n", std::path::absolute(c).unwrap_or(c.clone()).display().to_string()),
-        None => String::new(),
-    };
     let text = format!(
-        "name = \"calibrate\"\ndescription = \"chair calibration\"\nscene = {:?}\n{config_line}duration = 1.0\n",
-        scene.display().to_string()
+        "name = \"calibrate\"\ndescription = \"chair calibration\"\nscene = {:?}\n{}duration = 1.0\n",
+        scene.display().to_string(),
+        config_line(&config)
     );
     let mut sc = LoadedScenario::parse(&text, &scene).map_err(|e| anyhow!("{e}"))?;
     let seed = seed.unwrap_or(sc.scene.sim.seed);

@@ -1073,3 +1073,36 @@ fn chair_calibration_prints_the_input_map_for_the_configuration() {
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("/nonexistent/edan.toml"), "{}", text(&o));
 }
+
+#[test]
+fn odometry_calibration_by_hand_composes_with_the_calibration_the_readings_were_taken_with() {
+    // The same readings as above, taken on a chair whose configuration already carries a
+    // calibration: the odometry read was scaled by it, so the result is its product with the
+    // readings' factors, and the track the readings are reduced with is the calibrated one.
+    // The packaged configuration elsewhere: its relative paths made absolute.
+    let dir = asset("").canonicalize().unwrap().display().to_string();
+    let toml = std::fs::read_to_string(asset("edan.toml"))
+        .unwrap()
+        .replace("\"edan.urdf\"", &format!("\"{dir}/edan.urdf\""))
+        .replace("\"tasks/", &format!("\"{dir}/tasks/"))
+        .replace("\"scenes/", &format!("\"{dir}/scenes/"))
+        + "\n[hardware.odometry]\nwheel_radius_scale = [1.01, 0.99]\ntrack_scale = 1.02\n";
+    let cfg = tmp("calibrated.toml");
+    std::fs::write(&cfg, toml).unwrap();
+    let args = ["--straight-odometry", "5.0", "--straight-floor", "5.05,0.05", "--spin-odometry", "720", "--spin-floor", "710", "--json"];
+    let run = |extra: &[&str]| -> serde_json::Value {
+        let mut a = vec!["calibrate", "odometry"];
+        a.extend(extra);
+        a.extend(args);
+        let o = edan(&a);
+        assert!(o.status.success(), "{}", text(&o));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let (plain, on) = (run(&[]), run(&["--config", cfg.to_str().unwrap()]));
+    assert!((on["track_m"].as_f64().unwrap() / plain["track_m"].as_f64().unwrap() - 1.02).abs() < 1e-9);
+    let w = |v: &serde_json::Value, k: usize| v["wheel_radius_scale"][k].as_f64().unwrap();
+    // The mean radius factor does not depend on the track; each tyre composes with its own.
+    let mean = |v: &serde_json::Value, s: [f64; 2]| 0.5 * (w(v, 0) / s[0] + w(v, 1) / s[1]);
+    assert!((mean(&on, [1.01, 0.99]) - mean(&plain, [1.0, 1.0])).abs() < 1e-9, "{on} vs {plain}");
+    std::fs::remove_file(cfg).ok();
+}

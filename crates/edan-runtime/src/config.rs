@@ -84,6 +84,15 @@ impl Default for OdometryCalibration {
 }
 
 impl OdometryCalibration {
+    /// The factors a chair can have: within 10 % of its URDF (a tyre 10 % off its data sheet
+    /// is flat or not the chair's; a larger value is a mistake in the measurement).
+    pub const PLAUSIBLE: std::ops::RangeInclusive<f64> = 0.9..=1.1;
+
+    /// Whether every factor is finite and in [`Self::PLAUSIBLE`].
+    pub fn is_plausible(&self) -> bool {
+        self.wheel_radius_scale.iter().chain([&self.track_scale]).all(|x| x.is_finite() && Self::PLAUSIBLE.contains(x))
+    }
+
     /// `[hardware.odometry]` as TOML text.
     pub fn to_toml(&self) -> String {
         format!(
@@ -317,9 +326,10 @@ impl EdanConfig {
         h.analog_port.validate().map_err(|e| ConfigError::Invalid { path: name.into(), what: format!("hardware.analog_port: {e}") })?;
         h.chair_map.validate().map_err(|e| ConfigError::Invalid { path: name.into(), what: format!("hardware.chair_map: {e}") })?;
         let o = &h.odometry;
-        if !o.wheel_radius_scale.iter().chain([&o.track_scale]).all(|x| x.is_finite() && (0.9..=1.1).contains(x)) {
+        if !o.is_plausible() {
+            let (lo, hi) = (OdometryCalibration::PLAUSIBLE.start(), OdometryCalibration::PLAUSIBLE.end());
             return bad(format!(
-                "hardware.odometry = {o:?}: expected each wheel_radius_scale and the track_scale in [0.9, 1.1] (a chair within 10 % of its URDF)"
+                "hardware.odometry = {o:?}: expected each wheel_radius_scale and the track_scale in [{lo}, {hi}] (a chair within 10 % of its URDF)"
             ));
         }
         if h.encoders.counts_per_rev == 0 || h.encoders.sign.iter().any(|s| *s != 1 && *s != -1) {

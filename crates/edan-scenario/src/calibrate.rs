@@ -53,11 +53,7 @@ fn reading(what: &str) -> CalibrationError {
 }
 
 fn plausible(cal: OdometryCalibration) -> Result<OdometryCalibration, CalibrationError> {
-    if cal.wheel_radius_scale.iter().chain([&cal.track_scale]).all(|x| x.is_finite() && (0.9..=1.1).contains(x)) {
-        Ok(cal)
-    } else {
-        Err(CalibrationError::Implausible(cal))
-    }
+    if cal.is_plausible() { Ok(cal) } else { Err(CalibrationError::Implausible(cal)) }
 }
 
 /// The true over the assumed rolling radius of the right and left tyre, from a straight run
