@@ -142,6 +142,70 @@ impl Variation {
     }
 }
 
+impl Variation {
+    /// The scene file's `text` with this variation written into it, as [`Self::apply`] made
+    /// `applied` from it: the seed, the door and the walls where they were moved to, the depth
+    /// noise, and the drawn plant's table — what a recording of the run carries as its scene,
+    /// so that the recorded scene is the world the run had (`edan sim run` of it runs it again).
+    pub fn scene_text(&self, text: &str, applied: &Scene) -> crate::Result<String> {
+        let bad = |what: String| crate::Error::Sweep { what: format!("the varied scene's text: {what}") };
+        let mut t: toml::Table = toml::from_str(text).map_err(|e| bad(e.to_string()))?;
+        let table = |t: &mut toml::Table, key: &str| -> crate::Result<toml::Table> {
+            match t.remove(key) {
+                Some(toml::Value::Table(x)) => Ok(x),
+                None => Ok(toml::Table::new()),
+                Some(_) => Err(bad(format!("[{key}] is not a table"))),
+            }
+        };
+        let float2 = |v: [f64; 2]| toml::Value::Array(v.iter().map(|x| toml::Value::Float(*x)).collect());
+        let mut sim = table(&mut t, "sim")?;
+        sim.insert("seed".into(), toml::Value::Integer(applied.sim.seed as i64));
+        t.insert("sim".into(), toml::Value::Table(sim));
+        if self.plant {
+            let plant = toml::Table::try_from(&applied.plant).map_err(|e| bad(e.to_string()))?;
+            t.insert("plant".into(), toml::Value::Table(plant));
+        }
+        if self.door {
+            let d = applied.door.as_ref().ok_or_else(|| bad("the scene has no door".into()))?;
+            let mut door = table(&mut t, "door")?;
+            door.insert("hinge".into(), float2(d.hinge));
+            door.insert("along".into(), float2(d.along));
+            door.insert("hinge_friction".into(), toml::Value::Float(d.hinge_friction));
+            door.insert("closer_torque".into(), toml::Value::Float(d.closer_torque));
+            t.insert("door".into(), toml::Value::Table(door));
+            let walls: Vec<toml::Value> = match t.remove("walls") {
+                Some(toml::Value::Array(w)) => w,
+                _ => Vec::new(),
+            };
+            if walls.len() != applied.walls.len() {
+                return Err(bad("the walls do not match the varied scene's".into()));
+            }
+            let walls = walls
+                .into_iter()
+                .zip(&applied.walls)
+                .map(|(w, a)| {
+                    let mut w = match w {
+                        toml::Value::Table(w) => w,
+                        _ => toml::Table::new(),
+                    };
+                    w.insert("center".into(), toml::Value::Array(a.center.iter().map(|x| toml::Value::Float(*x)).collect()));
+                    w.insert("yaw".into(), toml::Value::Float(a.yaw));
+                    toml::Value::Table(w)
+                })
+                .collect();
+            t.insert("walls".into(), toml::Value::Array(walls));
+            let mut camera = table(&mut t, "camera")?;
+            camera.insert("noise_at_1m".into(), toml::Value::Float(applied.camera.noise_at_1m));
+            t.insert("camera".into(), toml::Value::Table(camera));
+        }
+        let out = toml::to_string(&t).map_err(|e| bad(e.to_string()))?;
+        Ok(format!(
+            "# The scene of sweep variation {} (seed {}): the scene file with the variation written in.\n{out}",
+            self.index, self.seed
+        ))
+    }
+}
+
 /// One run of a sweep.
 #[derive(Debug)]
 pub struct SweepRun {
@@ -192,6 +256,7 @@ pub fn sweep_indices(
                     let outcome = v
                         .apply(&mut one.scene)
                         .and_then(|_| {
+                            one.scene_text = v.scene_text(&sc.scene_text, &one.scene)?;
                             if ranges.calibrate {
                                 let (cal, _) = crate::calibrate::calibrate_in_sim(&one, Some(v.seed))
                                     .map_err(|e| crate::Error::Sweep { what: format!("calibration: {e}") })?;

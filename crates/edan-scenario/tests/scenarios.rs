@@ -483,3 +483,24 @@ fn calibrating_a_chair_identifies_its_input_map_from_the_encoders() {
         }
     }
 }
+
+#[test]
+fn a_sweep_run_records_the_scene_it_ran_in() {
+    // A variation of the door and of the robot, written into the scene file's text: the text
+    // a recording carries parses back into exactly the scene the run had (the door and the
+    // walls where they were moved, the noise, the seed, the plant's ranges and the seed that
+    // draws them), not the packaged file it came from.
+    let sc = LoadedScenario::load(asset("scenarios/door.toml")).unwrap();
+    let r = edan_scenario::sweep::Ranges { plants: true, ..Default::default() };
+    for k in [0, 3] {
+        let v = edan_scenario::sweep::Variation::draw(k, 1, &r);
+        let mut applied = sc.scene.clone();
+        v.apply(&mut applied).unwrap();
+        let text = v.scene_text(&sc.scene_text, &applied).unwrap();
+        let mut back = edan_sim::scene::Scene::parse(&text, "recorded").unwrap();
+        back.dir = applied.dir.clone();
+        assert_eq!(format!("{back:?}"), format!("{applied:?}"), "{text}");
+        assert_ne!(format!("{:?}", sc.scene.door), format!("{:?}", back.door));
+        assert_eq!(back.plant.draw(back.sim.seed), applied.plant.draw(applied.sim.seed));
+    }
+}

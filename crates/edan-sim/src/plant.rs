@@ -15,10 +15,10 @@
 //! (nothing is drawn: the other noise streams are untouched).
 
 use crate::error::{Result, SimError};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 /// A plant parameter: one value, or `[lo, hi]` drawn uniformly per run.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(untagged)]
 pub enum Spread {
     /// This value.
@@ -44,11 +44,12 @@ impl Spread {
 }
 
 /// `[plant]`: how the simulated robot differs from its URDF and the configuration's data.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlantConfig {
     /// Seed of the draws (default: the scene's `sim.seed`, so each seed of a sweep is another
     /// robot).
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub seed: Option<u64>,
     /// Each arm link's mass over the URDF's (its inertia scales with it).
     pub link_mass_scale: Spread,
