@@ -430,7 +430,7 @@ Examples:
   edan calibrate chair --config my_edan.toml --json")]
     Chair {
         /// The simulated world (default open_floor: the staircase drives about 12 m forward
-        /// and 5 m back).
+        /// and 4 m back).
         #[arg(long)]
         scene: Option<PathBuf>,
         /// The configuration whose analog port, encoders and odometry calibration are used

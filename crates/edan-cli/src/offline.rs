@@ -705,12 +705,34 @@ pub struct Measured {
     pub config: Option<PathBuf>,
 }
 
-/// `config = "…"` for a scenario text, or nothing (the packaged configuration).
-fn config_line(config: &Option<PathBuf>) -> String {
-    match config {
-        Some(c) => format!("config = {:?}\n", std::path::absolute(c).unwrap_or(c.clone()).display().to_string()),
+/// The scenario a calibration drives on the simulated chair: `scene` (default open_floor)
+/// with `config` (default the packaged one), its script replaced by the calibration's drives;
+/// with `typical_plant` a plant from the typical spread where the scene has none; the seed
+/// (`seed`, else the scene's) set on the scene.
+fn calibration_scenario(
+    what: &str,
+    scene: Option<PathBuf>,
+    config: Option<PathBuf>,
+    seed: Option<u64>,
+    typical_plant: bool,
+) -> Result<(LoadedScenario, u64)> {
+    let scene = match scene {
+        Some(s) => s,
+        None => edan_model::assets::path("scenes/open_floor.toml")?,
+    };
+    let scene = std::path::absolute(&scene).unwrap_or(scene);
+    let config = match config {
+        Some(c) => format!("config = {:?}\n", std::path::absolute(&c).unwrap_or(c).display().to_string()),
         None => String::new(),
+    };
+    let text = format!("name = \"calibrate\"\ndescription = {what:?}\nscene = {:?}\n{config}duration = 1.0\n", scene.display().to_string());
+    let mut sc = LoadedScenario::parse(&text, &scene).map_err(|e| anyhow!("{e}"))?;
+    let seed = seed.unwrap_or(sc.scene.sim.seed);
+    sc.scene.sim.seed = seed;
+    if typical_plant && sc.scene.plant.is_nominal() {
+        sc.scene.plant = edan_sim::plant::PlantConfig::typical();
     }
+    Ok((sc, seed))
 }
 
 fn print_calibration(cal: &edan_runtime::config::OdometryCalibration, extra: Value, as_json: bool) -> Result<ExitCode> {
@@ -764,23 +786,7 @@ pub fn calibrate_sim(
     typical_plant: bool,
     as_json: bool,
 ) -> Result<ExitCode> {
-    let scene = match scene {
-        Some(s) => s,
-        None => edan_model::assets::path("scenes/open_floor.toml")?,
-    };
-    let scene = std::path::absolute(&scene).unwrap_or(scene);
-    // A scenario on that scene (its script is replaced by the calibration's drives).
-    let text = format!(
-        "name = \"calibrate\"\ndescription = \"odometry calibration\"\nscene = {:?}\n{}duration = 1.0\n",
-        scene.display().to_string(),
-        config_line(&config)
-    );
-    let mut sc = LoadedScenario::parse(&text, &scene).map_err(|e| anyhow!("{e}"))?;
-    let seed = seed.unwrap_or(sc.scene.sim.seed);
-    sc.scene.sim.seed = seed;
-    if typical_plant && sc.scene.plant.is_nominal() {
-        sc.scene.plant = edan_sim::plant::PlantConfig::typical();
-    }
+    let (sc, seed) = calibration_scenario("odometry calibration", scene, config, seed, typical_plant)?;
     let (cal, drives) = edan_scenario::calibrate::calibrate_in_sim(&sc, Some(seed)).map_err(|e| anyhow!("{e}"))?;
     let p = sc.scene.plant.draw(seed);
     let k = sc.scene.tyres.rolling_radius_scale;
@@ -813,21 +819,7 @@ pub fn calibrate_chair(
     typical_plant: bool,
     as_json: bool,
 ) -> Result<ExitCode> {
-    let scene = match scene {
-        Some(s) => s,
-        None => edan_model::assets::path("scenes/open_floor.toml")?,
-    };
-    let scene = std::path::absolute(&scene).unwrap_or(scene);
-    let text = format!(
-        "name = \"calibrate\"\ndescription = \"chair calibration\"\nscene = {:?}\n{}duration = 1.0\n",
-        scene.display().to_string(),
-        config_line(&config)
-    );
-    let mut sc = LoadedScenario::parse(&text, &scene).map_err(|e| anyhow!("{e}"))?;
-    let seed = seed.unwrap_or(sc.scene.sim.seed);
-    if typical_plant && sc.scene.plant.is_nominal() {
-        sc.scene.plant = edan_sim::plant::PlantConfig::typical();
-    }
+    let (sc, seed) = calibration_scenario("chair calibration", scene, config, seed, typical_plant)?;
     let (m, levels) = edan_scenario::chair_calibration::calibrate_in_sim(&sc, seed).map_err(|e| anyhow!("{e}"))?;
     let truth = sc.scene.plant.draw(seed).chair_map(&sc.scene.power_module.input_map);
     let was = sc.config.hardware.chair_map;

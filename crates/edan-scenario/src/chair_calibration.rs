@@ -103,7 +103,7 @@ impl<B: Backend> Rig<'_, B> {
 }
 
 /// Run the staircase on `backend` (a chair on a free, level floor: it drives about 12 m
-/// forward, 5 m back and turns on the spot; the arm braked), with the controller's
+/// forward, 4 m back and turns on the spot; the arm braked), with the controller's
 /// configuration `cfg` (its analog port, encoders and odometry calibration) and the URDF's
 /// platform `params`. Returns every level.
 pub fn measure<B: Backend>(backend: &mut B, cfg: &EdanConfig, params: &PlatformParams) -> Result<Vec<Level>, ChairCalibrationError> {
