@@ -104,6 +104,13 @@ impl ControlConfig {
         pos("impedance.zeta", i.zeta)?;
         nonneg("impedance.k_elbow", i.k_elbow)?;
         nonneg("impedance.d_elbow", i.d_elbow)?;
+        nonneg("impedance.k_posture", i.k_posture)?;
+        nonneg("impedance.d_posture", i.d_posture)?;
+        pos("impedance.posture_rate", i.posture_rate)?;
+        nonneg("impedance.trim_rate", i.trim_rate)?;
+        if !(i.trim_share.is_finite() && (0.0..=0.2).contains(&i.trim_share)) {
+            return err("impedance.trim_share", i.trim_share, "a share of the effort limit in [0, 0.2]");
+        }
         let m = &self.manual;
         if !(m.deadband.is_finite() && (0.0..0.9).contains(&m.deadband)) {
             return err("manual.deadband", m.deadband, "a fraction in [0, 0.9)");

@@ -5,7 +5,11 @@
 //! Cartesian inertia `Λ = (J M⁻¹ Jᵀ)⁻¹` by the factorization design
 //! `D = Λ^{½} ζ K^{½} + K^{½} ζ Λ^{½}` [Albu-Schäffer et al. 2003], and the elbow task
 //! `τ_null = −N J_elbowᵀ f_elbow` in the statically consistent null space
-//! `N = I − J_mᵀ (J_m M⁻¹ J_mᵀ)⁻¹ J_m M⁻¹` [Dietrich et al. 2015].
+//! `N = I − J_mᵀ (J_m M⁻¹ J_mᵀ)⁻¹ J_m M⁻¹` [Dietrich et al. 2015]. A task may add a joint
+//! posture to the null-space task, `τ_null = −N (J_elbowᵀ f_elbow + K_q (q − q_p) + D_q q̇)`:
+//! the 8-joint arm keeps two degrees of freedom beyond the hand's six, which the elbow's
+//! three coordinates alone do not fix (the wrist's self-motion about A6 ≈ 0, the branch the
+//! shoulder and elbow take), so without it the posture the arm ends in depends on the path.
 //! Quantities are in the arm model's world, the chair frame C.
 
 use edan_model::{
@@ -28,6 +32,34 @@ pub struct ImpedanceConfig {
     pub k_elbow: f64,
     /// Elbow damping, N·s/m.
     pub d_elbow: f64,
+    /// Null-space joint stiffness toward a task state's posture, N·m/rad (0: no posture
+    /// task; typical 5–20, enough to pick the arm's branch against joint friction, far
+    /// below the hand's impedance, which it cannot disturb: it acts in the null space).
+    #[serde(default)]
+    pub k_posture: f64,
+    /// Null-space joint damping while a posture is set, N·m·s/rad.
+    #[serde(default)]
+    pub d_posture: f64,
+    /// Largest rate at which the posture's reference moves from the arm's posture when it
+    /// was set toward the state's posture, rad/s per joint (a slow reconfiguration, which
+    /// the contact check's residual does not take for a collision).
+    #[serde(default = "default_posture_rate")]
+    pub posture_rate: f64,
+    /// Rate of the gravity trim, 1/s (0: none): in a task's free-space states the controller
+    /// learns the torque its gravity model misses (the plant's link masses and centres, a
+    /// payload in the hand) as the low-pass of the momentum observer's residual, `τ_trim ←
+    /// τ_trim − rate·dt·(r + τ_trim)`, and adds it to `g_m`; without it the hand sags by that
+    /// torque over the impedance's stiffness (a centimetre at 800 N/m on a robot 10 % off).
+    #[serde(default)]
+    pub trim_rate: f64,
+    /// The trim's bound per joint, as a share of the joint's effort limit (a gravity model
+    /// off by more than this is a fault to calibrate, not a trim).
+    #[serde(default)]
+    pub trim_share: f64,
+}
+
+fn default_posture_rate() -> f64 {
+    0.2
 }
 
 /// The desired end-effector pose and elbow position, in C.
@@ -76,6 +108,9 @@ pub struct WholeBodyImpedance {
     minv_jt: DMatrix<f64>,
     nullspace: DMatrix<f64>,
     tmp_n: DVector<f64>,
+    /// The posture `q_p` of the null-space joint task, when one is set.
+    posture: DVector<f64>,
+    posture_on: bool,
     /// The last outputs.
     pub out: ImpedanceOutput,
 }
@@ -132,6 +167,8 @@ impl WholeBodyImpedance {
             minv: DMatrix::zeros(n, n),
             chol_buf: DMatrix::zeros(n, n),
             tmp_n: DVector::zeros(n),
+            posture: DVector::zeros(n),
+            posture_on: false,
             minv_jt: DMatrix::zeros(n, 6),
             nullspace: DMatrix::zeros(n, n),
             out: ImpedanceOutput {
@@ -227,6 +264,11 @@ impl WholeBodyImpedance {
         for c in 0..n {
             t_e[c] = self.j_elbow[(0, c)] * fe.x + self.j_elbow[(1, c)] * fe.y + self.j_elbow[(2, c)] * fe.z;
         }
+        if self.posture_on {
+            for c in 0..n {
+                t_e[c] += self.cfg.k_posture * (q[c] - self.posture[c]) + self.cfg.d_posture * v[c];
+            }
+        }
         // Jᵀ Λ J M⁻¹ (n×n), built from minv_jt = M⁻¹ Jᵀ: (M⁻¹ Jᵀ Λ J)ᵀ.
         for r in 0..n {
             for c in 0..n {
@@ -255,6 +297,32 @@ impl WholeBodyImpedance {
         self.out.potential = 0.5 * (self.cfg.k_trans * e_p.norm_squared() + self.cfg.k_rot * e_r.norm_squared());
         self.out.potential_elbow = 0.5 * self.cfg.k_elbow * (pe - target.p_elbow_d).norm_squared();
         true
+    }
+
+    /// Move the reference `q_p` of the null-space joint task one tick of `dt` toward the
+    /// posture `goal` (rad, one per joint), at most `posture_rate · dt` per joint, from the
+    /// measured `q` when no posture was set before; `None` clears it (as does a goal of
+    /// another length or not finite).
+    pub fn set_posture(&mut self, goal: Option<&[f64]>, q: &[f64], dt: f64) {
+        let n = self.posture.len();
+        match goal {
+            Some(g) if g.len() == n && q.len() == n && g.iter().chain(q).all(|x| x.is_finite()) => {
+                if !self.posture_on {
+                    self.posture.as_mut_slice().copy_from_slice(q);
+                    self.posture_on = true;
+                }
+                let step = (self.cfg.posture_rate * dt).max(0.0);
+                for (p, g) in self.posture.iter_mut().zip(g) {
+                    *p += (g - *p).clamp(-step, step);
+                }
+            }
+            _ => self.posture_on = false,
+        }
+    }
+
+    /// The posture of the null-space joint task, if one is set.
+    pub fn posture(&self) -> Option<&[f64]> {
+        self.posture_on.then(|| self.posture.as_slice())
     }
 
     /// The last computed null-space projector `N` (n×n).

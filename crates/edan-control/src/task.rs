@@ -252,6 +252,12 @@ pub struct StateSpec {
     /// configuration's `contact.force`): a state that pushes a lever or a leaf says how hard
     /// it may push; a contact beyond it stops the robot and fails the task.
     pub contact_force: Option<f64>,
+    /// The arm's posture in this state, rad, one per arm joint (A0 … A7): the null-space
+    /// joint task of the impedance (`control.impedance.k_posture`) draws the arm toward it
+    /// without moving the hand, so the state's reach, push or passage is done in the arm
+    /// shape the task was designed for and not in whatever shape the path left it in
+    /// (default: none, the elbow task alone).
+    pub posture: Option<Vec<f64>>,
     /// The task ends here.
     pub end: Option<Outcome>,
     /// Transitions, checked in order.
@@ -496,6 +502,9 @@ impl TaskSpec {
             if let Some(v) = s.speed.filter(|v| !(v.is_finite() && *v > 0.0)) {
                 return Err(format!("{} = {v}: expected a finite number > 0", key("speed")).into());
             }
+            if let Some(p) = s.posture.as_ref().filter(|p| !p.iter().all(|x| x.is_finite())) {
+                return Err(format!("{} = {p:?}: expected finite joint angles (rad)", key("posture")).into());
+            }
             if let Some(v) = s.contact_force.filter(|v| !(v.is_finite() && *v > 0.0)) {
                 return Err(format!("{} = {v}: expected a finite number > 0 (N)", key("contact_force")).into());
             }
@@ -700,6 +709,14 @@ impl TaskRun {
     /// The hand force the current state expects to exert on the world, if it says.
     pub fn contact_force(&self) -> Option<f64> {
         self.spec.state[self.state].contact_force
+    }
+
+    /// The current state's arm posture (none once the task has ended).
+    pub fn posture(&self) -> Option<&[f64]> {
+        if self.outcome.is_some() {
+            return None;
+        }
+        self.spec.state[self.state].posture.as_deref()
     }
 
     /// The current state's name.

@@ -11,7 +11,18 @@ fn arm() -> Model {
 }
 
 fn cfg() -> ImpedanceConfig {
-    ImpedanceConfig { k_trans: 500.0, k_rot: 40.0, zeta: 0.8, k_elbow: 100.0, d_elbow: 20.0 }
+    ImpedanceConfig {
+        k_trans: 500.0,
+        k_rot: 40.0,
+        zeta: 0.8,
+        k_elbow: 100.0,
+        d_elbow: 20.0,
+        k_posture: 0.0,
+        d_posture: 0.0,
+        posture_rate: 0.2,
+        trim_rate: 0.0,
+        trim_share: 0.0,
+    }
 }
 
 fn target_at(model: &Model, q: &[f64], offset: [f64; 3]) -> ImpedanceTarget {
@@ -38,6 +49,47 @@ fn null_space_torque_produces_no_end_effector_acceleration() {
     println!("|J M⁻¹ τ_null| = {:.2e} (|J M⁻¹ τ_imp| = {scale:.2e})", acc.amax());
     assert!(law.out.tau_null.amax() > 1e-3, "the elbow task should act");
     assert!(acc.amax() < 1e-9 * scale.max(1.0));
+}
+
+#[test]
+fn a_posture_acts_in_the_null_space_only_and_its_reference_moves_at_the_posture_rate() {
+    let model = arm();
+    let mut c = cfg();
+    (c.k_posture, c.d_posture, c.posture_rate) = (20.0, 2.0, 0.2);
+    let mut law = WholeBodyImpedance::new(&model, c, model.frame_id(edan::FRAME_EE).unwrap(), model.frame_id(edan::FRAME_ELBOW).unwrap());
+    let t = target_at(&model, &Q, [0.05, -0.03, 0.02]);
+    let v = [0.1, -0.2, 0.3, 0.0, 0.1, -0.1, 0.2, 0.0];
+    assert!(law.update(&model, &Q, &v, &t));
+    let without = law.out.tau_null.clone();
+    // The reference starts at the measured posture and moves at most rate·dt per joint.
+    let goal = [0.4, 0.0, 0.9, -0.3, 0.3, 0.2, 0.5, 0.4];
+    let dt = 0.001;
+    law.set_posture(Some(&goal), &Q, dt);
+    let p = law.posture().unwrap().to_vec();
+    for k in 0..8 {
+        let expected = Q[k] + (goal[k] - Q[k]).clamp(-0.2 * dt, 0.2 * dt);
+        assert!((p[k] - expected).abs() < 1e-15, "joint {k}: {} against {expected}", p[k]);
+    }
+    for _ in 0..10_000 {
+        law.set_posture(Some(&goal), &Q, dt); // 10 s: every joint is within 2 rad of its goal
+    }
+    assert_eq!(law.posture().unwrap(), &goal[..]);
+    assert!(law.update(&model, &Q, &v, &t));
+    let jminv = DMatrix::from_column_slice(6, 8, law.jacobian().as_slice()) * law.minv();
+    let acc = &jminv * &law.out.tau_null;
+    let scale = (&jminv * &law.out.tau_imp).amax();
+    let change = (&law.out.tau_null - &without).amax();
+    println!("posture torque {change:.2} N·m; |J M⁻¹ τ_null| = {:.2e} (|J M⁻¹ τ_imp| = {scale:.2e})", acc.amax());
+    assert!(change > 1.0, "the posture task acts: {change} N·m");
+    assert!(acc.amax() < 1e-9 * scale.max(1.0), "and moves the hand not at all");
+    // Cleared (and a goal of another length, or not finite, clears it too).
+    law.set_posture(Some(&goal[..7]), &Q, dt);
+    assert!(law.posture().is_none());
+    law.set_posture(Some(&goal), &Q, dt);
+    law.set_posture(Some(&[f64::NAN; 8]), &Q, dt);
+    assert!(law.posture().is_none());
+    assert!(law.update(&model, &Q, &v, &t));
+    assert!((&law.out.tau_null - &without).amax() < 1e-12, "no posture: the elbow task alone");
 }
 
 #[test]

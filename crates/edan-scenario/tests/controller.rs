@@ -82,3 +82,84 @@ fn a_non_finite_arm_state_never_reaches_the_actuators() {
     assert_eq!(ctl.state.fault, fault_code::NON_FINITE);
     assert_eq!(c.analog.volts, [6.0, 6.0]);
 }
+
+/// The hand's steady error after `secs` of a one-state task that holds the hand where it is,
+/// on a robot heavier than its URDF (links 10 % heavier, 0.3 kg in the hand), with the gravity
+/// trim at `trim_rate`.
+fn hold_error_on_a_heavy_robot(trim_rate: f64, secs: f64) -> f64 {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenarios/manual_drive.toml");
+    let mut sc = LoadedScenario::load(p).unwrap();
+    sc.scene.plant.link_mass_scale = edan_sim::plant::Spread::Value(1.1);
+    sc.scene.plant.payload = edan_sim::plant::Spread::Value(0.3);
+    sc.config.control.impedance.trim_rate = trim_rate;
+    let hold: edan_control::task::TaskSpec = toml::from_str(
+        r#"
+name = "hold"
+initial = "hold"
+speed = 0.1
+lead_max = 0.05
+[drive]
+v_max = 0.3
+w_max = 0.4
+k_position = 0.8
+k_heading = 1.5
+k_lateral = 1.0
+turn_tolerance = 0.03
+position_tolerance = 0.015
+[door]
+hinge_side = "right"
+grip_from_hinge = 0.8
+grip_standoff = 0.08
+grip_fraction = 0.7
+lever_radius = 0.012
+[[state]]
+name = "hold"
+fixture = { kind = "hold" }
+platform = { kind = "stop" }
+hand = "open"
+"#,
+    )
+    .unwrap();
+    let mut ctl = sc.controller().unwrap().with_tasks(&[hold]);
+    let mut be = SimBackend::new(sc.scene.clone(), 1).unwrap();
+    run(&mut ctl, &mut be, 500, [0.0; 3], &[]); // the arm settles in hold
+    run(&mut ctl, &mut be, (secs * 1000.0) as usize, [0.0; 3], &[Event::new(EventKind::TaskStart, 1)]);
+    let s = &ctl.state;
+    assert_eq!(s.mode, Mode::Task as u8, "the task runs");
+    (0..3).map(|k| (s.ee_pose[k] - s.ee_target[k]).powi(2)).sum::<f64>().sqrt()
+}
+
+#[test]
+fn the_gravity_trim_takes_out_the_sag_of_a_robot_heavier_than_its_model() {
+    // Without the trim the hand settles where the missing gravity torque balances the
+    // impedance: about a centimetre at 800 N/m for 0.3 kg and 10 % heavier links. The trim
+    // learns that torque from the observer's residual while the arm is still (2 s time
+    // constant) and takes the error to what the joints' friction leaves.
+    let untrimmed = hold_error_on_a_heavy_robot(0.0, 8.0);
+    let trimmed = hold_error_on_a_heavy_robot(0.5, 8.0);
+    println!("hand error held: {:.1} mm untrimmed, {:.1} mm trimmed", untrimmed * 1e3, trimmed * 1e3);
+    assert!(untrimmed > 0.004, "the heavy robot sags without the trim: {untrimmed} m");
+    assert!(trimmed < 0.3 * untrimmed, "the trim takes most of the sag out: {trimmed} m against {untrimmed} m");
+}
+
+#[test]
+fn a_task_posture_outside_the_joint_limits_or_of_the_wrong_length_is_refused_by_name() {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenarios/door.toml");
+    let sc = LoadedScenario::load(p).unwrap();
+    let (urdf, _) = sc.config.read_urdf().unwrap();
+    let reach = sc.config.task_specs[0].state.iter().position(|s| s.name == "reach").unwrap();
+    for (posture, expect) in [
+        (vec![0.1, -1.5, 2.5, 1.0, 0.9, 0.5, -0.7, 1.2], "joint 2 at 2.5 rad is outside its limits"),
+        (vec![0.1, -1.5, 1.7], "expected 8 angles"),
+    ] {
+        let mut c = sc.config.clone();
+        c.task_specs[0].state[reach].posture = Some(posture);
+        let e = Controller::from_config(&c, &urdf, "edan.urdf").err().expect("refused").to_string();
+        assert!(e.contains("edan.urdf") && e.contains("\"reach\"") && e.contains("posture") && e.contains(expect), "{e}");
+    }
+    // A posture with a non-finite angle is refused where the task is read.
+    let mut t = sc.config.task_specs[0].clone();
+    t.state[reach].posture = Some(vec![f64::NAN; 8]);
+    let e = t.validate().unwrap_err().to_string();
+    assert!(e.contains("reach") && e.contains("posture"), "{e}");
+}

@@ -4,11 +4,16 @@
 
 use super::{Controller, Estimate, UserCommand};
 use crate::messages::Mode;
-use edan_hw::{ARM_DOF, GraspCommand, SensorFrame};
+use edan_hw::{ARM_DOF, GraspCommand, GraspState, SensorFrame};
 use nalgebra::Vector3;
 
 /// Why a task ended on a contact stop (the task's `error`).
 pub const CONTACT_STOP_REASON: &str = "an unexpected contact with the world stopped the robot";
+
+/// The gravity trim learns only while every arm joint is slower than this, rad/s, ...
+const TRIM_ARM_SPEED: f64 = 0.2;
+/// ... and the chair slower than this, m/s and rad/s.
+const TRIM_CHAIR_SPEED: f64 = 0.01;
 
 /// The arm's torque before supervision and saturation.
 #[derive(Clone, Copy, Debug)]
@@ -29,6 +34,51 @@ impl Controller {
         }
     }
 
+    /// Add the running task's gravity trim (nothing outside a task), its part that acts on
+    /// the hand only, `(I − N) τ_trim = J_mᵀ Λ J_m M⁻¹ τ_trim` with the impedance's null-space
+    /// projector of this tick: the hand reaches its target, and a trim that is partly
+    /// friction does not drive the arm's self-motion (the null space has no stiffness of its
+    /// own beyond the elbow's and the posture's).
+    pub(super) fn add_trim(&self, tau: &mut [f64; ARM_DOF]) {
+        if self.mode != Mode::Task {
+            return;
+        }
+        let n = self.impedance.nullspace();
+        for (r, t) in tau.iter_mut().enumerate() {
+            let mut acc = self.trim[r];
+            for c in 0..ARM_DOF {
+                acc -= n[(r, c)] * self.trim[c];
+            }
+            *t += acc;
+        }
+    }
+
+    /// Learn the gravity trim from this tick's slow residual: in a running task's state that
+    /// expects no contact (no `contact_force`) and keeps the chair still, with the hand not
+    /// holding, the arm slow (the fixed-base model's residual carries the chair's and the
+    /// arm's accelerations) and no contact stop,
+    /// `τ_trim` follows `−r` (the torque the gravity model misses: with the commanded torque
+    /// in the observer, `r = g_m − g + τ_ext` whatever the trim adds), bounded per joint.
+    fn learn_trim(&mut self, s: &SensorFrame) {
+        let rate = self.cfg.impedance.trim_rate;
+        let slow = s.arm.dq.iter().all(|v| v.abs() < TRIM_ARM_SPEED) && self.state.eta.iter().all(|v| v.abs() < TRIM_CHAIR_SPEED);
+        let free = self.mode == Mode::Task
+            && slow
+            && self.contact_stop.is_none()
+            && s.hand.state != GraspState::Holding as u8
+            && self.active_task.is_some_and(|i| self.tasks[i].outcome.is_none() && self.tasks[i].contact_force().is_none());
+        if !(free && rate > 0.0) {
+            return;
+        }
+        let a = (rate * self.hw.dt).min(1.0);
+        for k in 0..ARM_DOF {
+            let r = self.observer.r[k];
+            if r.is_finite() {
+                self.trim[k] = (self.trim[k] - a * (r + self.trim[k])).clamp(-self.trim_max[k], self.trim_max[k]);
+            }
+        }
+    }
+
     /// Stage 4. Inputs: the sensor frame's arm state and the target.
     pub(super) fn arm_torque(&mut self, s: &SensorFrame, est: &Estimate) -> ArmTorque {
         let (q, dq) = (&s.arm.q, &s.arm.dq);
@@ -36,6 +86,7 @@ impl Controller {
         if est.arm_ok {
             self.impedance.update(&self.model, q, dq, &self.target); // Eq. (18), Eq. (19), Eq. (20)
             tau.copy_from_slice(self.impedance.out.tau.as_slice());
+            self.add_trim(&mut tau);
             self.add_protection(&mut tau);
         }
         // Momentum observer (for following mode and telemetry) on the commanded torques, with
@@ -43,6 +94,7 @@ impl Controller {
         let observed = est.arm_ok && tau.iter().all(|t| t.is_finite());
         if observed {
             self.observer.update_with_terms(&self.impedance.data, q, dq, &tau, self.hw.dt);
+            self.learn_trim(s);
         }
         ArmTorque { tau, observed }
     }
@@ -97,6 +149,7 @@ impl Controller {
         if est.arm_ok {
             self.impedance.update(&self.model, q, &s.arm.dq, &self.target);
             tau.tau.copy_from_slice(self.impedance.out.tau.as_slice());
+            self.add_trim(&mut tau.tau);
             self.add_protection(&mut tau.tau);
         }
     }

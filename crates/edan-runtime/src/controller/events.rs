@@ -99,6 +99,7 @@ impl Controller {
     pub(super) fn hold_here(&mut self) {
         self.target.x_ee_d = update_frame_placement(&self.model, &mut self.data, self.ee);
         self.target.p_elbow_d = update_frame_placement(&self.model, &mut self.data, self.elbow).trans;
+        self.elbow_home = self.target.p_elbow_d;
         self.target_in_floor = Se3::planar(self.odometry.xi()).mul(&self.target.x_ee_d);
         self.admittance.reset();
         self.velocity_pi.reset();
@@ -180,6 +181,7 @@ impl Controller {
                     let i = e.arg as usize - 1;
                     self.tasks[i].restart();
                     self.active_task = Some(i);
+                    self.trim = [0.0; edan_hw::ARM_DOF];
                     self.door_in_floor = None;
                     self.pending_door = None;
                 }

@@ -117,6 +117,13 @@ pub struct Controller {
     last_input_tick: u64,
     grasp_cmd: u8,
     last_finite_tau: [f64; ARM_DOF],
+    /// The gravity trim of the running task, N·m (`impedance.trim_rate`), and its bound.
+    trim: [f64; ARM_DOF],
+    trim_max: [f64; ARM_DOF],
+    /// Kinematics of the posture's reference (the elbow target that goes with it).
+    posture_data: Data,
+    /// The elbow's target where no posture is set: where it was when the mode began.
+    elbow_home: Vector3<f64>,
     /// Last tick's wheel angles and counts (the supervisor's encoder checks).
     wheels_prev: Option<([f64; 2], [u32; 2])>,
     head_switch_presses: u32,
@@ -202,6 +209,10 @@ impl Controller {
             last_input_tick: 0,
             grasp_cmd: GraspCommand::Open as u8,
             last_finite_tau: [0.0; ARM_DOF],
+            trim: [0.0; ARM_DOF],
+            posture_data: Data::new(&model),
+            elbow_home: Vector3::zeros(),
+            trim_max: std::array::from_fn(|k| cfg.impedance.trim_share * model.joints[k + 1].effort_limit.min(1e6)),
             wheels_prev: None,
             head_switch_presses: 0,
             tasks: Vec::new(),
@@ -226,6 +237,26 @@ impl Controller {
                 e => e,
             },
         )?;
+        // A task state's posture is one angle per arm joint, inside the joint's limits.
+        for t in &cfg.task_specs {
+            for s in &t.state {
+                let Some(p) = &s.posture else { continue };
+                let (lo, hi) = (ctl.model.lower_limits(), ctl.model.upper_limits());
+                let at = format!("task {:?}, state {:?}: posture = {p:?}", t.name, s.name);
+                if p.len() != lo.len() {
+                    return Err(Error::Robot {
+                        file: urdf_name.into(),
+                        what: format!("{at}: expected {} angles, one per arm joint", lo.len()),
+                    });
+                }
+                if let Some(k) = (0..p.len()).find(|&k| !(lo[k] <= p[k] && p[k] <= hi[k])) {
+                    return Err(Error::Robot {
+                        file: urdf_name.into(),
+                        what: format!("{at}: joint {k} at {} rad is outside its limits [{}, {}]", p[k], lo[k], hi[k]),
+                    });
+                }
+            }
+        }
         Ok(ctl.with_tasks(&cfg.task_specs))
     }
 

@@ -9,6 +9,7 @@ use crate::messages::Mode;
 use edan_control::task::{self, PlatformCmd, turn_axis_toward};
 use edan_control::{HandSpec, TaskInput, integrate_target};
 use edan_hw::{GraspCommand, GraspState, SensorFrame};
+use edan_model::{forward_kinematics, update_frame_placement};
 use nalgebra::{Vector3, Vector6};
 
 /// What the target stage hands on to the platform stage.
@@ -39,6 +40,17 @@ impl Controller {
         let twist = &user.manual.ee_twist;
         let mut out = TargetOutput { platform: PlatformCmd::Stop, boundaries: None };
         let before = self.target.x_ee_d;
+        // The null-space posture is a task state's; every other mode has the elbow task alone.
+        let posture = self.active_task.filter(|_| self.mode == Mode::Task).and_then(|i| self.tasks[i].posture());
+        self.impedance.set_posture(posture, &s.arm.q, dt);
+        if let Some(q_p) = self.impedance.posture() {
+            // The elbow's target is the elbow of the posture's reference: the two null-space
+            // tasks then agree, rather than the elbow held where the task began.
+            forward_kinematics(&self.model, &mut self.posture_data, q_p);
+            self.target.p_elbow_d = update_frame_placement(&self.model, &mut self.posture_data, self.elbow).trans;
+        } else if self.mode == Mode::Task {
+            self.target.p_elbow_d = self.elbow_home;
+        }
         match self.mode {
             Mode::ManualArm => {
                 integrate_target(&mut self.target.x_ee_d, twist, dt);
