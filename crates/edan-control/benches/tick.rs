@@ -17,18 +17,7 @@ fn bench(c: &mut Criterion) {
     let ee = model.frame_id(edan::FRAME_EE).unwrap();
     let mut law = WholeBodyImpedance::new(
         &model,
-        ImpedanceConfig {
-            k_trans: 800.0,
-            k_rot: 60.0,
-            zeta: 0.8,
-            k_elbow: 80.0,
-            d_elbow: 20.0,
-            k_posture: 0.0,
-            d_posture: 0.0,
-            posture_rate: 0.2,
-            trim_rate: 0.0,
-            trim_share: 0.0,
-        },
+        ImpedanceConfig::paper(800.0, 60.0, 0.8, 80.0, 20.0),
         ee,
         model.frame_id(edan::FRAME_ELBOW).unwrap(),
     );

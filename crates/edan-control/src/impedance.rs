@@ -48,7 +48,8 @@ pub struct ImpedanceConfig {
     /// Rate of the gravity trim, 1/s (0: none): in a task's free-space states the controller
     /// learns the torque its gravity model misses (the plant's link masses and centres, a
     /// payload in the hand) as the low-pass of the momentum observer's residual, `τ_trim ←
-    /// τ_trim − rate·dt·(r + τ_trim)`, and adds it to `g_m`; without it the hand sags by that
+    /// τ_trim − rate·dt·(r + τ_trim)`, and adds its part that acts on the hand, `(I − N)
+    /// τ_trim`, to `τ_m` (the runtime's `controller/arm.rs`); without it the hand sags by that
     /// torque over the impedance's stiffness (a centimetre at 800 N/m on a robot 10 % off).
     #[serde(default)]
     pub trim_rate: f64,
@@ -60,6 +61,25 @@ pub struct ImpedanceConfig {
 
 fn default_posture_rate() -> f64 {
     0.2
+}
+
+impl ImpedanceConfig {
+    /// The paper's law alone, Eq. (18), Eq. (19), Eq. (20): these gains, no posture task and
+    /// no gravity trim.
+    pub fn paper(k_trans: f64, k_rot: f64, zeta: f64, k_elbow: f64, d_elbow: f64) -> Self {
+        ImpedanceConfig {
+            k_trans,
+            k_rot,
+            zeta,
+            k_elbow,
+            d_elbow,
+            k_posture: 0.0,
+            d_posture: 0.0,
+            posture_rate: default_posture_rate(),
+            trim_rate: 0.0,
+            trim_share: 0.0,
+        }
+    }
 }
 
 /// The desired end-effector pose and elbow position, in C.

@@ -16,23 +16,7 @@ fn a_push_on_the_hand_moves_the_chair_with_it_and_the_chair_stops_after() {
     let mut r = open_floor_robot();
     let ee = model.frame_id(edan::FRAME_EE).unwrap();
     let el = model.frame_id(edan::FRAME_ELBOW).unwrap();
-    let mut law = WholeBodyImpedance::new(
-        &model,
-        ImpedanceConfig {
-            k_trans: 600.0,
-            k_rot: 50.0,
-            zeta: 0.8,
-            k_elbow: 80.0,
-            d_elbow: 20.0,
-            k_posture: 0.0,
-            d_posture: 0.0,
-            posture_rate: 0.2,
-            trim_rate: 0.0,
-            trim_share: 0.0,
-        },
-        ee,
-        el,
-    );
+    let mut law = WholeBodyImpedance::new(&model, ImpedanceConfig::paper(600.0, 50.0, 0.8, 80.0, 20.0), ee, el);
     let mut obs = MomentumObserver::new(&model, 40.0);
     let mut follow = FollowingMap::new(&model, ee, 0.02);
     follow.deadband = [6.0, 2.0];

@@ -11,18 +11,7 @@ fn arm() -> Model {
 }
 
 fn cfg() -> ImpedanceConfig {
-    ImpedanceConfig {
-        k_trans: 500.0,
-        k_rot: 40.0,
-        zeta: 0.8,
-        k_elbow: 100.0,
-        d_elbow: 20.0,
-        k_posture: 0.0,
-        d_posture: 0.0,
-        posture_rate: 0.2,
-        trim_rate: 0.0,
-        trim_share: 0.0,
-    }
+    ImpedanceConfig::paper(500.0, 40.0, 0.8, 100.0, 20.0)
 }
 
 fn target_at(model: &Model, q: &[f64], offset: [f64; 3]) -> ImpedanceTarget {

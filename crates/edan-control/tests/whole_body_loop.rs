@@ -23,23 +23,7 @@ fn run(whole_body: bool, secs: f64) -> Result {
     let ee = model.frame_id(edan::FRAME_EE).unwrap();
     let el = model.frame_id(edan::FRAME_ELBOW).unwrap();
     let w_frame = model.frame_id(edan::FRAME_ARM_BASE).unwrap();
-    let mut law = WholeBodyImpedance::new(
-        &model,
-        ImpedanceConfig {
-            k_trans: 800.0,
-            k_rot: 60.0,
-            zeta: 0.8,
-            k_elbow: 80.0,
-            d_elbow: 20.0,
-            k_posture: 0.0,
-            d_posture: 0.0,
-            posture_rate: 0.2,
-            trim_rate: 0.0,
-            trim_share: 0.0,
-        },
-        ee,
-        el,
-    );
+    let mut law = WholeBodyImpedance::new(&model, ImpedanceConfig::paper(800.0, 60.0, 0.8, 80.0, 20.0), ee, el);
     let bounds = BoundaryConfig { r_x: 0.8, x_min: 0.1, y_min: -0.6, y_max: 0.4, k_wb: [600.0, 100.0] };
     let mut adm =
         Admittance::new(AdmittanceConfig { m_adm: [60.0, 15.0], d_adm: [150.0, 30.0], eta_max: [0.6, 0.6], rate_max: [0.8, 1.5] });

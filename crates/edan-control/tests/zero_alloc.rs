@@ -15,18 +15,7 @@ fn no_allocation_in_the_control_laws_per_tick() {
     let model = Model::from_urdf_file_with(edan::default_urdf_path().unwrap(), &edan::arm_options()).unwrap();
     let mut law = WholeBodyImpedance::new(
         &model,
-        ImpedanceConfig {
-            k_trans: 500.0,
-            k_rot: 40.0,
-            zeta: 0.8,
-            k_elbow: 100.0,
-            d_elbow: 20.0,
-            k_posture: 0.0,
-            d_posture: 0.0,
-            posture_rate: 0.2,
-            trim_rate: 0.0,
-            trim_share: 0.0,
-        },
+        ImpedanceConfig::paper(500.0, 40.0, 0.8, 100.0, 20.0),
         model.frame_id(edan::FRAME_EE).unwrap(),
         model.frame_id(edan::FRAME_ELBOW).unwrap(),
     );
