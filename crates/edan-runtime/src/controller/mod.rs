@@ -238,10 +238,10 @@ impl Controller {
             },
         )?;
         // A task state's posture is one angle per arm joint, inside the joint's limits.
+        let (lo, hi) = (ctl.model.lower_limits(), ctl.model.upper_limits());
         for t in &cfg.task_specs {
             for s in &t.state {
                 let Some(p) = &s.posture else { continue };
-                let (lo, hi) = (ctl.model.lower_limits(), ctl.model.upper_limits());
                 let at = format!("task {:?}, state {:?}: posture = {p:?}", t.name, s.name);
                 if p.len() != lo.len() {
                     return Err(Error::Robot {
