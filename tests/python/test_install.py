@@ -3,9 +3,10 @@ maturin wheel are built from a copy of the source tree, the copy is removed, and
 scratch directory (a fresh HOME, a minimal environment) the installed `edan demo` runs the
 door task and the installed wheel loads the model and runs a packaged scenario by name.
 
-The builds share this checkout's target directory (see `_copy_source`): only the units
-whose features differ from the workspace's test build are compiled, about 2.5 minutes the
-first time on two cores, seconds after. What shows that nothing is read from a source tree:
+The builds share this checkout's target directory (see `_copy_source`), and edan-cli names
+the features the workspace's test build unifies into nalgebra (the feature pins in the
+workspace Cargo.toml), so the install compiles only edan-cli's own units: 32 s for this
+whole file after `scripts/test`'s build (it was minutes when rapier was compiled again). What shows that nothing is read from a source tree:
 the installed programs say their assets are the embedded ones, unpacked into the fresh
 home's cache."""
 import json
