@@ -349,7 +349,11 @@ impl Protection {
                 }
             }
         }
-        best
+        // Beyond TARGET_RANGE the search reports bounds, not distances (an obstacle beyond
+        // its cut is skipped on its bounding sphere): a clearance saturated there is exact
+        // below it and continuous, so the barrier sees no jump when an obstacle crosses the cut
+        // (measured: a 1.4 cm step read as 2.2 cm less clearance at 0.23 m and froze the target).
+        (best.0.min(TARGET_RANGE), best.1)
     }
 
     /// The control barrier on the hand's target: the step from `old` to `new` (poses of the
@@ -370,6 +374,7 @@ impl Protection {
         let floor = if h_old > 0.0 { h_old * (1.0 - (self.cfg.gamma * dt).min(1.0)) } else { h_old };
         let mut limited = false;
         let mut h_new = f64::NAN;
+        let proposed = *new;
         for _ in 0..3 {
             let (h, n) = self.hand_clearance(new);
             if h >= floor - 1e-12 {
@@ -383,9 +388,24 @@ impl Protection {
         if limited {
             h_new = self.hand_clearance(new).0;
             if h_new < floor - 1e-6 {
-                // Still closer than allowed (a rotation brought it in): keep the old target.
-                *new = *old;
-                h_new = h_old;
+                // Still closer than allowed (the nearest pair changed along the way, or a
+                // rotation brought it in): the longest part of the straight step from the
+                // old target toward the proposed one that keeps the clearance, by bisection
+                // (the old target keeps it: `floor <= h_old`). Not the old target itself:
+                // a proposal that stays a step ahead (a task's fixture leads the hand) would
+                // then be refused every tick and the target would never move again.
+                let at = |t: f64| Se3::new(if t >= 1.0 { proposed.rot } else { old.rot }, old.trans + (proposed.trans - old.trans) * t);
+                let (mut lo, mut hi) = (0.0, 1.0);
+                for _ in 0..12 {
+                    let mid = 0.5 * (lo + hi);
+                    if self.hand_clearance(&at(mid)).0 >= floor - 1e-12 {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                *new = at(lo);
+                h_new = if lo > 0.0 { self.hand_clearance(new).0 } else { h_old };
             }
         }
         // The next tick's old target is this one (unless something else moves it).

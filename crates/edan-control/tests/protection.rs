@@ -224,3 +224,45 @@ fn hand_distance(model: &Model, p: &Protection, x_ee: &Se3) -> f64 {
         })
         .fold(f64::INFINITY, f64::min)
 }
+
+#[test]
+fn a_target_far_from_the_body_moves_as_it_is_led() {
+    // The barrier lets the clearance shrink by γ·h·dt a tick (≥ 0.75 mm at 0.15 m): a target
+    // led at 0.1 m/s (0.1 mm a tick, the manual speed) from 0.15-0.35 m beyond the stop
+    // distance, across the 0.2 m beyond which the search reports bounds instead of
+    // distances, in seeded directions, is never limited. Before the clearance was saturated
+    // there, a bound read as a distance made such a step look like centimetres less clearance
+    // (and froze a door task's target for good).
+    let model = arm();
+    let cfg = ProtectionConfig::default();
+    let mut p = protection(&model, cfg);
+    let mut d = Data::new(&model);
+    forward_kinematics(&model, &mut d, &START);
+    let start = update_frame_placement(&model, &mut d, model.frame_id(edan::FRAME_EE).unwrap());
+    let stop = cfg.user_margin + cfg.influence;
+    let mut seed = 99u64;
+    let mut uniform = || {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (mut tried, mut in_band) = (0, 0);
+    while in_band < 2000 && tried < 100_000 {
+        tried += 1;
+        let old = Se3::new(start.rot, Vector3::new(0.65 + 0.4 * uniform(), -0.3 + 0.6 * uniform(), 0.9 + 0.4 * uniform()));
+        let h0 = hand_distance(&model, &p, &old) - stop;
+        if !(0.15..0.35).contains(&h0) {
+            continue;
+        }
+        let dir = Vector3::new(uniform() - 0.5, uniform() - 0.5, uniform() - 0.5).normalize();
+        let mut target = Se3::new(old.rot, old.trans + dir * 1e-4);
+        in_band += 1;
+        let proposed = target;
+        let limited = p.limit_target(&old, &mut target, 1e-3);
+        assert!(
+            !limited && target.trans == proposed.trans,
+            "a step {h0:.3} m beyond the stop was limited to {:?}",
+            target.trans - old.trans
+        );
+    }
+    assert!(in_band >= 2000, "only {in_band} samples in the band");
+}
