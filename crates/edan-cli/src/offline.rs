@@ -254,7 +254,7 @@ pub fn demo(scenario_path: Option<PathBuf>, seed: Option<u64>, record: Option<Pa
 /// A variation's cells in the sweep's table (run, seed, door shift, yaw, noise, hinge, closer).
 fn variation_cells(v: &edan_scenario::sweep::Variation) -> String {
     format!(
-        "  {:3}  {:4}  {:+.3}  {:+.3}  {:+5.1}  {:.4}    {:.2}       {:5.1}",
+        "  {:3}  {:4}  {:+.3}  {:+.3}  {:+5.1}  {:.4}    {:.2}       {:5.1}   {:.3}  {:.3}",
         v.index,
         v.seed,
         v.shift[0],
@@ -262,7 +262,9 @@ fn variation_cells(v: &edan_scenario::sweep::Variation) -> String {
         v.yaw.to_degrees(),
         v.noise_at_1m,
         v.hinge_friction,
-        v.closer_torque
+        v.closer_torque,
+        v.width,
+        v.handle_height
     )
 }
 
@@ -433,7 +435,8 @@ pub fn sweep(
     let r = Ranges { closer_share, plants: pick.plants, ..Ranges::default() };
     let variation_json = |v: &edan_scenario::sweep::Variation| {
         json!({"index": v.index, "seed": v.seed, "shift": v.shift, "yaw_rad": v.yaw, "noise_at_1m": v.noise_at_1m,
-               "hinge_friction": v.hinge_friction, "closer_torque": v.closer_torque})
+               "hinge_friction": v.hinge_friction, "closer_torque": v.closer_torque, "width": v.width,
+               "handle_height": v.handle_height})
     };
     if pick.list {
         let vs: Vec<_> = indices.iter().map(|&i| edan_scenario::sweep::Variation::draw(i, seed, &r)).collect();
@@ -441,7 +444,7 @@ pub fn sweep(
             let rows: Vec<_> = vs.iter().map(variation_json).collect();
             println!("{}", serde_json::to_string_pretty(&json!({"scenario": sc.scenario.name, "shard": shard, "variations": rows}))?);
         } else {
-            println!("  run  seed  farther   left    yaw°  noise@1m  hinge N·m  closer N·m");
+            println!("  run  seed  farther   left    yaw°  noise@1m  hinge N·m  closer N·m  width  handle");
             for v in &vs {
                 println!("{}", variation_cells(v));
             }
@@ -485,7 +488,7 @@ pub fn sweep(
                        "wall_secs": t0.elapsed().as_secs_f64(), "results": rows});
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!("  run  seed  farther   left    yaw°  noise@1m  hinge N·m  closer N·m  result      task s  last state");
+        println!("  run  seed  farther   left    yaw°  noise@1m  hinge N·m  closer N·m  width  handle  result      task s  last state");
         for x in &res {
             let v = &x.variation;
             let (verdict, t, last) = match &x.outcome {

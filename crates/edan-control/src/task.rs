@@ -88,12 +88,52 @@ pub enum FixtureSpec {
         toward: DirSpec,
         /// Largest angle, rad.
         max_angle: f64,
+        /// Refine the centre from the hand's own path while the hand holds a body turning
+        /// about it (a grasped handle about the hinge or the lever's pivot): see
+        /// [`RefineSpec`]. Default: the centre stays the estimate.
+        #[serde(default)]
+        refine: Option<RefineSpec>,
     },
     /// The plane through the point where the state begins with normal `normal`.
     Plane {
         /// Normal.
         normal: DirSpec,
     },
+}
+
+/// How an arc's centre is refined from the hand's path. The hand holds a body that turns about
+/// an axis through the centre, so every hand position `p` is as far from the axis as the
+/// state's first one `g0`: the axis lies on the perpendicular bisector of `g0` and `p`.
+/// With the centre known to lie on the line through the estimate along `along` (a hinge on
+/// the closed leaf's line, at the model's standoff behind the handle), each tick gives one
+/// linear equation for the offset `s` along it, `s·(d·u) = d·(m − c₀)` with `d = p − g0`,
+/// `m = (p + g0)/2`; their least-squares solution (running sums, no allocation) is weighted
+/// by `(d·u)²`, which grows with the arc's sagitta: a short arc says little about its centre.
+/// The fit is used once the sagitta `|d·u|` has reached `min_sagitta`, clamped to `range`
+/// (the door model's tolerance), and the centre moves toward it at most at `rate`. What the
+/// fit found stays with the frame of `center` for the states after it.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RefineSpec {
+    /// The line the centre lies on (the hinge's: the closed leaf's direction).
+    pub along: DirSpec,
+    /// Largest correction of the estimate, m (the tolerance of the door model).
+    pub range: f64,
+    /// The sagitta of the hand's path (its distance along `along` from the first point)
+    /// from which the fit is used, m.
+    #[serde(default = "default_min_sagitta")]
+    pub min_sagitta: f64,
+    /// Largest speed at which the centre moves to the fit, m/s (the target moves with it).
+    #[serde(default = "default_refine_rate")]
+    pub rate: f64,
+}
+
+fn default_min_sagitta() -> f64 {
+    0.01
+}
+
+fn default_refine_rate() -> f64 {
+    0.05
 }
 
 /// How the user's 3D command drives the fixture's free direction.
@@ -468,11 +508,32 @@ impl TaskSpec {
                     dir("fixture.dir", d)?;
                     pos(key("fixture.length"), *length)?;
                 }
-                FixtureSpec::Arc { center, axis, toward, max_angle } => {
+                FixtureSpec::Arc { center, axis, toward, max_angle, refine } => {
                     finite3("fixture.center.at", center.at)?;
                     dir("fixture.axis", axis)?;
                     dir("fixture.toward", toward)?;
                     pos(key("fixture.max_angle"), *max_angle)?;
+                    if let Some(r) = refine {
+                        dir("fixture.refine.along", &r.along)?;
+                        pos(key("fixture.refine.range"), r.range)?;
+                        pos(key("fixture.refine.min_sagitta"), r.min_sagitta)?;
+                        pos(key("fixture.refine.rate"), r.rate)?;
+                        if !matches!(center.frame, FrameRef::Door | FrameRef::Pivot) {
+                            return Err(format!(
+                                "{}: a refined centre is the door's hinge or the lever's pivot (frame \"door\" or \"pivot\")",
+                                key("fixture.refine")
+                            )
+                            .into());
+                        }
+                        let (u, a) = (Vector3::from(r.along.dir), Vector3::from(axis.dir));
+                        if r.along.frame != axis.frame || u.normalize().dot(&a.normalize()).abs() > 0.1 {
+                            return Err(format!(
+                                "{}: the line the centre is refined along must be across the axis, given in the axis's frame",
+                                key("fixture.refine.along")
+                            )
+                            .into());
+                        }
+                    }
                 }
                 FixtureSpec::Plane { normal } => dir("fixture.normal", normal)?,
             }
@@ -620,8 +681,44 @@ enum Fixture {
     Carry(Vector3<f64>),
     Free,
     Line { p0: Vector3<f64>, d: Vector3<f64>, len: f64, s: f64 },
-    Arc { c: Vector3<f64>, a: Unit<Vector3<f64>>, r0: Vector3<f64>, theta: f64, max: f64 },
+    Arc { c: Vector3<f64>, a: Unit<Vector3<f64>>, r0: Vector3<f64>, theta: f64, max: f64, fit: Option<CentreFit> },
     Plane { n: Vector3<f64> },
+}
+
+/// The running fit of a refined arc's centre (see [`RefineSpec`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct CentreFit {
+    spec: RefineSpec,
+    /// The estimate the fit corrects, and the unit line it corrects along (F, across the axis).
+    c0: Vector3<f64>,
+    u: Vector3<f64>,
+    /// The hand where the state began, m.
+    g0: Vector3<f64>,
+    /// Σ (d·u)², Σ (d·u)(d·(m − c₀)), the largest |d·u| seen.
+    saa: f64,
+    sab: f64,
+    sagitta: f64,
+    /// Which frame's offset it refines: 0 the door (hinge), 1 the pivot; and that frame's
+    /// offset when the fit began (`c0` includes it).
+    frame: usize,
+    shift0: Vector3<f64>,
+}
+
+impl CentreFit {
+    /// Add the hand position `p` and return the clamped offset along `u` once it is usable.
+    fn add(&mut self, p: &Vector3<f64>, a: &Vector3<f64>) -> Option<f64> {
+        let d = p - self.g0;
+        let d = d - a * a.dot(&d);
+        let m = (p + self.g0) * 0.5 - self.c0;
+        let m = m - a * a.dot(&m);
+        let (au, b) = (d.dot(&self.u), d.dot(&m));
+        if au.is_finite() && b.is_finite() {
+            self.saa += au * au;
+            self.sab += au * b;
+            self.sagitta = self.sagitta.max(au.abs());
+        }
+        (self.sagitta >= self.spec.min_sagitta && self.saa > 0.0).then(|| (self.sab / self.saa).clamp(-self.spec.range, self.spec.range))
+    }
 }
 
 /// A running task.
@@ -652,6 +749,9 @@ pub struct TaskRun {
     started: bool,
     /// Ended by [`TaskRun::abort`]: the hand is open and free of the state's orientation.
     aborted: bool,
+    /// What refined arcs found of the door's hinge (0) and the lever's pivot (1), F, m:
+    /// added to the estimate's points in those frames from then on.
+    frame_shift: [Vector3<f64>; 2],
 }
 
 /// Growth of the progress that counts as moving on (m along lines, rad along arcs).
@@ -681,6 +781,7 @@ impl TaskRun {
             best: (0.0, 0),
             started: false,
             aborted: false,
+            frame_shift: [Vector3::zeros(); 2],
         }
     }
 
@@ -694,6 +795,13 @@ impl TaskRun {
         self.line = None;
         self.started = false;
         self.aborted = false;
+        self.frame_shift = [Vector3::zeros(); 2];
+    }
+
+    /// What refined arcs have found so far of the door estimate's hinge and lever pivot: the
+    /// corrections, in F, m, added to the estimate's points in those frames.
+    pub fn door_corrections(&self) -> [Vector3<f64>; 2] {
+        self.frame_shift
     }
 
     /// End the task now as a failure, for `reason`, its hand held at `at` (F) and open and
@@ -729,9 +837,9 @@ impl TaskRun {
         Some(match p.frame {
             FrameRef::Floor => v,
             FrameRef::Chair => self.entry_chair.act_point(&v),
-            FrameRef::Door => door?.door.act_point(&v),
+            FrameRef::Door => door?.door.act_point(&v) + self.frame_shift[0],
             FrameRef::Grip => door?.grip + door?.door.rot * v,
-            FrameRef::Pivot => door?.pivot + door?.door.rot * v,
+            FrameRef::Pivot => door?.pivot + door?.door.rot * v + self.frame_shift[1],
         })
     }
 
@@ -770,7 +878,7 @@ impl TaskRun {
                     Fixture::Line { p0, d, len, s: 0.0 }
                 }
                 FixtureSpec::Ray { dir, length } => Fixture::Line { p0, d: self.dir(&dir, door)?, len: length, s: 0.0 },
-                FixtureSpec::Arc { center, axis, toward, max_angle } => {
+                FixtureSpec::Arc { center, axis, toward, max_angle, refine } => {
                     let c = self.point(&center, door)?;
                     let mut a = self.dir(&axis, door)?;
                     let r0 = p0 - c;
@@ -778,7 +886,26 @@ impl TaskRun {
                     if a.cross(&r0).dot(&self.dir(&toward, door)?) < 0.0 {
                         a = -a;
                     }
-                    Fixture::Arc { c, a: Unit::new_normalize(a), r0, theta: 0.0, max: max_angle }
+                    let fit = match refine {
+                        Some(spec) => {
+                            let u = self.dir(&spec.along, door)?;
+                            let u = (u - a * a.dot(&u)).normalize();
+                            let frame = if center.frame == FrameRef::Pivot { 1 } else { 0 };
+                            Some(CentreFit {
+                                spec,
+                                c0: c,
+                                u,
+                                g0: inp.p_hand,
+                                saa: 0.0,
+                                sab: 0.0,
+                                sagitta: 0.0,
+                                frame,
+                                shift0: self.frame_shift[frame],
+                            })
+                        }
+                        None => None,
+                    };
+                    Fixture::Arc { c, a: Unit::new_normalize(a), r0, theta: 0.0, max: max_angle, fit }
                 }
                 FixtureSpec::Plane { normal } => Fixture::Plane { n: self.dir(&normal, door)? },
             })
@@ -910,7 +1037,23 @@ impl TaskRun {
                 }
                 self.target = *p0 + *d * *s;
             }
-            Fixture::Arc { c, a, r0, theta, max } => {
+            Fixture::Arc { c, a, r0, theta, max, fit } => {
+                if let Some(f) = fit.as_mut() {
+                    if active && inp.grasp == Grasp::Holding {
+                        if let Some(s) = f.add(&inp.p_hand, &a.into_inner()) {
+                            // The centre moves to the fit at a bounded rate, the arc's start
+                            // with it (the hand's first point is on the true circle).
+                            let goal = f.c0 + f.u * s;
+                            let step = goal - *c;
+                            let n = step.norm();
+                            let max_step = f.spec.rate * dt;
+                            *c += if n > max_step { step * (max_step / n) } else { step };
+                            let g = f.g0 - *c;
+                            *r0 = g - a.into_inner() * a.dot(&g);
+                            self.frame_shift[f.frame] = f.shift0 + (*c - f.c0);
+                        }
+                    }
+                }
                 let r = r0.norm().max(1e-3);
                 let tangent = Rotation3::from_axis_angle(a, *theta) * a.cross(r0) / r;
                 if active {

@@ -204,6 +204,100 @@ fn an_arc_keeps_the_hand_on_the_circle_about_the_hinge_and_stops_at_its_end() {
     assert!((k_end as f64 - 2.0 * expect).abs() < 10.0, "slow state reached the end at tick {k_end}, expected {:.0}", 2.0 * expect);
 }
 
+/// The arc about a hinge estimated 8 cm off (a leaf 8 cm wider than the door model's), run
+/// with a hand that holds the handle: it stays on the true circle about the true hinge, the
+/// target only pulling it along (the radial projection of the target onto that circle).
+/// Returns the largest distance of the target from the true circle after `settle` ticks,
+/// the corrections the machine found, and its progress.
+fn arc_on_a_wider_door(refine: &str, settle: usize) -> (f64, [Vector3<f64>; 2], f64) {
+    let text = one_state(
+        &format!(
+            r#"{{ kind = "arc", center = {{ frame = "door", at = [0.0, 0.0, 0.0] }}, axis = {{ frame = "door", dir = [0.0, 0.0, 1.0] }}, toward = {{ frame = "door", dir = [0.0, 1.0, 0.0] }}, max_angle = 1.2{refine} }}"#
+        ),
+        "forward",
+        r#"{ kind = "stop" }"#,
+        "{ progress = 5.0 }",
+    );
+    let mut run = TaskRun::new(TaskSpec::parse(&text, "arc").unwrap(), door().grip);
+    let d = door();
+    let truth = Vector3::new(3.05, -0.38, 0.0);
+    let r_true = (d.grip - truth).xy().norm();
+    let on_true = |t: &Vector3<f64>| {
+        let r = (t - truth).xy();
+        let xy = truth.xy() + r * (r_true / r.norm());
+        Vector3::new(xy.x, xy.y, t.z)
+    };
+    let mut p = d.grip;
+    let mut worst = 0.0f64;
+    for k in 0..16_000u64 {
+        let o = run.update(&TaskInput {
+            tick: k,
+            dt: 1e-3,
+            x_fc: &Se3::identity(),
+            p_hand: p,
+            axes: [1.0, 0.0, 0.0],
+            grasp: Grasp::Holding,
+            presses: 0,
+            door: Some(&d),
+        });
+        if k as usize >= settle {
+            worst = worst.max(((o.target - truth).xy().norm() - r_true).abs());
+        }
+        p = on_true(&o.target);
+    }
+    (worst, run.door_corrections(), run.progress)
+}
+
+#[test]
+fn a_refined_arc_finds_the_hinge_from_the_hands_path_and_keeps_it_for_later_states() {
+    // Without refinement the target's circle is not the handle's: 8 cm of radius error
+    // grows into a target off the handle's path by several centimetres (the hand's spring
+    // pulls on the door across its path).
+    let (worst_plain, fix_plain, _) = arc_on_a_wider_door("", 0);
+    assert!(worst_plain > 0.03, "the plain arc's target stays within {worst_plain} m of the true circle");
+    assert_eq!(fix_plain, [Vector3::zeros(); 2]);
+    // Refined along the closed leaf (the hinge is on that line), within 15 cm: once the arc
+    // has a sagitta of 1 cm (~9° at 0.8 m) the fit is used and the centre moves to it at
+    // 5 cm/s; from then on the target stays on the handle's circle.
+    let refine = r#", refine = { along = { frame = "door", dir = [1.0, 0.0, 0.0] }, range = 0.15 }"#;
+    let (worst, fix, progress) = arc_on_a_wider_door(refine, 6_000);
+    println!("plain arc: {worst_plain:.4} m off; refined: {worst:.5} m off after 6 s, hinge correction {:?}", fix[0]);
+    let expect = Vector3::new(0.0, -0.08, 0.0);
+    assert!((fix[0] - expect).norm() < 2e-3, "hinge correction {:?}, the truth {expect:?}", fix[0]);
+    assert_eq!(fix[1], Vector3::zeros(), "the pivot is not touched");
+    assert!(worst < 2e-3, "the refined target is {worst} m off the handle's circle");
+    assert!(progress > 1.0, "progress {progress}");
+    // The correction is bounded by the model's tolerance: with 5 cm allowed it stops there.
+    let (_, fix_small, _) = arc_on_a_wider_door(&refine.replace("range = 0.15", "range = 0.05"), 0);
+    assert!((fix_small[0].norm() - 0.05).abs() < 1e-9, "clamped correction {:?}", fix_small[0]);
+    // A refined centre must be the hinge or the pivot, refined across the axis.
+    let bad = |r: &str| {
+        let text = one_state(
+            &format!(
+                r#"{{ kind = "arc", center = {{ frame = "floor", at = [0.0, 0.0, 0.0] }}, axis = {{ frame = "door", dir = [0.0, 0.0, 1.0] }}, toward = {{ frame = "door", dir = [0.0, 1.0, 0.0] }}, max_angle = 1.2{r} }}"#
+            ),
+            "forward",
+            r#"{ kind = "stop" }"#,
+            "{ progress = 5.0 }",
+        );
+        TaskSpec::parse(&text, "t.toml").unwrap_err().to_string()
+    };
+    assert!(bad(refine).contains("fixture.refine"), "{}", bad(refine));
+    let text = one_state(
+        &format!(
+            r#"{{ kind = "arc", center = {{ frame = "door", at = [0.0, 0.0, 0.0] }}, axis = {{ frame = "door", dir = [0.0, 0.0, 1.0] }}, toward = {{ frame = "door", dir = [0.0, 1.0, 0.0] }}, max_angle = 1.2{} }}"#,
+            refine.replace("dir = [1.0, 0.0, 0.0]", "dir = [0.0, 0.0, 1.0]")
+        ),
+        "forward",
+        r#"{ kind = "stop" }"#,
+        "{ progress = 5.0 }",
+    );
+    let e = TaskSpec::parse(&text, "t.toml").unwrap_err().to_string();
+    assert!(e.contains("fixture.refine.along") && e.contains("across the axis"), "{e}");
+    let e = TaskSpec::parse(&text.replace("range = 0.15", "range = -1.0"), "t.toml").unwrap_err().to_string();
+    assert!(e.contains("fixture.refine.range"), "{e}");
+}
+
 #[test]
 fn a_line_guides_only_toward_its_goal_and_the_lead_is_bounded() {
     let text = one_state(

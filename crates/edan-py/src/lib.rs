@@ -588,6 +588,8 @@ fn run_scenario<'py>(
             vd.set_item("noise_at_1m", v.noise_at_1m)?;
             vd.set_item("hinge_friction", v.hinge_friction)?;
             vd.set_item("closer_torque", v.closer_torque)?;
+            vd.set_item("width", v.width)?;
+            vd.set_item("handle_height", v.handle_height)?;
             d.set_item("variation", vd)?;
         }
         None => d.set_item("variation", py.None())?,

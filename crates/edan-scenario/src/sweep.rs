@@ -28,6 +28,12 @@ pub struct Ranges {
     pub closer_share: f64,
     /// The closer's torque near closed where there is one, N·m (from, to).
     pub closer: [f64; 2],
+    /// The leaf's width, m (from, to): the opening's width with it (the wall beyond the free
+    /// edge moves). From 0.93 m: the system's 0.84 m, the open leaf's 0.04 m standing in the
+    /// opening and 2.5 cm each side for the passing line; to 1.05 m, a wide accessible leaf.
+    pub width: [f64; 2],
+    /// The lever's height above the floor, m (from, to): `ROBOT.md`'s 0.85-1.05 m.
+    pub handle_height: [f64; 2],
     /// Vary the door (and the depth noise): the door sweep. Off: only the run's seed and the
     /// plant vary.
     pub vary_door: bool,
@@ -49,6 +55,8 @@ impl Default for Ranges {
             hinge_friction: [0.5, 2.0],
             closer_share: 0.5,
             closer: [10.0, 25.0],
+            width: [0.93, 1.05],
+            handle_height: [0.85, 1.05],
             vary_door: true,
             // Off by default until the door task holds on plants it does not know (issue 19:
             // measured in BENCHMARKS.md); `edan sweep --plants` turns it on.
@@ -75,6 +83,10 @@ pub struct Variation {
     pub hinge_friction: f64,
     /// The closer's torque, N·m (0: no closer).
     pub closer_torque: f64,
+    /// The leaf's width, m.
+    pub width: f64,
+    /// The lever's height, m.
+    pub handle_height: f64,
     /// Whether the door fields apply.
     pub door: bool,
     /// Whether the robot is a plant drawn with `seed` (else the scene's own).
@@ -103,6 +115,8 @@ impl Variation {
             hinge_friction: u(r.hinge_friction[0], r.hinge_friction[1]),
             // Drawn after the others: the earlier fields of a variation stay what they were.
             closer_torque: if u(0.0, 1.0) < r.closer_share { u(r.closer[0], r.closer[1]) } else { 0.0 },
+            width: u(r.width[0], r.width[1]),
+            handle_height: u(r.handle_height[0], r.handle_height[1]),
             door: r.vary_door,
             plant: r.plants,
         }
@@ -121,6 +135,17 @@ impl Variation {
         }
         let d = scene.door.as_mut().ok_or(crate::Error::Sweep { what: "the scene has no door to vary".into() })?;
         let n = d.along[0].hypot(d.along[1]);
+        // A wider or narrower leaf: the walls beyond its free edge move with the edge.
+        let u = [d.along[0] / n, d.along[1] / n];
+        let dw = self.width - d.width;
+        for w in &mut scene.walls {
+            if (w.center[0] - d.hinge[0]) * u[0] + (w.center[1] - d.hinge[1]) * u[1] > 0.5 * d.width {
+                w.center[0] += u[0] * dw;
+                w.center[1] += u[1] * dw;
+            }
+        }
+        d.width = self.width;
+        d.handle_height = self.handle_height;
         let c = [d.hinge[0] + d.along[0] / n * 0.5 * d.width, d.hinge[1] + d.along[1] / n * 0.5 * d.width];
         let (s, co) = self.yaw.sin_cos();
         let map = |p: [f64; 2]| {
@@ -172,6 +197,8 @@ impl Variation {
             door.insert("along".into(), float2(d.along));
             door.insert("hinge_friction".into(), toml::Value::Float(d.hinge_friction));
             door.insert("closer_torque".into(), toml::Value::Float(d.closer_torque));
+            door.insert("width".into(), toml::Value::Float(d.width));
+            door.insert("handle_height".into(), toml::Value::Float(d.handle_height));
             t.insert("door".into(), toml::Value::Table(door));
             let walls: Vec<toml::Value> = match t.remove("walls") {
                 Some(toml::Value::Array(w)) => w,

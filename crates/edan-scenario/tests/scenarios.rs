@@ -235,6 +235,8 @@ fn the_door_task_succeeds_at_opposite_corners_of_the_sweep_ranges() {
             noise_at_1m: 0.006,
             hinge_friction: 2.0,
             closer_torque: 0.0,
+            width: 1.05,
+            handle_height: 1.05,
             door: true,
             plant: false,
         },
@@ -246,11 +248,14 @@ fn the_door_task_succeeds_at_opposite_corners_of_the_sweep_ranges() {
             noise_at_1m: 0.002,
             hinge_friction: 0.5,
             closer_torque: 0.0,
+            width: 0.93,
+            handle_height: 0.85,
             door: true,
             plant: false,
         },
     ];
-    // The variation moves walls and door rigidly: the opening keeps its width.
+    // The variation moves walls and door rigidly, the wall beyond the free edge with the
+    // leaf's width: the hinge-side wall keeps its place at the hinge.
     let mut moved = sc.scene.clone();
     corners[0].apply(&mut moved).unwrap();
     let (d0, d1) = (sc.scene.door.as_ref().unwrap(), moved.door.as_ref().unwrap());
