@@ -248,10 +248,16 @@ enum Cmd {
         /// Print the variations that would run (index, seed, door) and exit.
         #[arg(long)]
         list: bool,
-        /// Each run on its own robot too: a plant drawn with the run's seed from the scene's
-        /// [plant] ranges, or the typical spread of a built robot (`edan plants`).
+        /// Every run on the scene's own robot, the one the controller's model describes. By
+        /// default each run is on its own robot too: a plant drawn with the run's seed from
+        /// the scene's [plant] ranges, or the typical spread of a built robot (`edan plants`).
         #[arg(long)]
-        plants: bool,
+        nominal_robot: bool,
+        /// Calibrate each run's robot first, as a new chair is before use: its odometry, then
+        /// its input map (`edan calibrate odometry --sim`, `edan calibrate chair`); the run
+        /// uses both.
+        #[arg(long, conflicts_with = "nominal_robot")]
+        calibrate: bool,
         #[command(flatten)]
         out: Output,
     },
@@ -659,8 +665,21 @@ fn main() -> ExitCode {
         Cmd::Demo { scenario, seed, record, view, out: Output { json } } => {
             named_opt(Kind::Scenario, scenario, "--scenario").and_then(|s| offline::demo(s, seed, record, view, json))
         }
-        Cmd::Sweep { scenario, runs, seed, jobs, only, record, closer_share, shard, list, plants, out: Output { json } } => {
-            let pick = offline::SweepPick { only, shard, list, plants };
+        Cmd::Sweep {
+            scenario,
+            runs,
+            seed,
+            jobs,
+            only,
+            record,
+            closer_share,
+            shard,
+            list,
+            nominal_robot,
+            calibrate,
+            out: Output { json },
+        } => {
+            let pick = offline::SweepPick { only, shard, list, plants: !nominal_robot, calibrate };
             named_opt(Kind::Scenario, scenario, "--scenario")
                 .and_then(|s| offline::sweep(s, runs, seed, jobs, pick, record, closer_share, json))
         }

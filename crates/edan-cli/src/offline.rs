@@ -275,6 +275,7 @@ pub struct SweepPick {
     pub shard: Option<(u32, u32)>,
     pub list: bool,
     pub plants: bool,
+    pub calibrate: bool,
 }
 
 /// The median of `v` (NaN when empty).
@@ -432,7 +433,7 @@ pub fn sweep(
         eprintln!("error: --closer-share {closer_share}: expected a share from 0 to 1");
         return Ok(ExitCode::from(2));
     }
-    let r = Ranges { closer_share, plants: pick.plants, ..Ranges::default() };
+    let r = Ranges { closer_share, plants: pick.plants, calibrate: pick.calibrate, ..Ranges::default() };
     let variation_json = |v: &edan_scenario::sweep::Variation| {
         json!({"index": v.index, "seed": v.seed, "shift": v.shift, "yaw_rad": v.yaw, "noise_at_1m": v.noise_at_1m,
                "hinge_friction": v.hinge_friction, "closer_torque": v.closer_torque, "width": v.width,

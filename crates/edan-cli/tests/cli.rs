@@ -788,6 +788,7 @@ fn out_of_range_cli_arguments_are_refused_naming_the_argument() {
         (vec!["sweep", "--runs", "3", "--shard", "x"], "--shard"),
         (vec!["sweep", "--runs", "2", "--shard", "2/4"], "--shard 2/4"),
         (vec!["sweep", "--runs", "3", "--shard", "0/2", "--only", "1"], "--shard"),
+        (vec!["sweep", "--runs", "3", "--nominal-robot", "--calibrate"], "--calibrate"),
         (vec!["plants", "manual_drive", "--runs", "0"], "--runs"),
         (vec!["sim", "run", "manual_drive", "--pace", "-2"], "--pace"),
         (vec!["soak", "--minutes", "0"], "--minutes"),
@@ -847,7 +848,8 @@ fn one_sweep_variation_runs_alone_and_is_recorded() {
     // `--only` runs the variation the full sweep's table lists under that index (same draw,
     // same seed), and `--record` writes it where a user can replay or plot it.
     let dir = tmp("sweep-record");
-    let o = edan(&["sweep", "--runs", "50", "--only", "7", "--record", dir.to_str().unwrap(), "--json"]);
+    // On the scene's own robot (`--nominal-robot`; by default each run draws its own plant).
+    let o = edan(&["sweep", "--runs", "50", "--only", "7", "--nominal-robot", "--record", dir.to_str().unwrap(), "--json"]);
     let t = text(&o);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {t}"));
     let rows = v["results"].as_array().unwrap();

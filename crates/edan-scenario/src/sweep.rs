@@ -58,9 +58,9 @@ impl Default for Ranges {
             width: [0.93, 1.05],
             handle_height: [0.85, 1.05],
             vary_door: true,
-            // Off by default until the door task holds on plants it does not know (issue 19:
-            // measured in BENCHMARKS.md); `edan sweep --plants` turns it on.
-            plants: false,
+            // Every sweep is on robots the controller does not know exactly (issue 19);
+            // `edan sweep --nominal-robot` runs the scene's own robot instead.
+            plants: true,
             calibrate: false,
         }
     }
