@@ -210,15 +210,25 @@ fn an_arc_keeps_the_hand_on_the_circle_about_the_hinge_and_stops_at_its_end() {
 /// Returns the largest distance of the target from the true circle after `settle` ticks,
 /// the corrections the machine found, and its progress.
 fn arc_on_a_wider_door(refine: &str, settle: usize) -> (f64, [Vector3<f64>; 2], f64) {
-    let text = one_state(
-        &format!(
-            r#"{{ kind = "arc", center = {{ frame = "door", at = [0.0, 0.0, 0.0] }}, axis = {{ frame = "door", dir = [0.0, 0.0, 1.0] }}, toward = {{ frame = "door", dir = [0.0, 1.0, 0.0] }}, max_angle = 1.2{refine} }}"#
-        ),
-        "forward",
-        r#"{ kind = "stop" }"#,
-        "{ progress = 5.0 }",
-    );
-    let mut run = TaskRun::new(TaskSpec::parse(&text, "arc").unwrap(), door().grip);
+    let text = one_state(&door_arc("door", refine), "forward", r#"{ kind = "stop" }"#, "{ progress = 5.0 }");
+    let (worst, run, _) = hold_the_handle_on_a_wider_door(&text, settle, 16_000);
+    (worst, run.door_corrections(), run.progress)
+}
+
+/// An arc of 1.2 rad about the vertical axis through `center` (a frame's origin), opening
+/// toward the push direction, with `refine` appended.
+fn door_arc(center: &str, refine: &str) -> String {
+    format!(
+        r#"{{ kind = "arc", center = {{ frame = "{center}", at = [0.0, 0.0, 0.0] }}, axis = {{ frame = "door", dir = [0.0, 0.0, 1.0] }}, toward = {{ frame = "door", dir = [0.0, 1.0, 0.0] }}, max_angle = 1.2{refine} }}"#
+    )
+}
+
+/// Run the task `text` for `ticks` with the hand on the handle of a door whose hinge is 8 cm
+/// farther from the grip than the estimate says (the target's radial projection onto the
+/// true circle) while it holds it; returns the largest distance of the target from the true
+/// circle after `settle` ticks, the run and the hand's last position.
+fn hold_the_handle_on_a_wider_door(text: &str, settle: usize, ticks: u64) -> (f64, TaskRun, Vector3<f64>) {
+    let mut run = TaskRun::new(TaskSpec::parse(text, "arc").unwrap(), door().grip);
     let d = door();
     let truth = Vector3::new(3.05, -0.38, 0.0);
     let r_true = (d.grip - truth).xy().norm();
@@ -229,7 +239,7 @@ fn arc_on_a_wider_door(refine: &str, settle: usize) -> (f64, [Vector3<f64>; 2], 
     };
     let mut p = d.grip;
     let mut worst = 0.0f64;
-    for k in 0..16_000u64 {
+    for k in 0..ticks {
         let o = run.update(&TaskInput {
             tick: k,
             dt: 1e-3,
@@ -240,12 +250,16 @@ fn arc_on_a_wider_door(refine: &str, settle: usize) -> (f64, [Vector3<f64>; 2], 
             presses: 0,
             door: Some(&d),
         });
-        if k as usize >= settle {
-            worst = worst.max(((o.target - truth).xy().norm() - r_true).abs());
+        if run.state == 0 {
+            if k as usize >= settle {
+                worst = worst.max(((o.target - truth).xy().norm() - r_true).abs());
+            }
+            p = on_true(&o.target);
+        } else {
+            p = o.target; // let go: the hand follows its target
         }
-        p = on_true(&o.target);
     }
-    (worst, run.door_corrections(), run.progress)
+    (worst, run, p)
 }
 
 #[test]
@@ -270,24 +284,25 @@ fn a_refined_arc_finds_the_hinge_from_the_hands_path_and_keeps_it_for_later_stat
     // The correction is bounded by the model's tolerance: with 5 cm allowed it stops there.
     let (_, fix_small, _) = arc_on_a_wider_door(&refine.replace("range = 0.15", "range = 0.05"), 0);
     assert!((fix_small[0].norm() - 0.05).abs() < 1e-9, "clamped correction {:?}", fix_small[0]);
+    // The states after it use the corrected hinge: a line to 0.9 m above the hinge ends above
+    // the true one (this door's ẑ = x̂ × ŷ points down: 0.9 m up is z = −0.9 in D).
+    let two = one_state(&door_arc("door", refine), "forward", r#"{ kind = "stop" }"#, "{ progress = 1.0 }").replace(
+        "[[state]]\nname = \"end\"",
+        "[[state]]\nname = \"after\"\nfixture = { kind = \"line\", to = { frame = \"door\", at = [0.0, 0.0, -0.9] } }\nmap = \"auto\"\nplatform = { kind = \"stop\" }\nhand = \"open\"\n[[state.transition]]\nto = \"end\"\nwhen = { at_goal = 0.001 }\n[[state.transition]]\nto = \"end\"\nwhen = { after = 100.0 }\n[[state]]\nname = \"end\"",
+    )
+    .replacen("to = \"end\"\nwhen = { progress = 1.0 }", "to = \"after\"\nwhen = { progress = 1.0 }", 1);
+    let (_, after, end) = hold_the_handle_on_a_wider_door(&two, 0, 40_000);
+    assert_eq!(after.state_name(), "end", "the line after the arc ends");
+    let hinge_true = Vector3::new(3.05, -0.38, 0.9);
+    assert!((end - hinge_true).norm() < 3e-3, "the later state's line ended at {end:?}, the true hinge {hinge_true:?}");
     // A refined centre must be the hinge or the pivot, refined across the axis.
     let bad = |r: &str| {
-        let text = one_state(
-            &format!(
-                r#"{{ kind = "arc", center = {{ frame = "floor", at = [0.0, 0.0, 0.0] }}, axis = {{ frame = "door", dir = [0.0, 0.0, 1.0] }}, toward = {{ frame = "door", dir = [0.0, 1.0, 0.0] }}, max_angle = 1.2{r} }}"#
-            ),
-            "forward",
-            r#"{ kind = "stop" }"#,
-            "{ progress = 5.0 }",
-        );
+        let text = one_state(&door_arc("floor", r), "forward", r#"{ kind = "stop" }"#, "{ progress = 5.0 }");
         TaskSpec::parse(&text, "t.toml").unwrap_err().to_string()
     };
     assert!(bad(refine).contains("fixture.refine"), "{}", bad(refine));
     let text = one_state(
-        &format!(
-            r#"{{ kind = "arc", center = {{ frame = "door", at = [0.0, 0.0, 0.0] }}, axis = {{ frame = "door", dir = [0.0, 0.0, 1.0] }}, toward = {{ frame = "door", dir = [0.0, 1.0, 0.0] }}, max_angle = 1.2{} }}"#,
-            refine.replace("dir = [1.0, 0.0, 0.0]", "dir = [0.0, 0.0, 1.0]")
-        ),
+        &door_arc("door", &refine.replace("dir = [1.0, 0.0, 0.0]", "dir = [0.0, 0.0, 1.0]")),
         "forward",
         r#"{ kind = "stop" }"#,
         "{ progress = 5.0 }",
