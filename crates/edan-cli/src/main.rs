@@ -215,8 +215,8 @@ enum Cmd {
     },
     /// The door task over seeded variations (door 0.3 m nearer or farther, 0.2 m to either
     /// side, rotated up to ±10°, a leaf 0.93-1.05 m wide, the lever 0.85-1.05 m high, depth
-    /// noise, hinge friction, a closer on half of them); the success rate and the mean task
-    /// time. Exit 0 only if every run succeeds.
+    /// noise, hinge friction, a closer on half of them), each run on its own plant; the
+    /// success rate and the mean task time. Exit 0 only if every run succeeds.
     #[command(
         after_help = "Examples:\n  edan sweep --runs 50 --jobs 2\n  edan sweep --runs 10 --seed 7 --json\n  edan sweep --only 30 --record failures   # one variation again, recorded\n  edan sweep --runs 500 --shard 3/10 --json > shard3.json   # one job of a job array\n  edan sweep --runs 500 --shard 3/10 --list   # what that job would run\n\nShards: --shard I/N runs the variations whose index k has k mod N = I, each the same\nvariation (door, seed, noise) as in the whole sweep, so the N shards' rows together are the\nwhole sweep's; exit 0 only if every run of the shard succeeds."
     )]

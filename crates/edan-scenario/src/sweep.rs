@@ -1,8 +1,8 @@
 //! Robustness sweeps: the same scenario over seeded variations of its door (nearer or
-//! farther, to either side, rotated), depth noise, hinge friction and the door's closer, and
-//! of the robot itself (a plant drawn from the scene's `[plant]` ranges, or the typical spread
-//! of a built robot when the scene has none: `edan_sim::plant::PlantConfig::typical`), run in
-//! parallel. Without the door (`vary_door = false`) it is the scenario over seeded plants
+//! farther, to either side, rotated, wider or narrower, its lever higher or lower), depth
+//! noise, hinge friction and the door's closer, and of the robot itself (a plant drawn from
+//! the scene's `[plant]` ranges, or the typical spread of a built robot when the scene has
+//! none: `edan_sim::plant::PlantConfig::typical`), run in parallel. Without the door (`vary_door = false`) it is the scenario over seeded plants
 //! (`edan plants`: the paper's experiments on robots the controller does not know exactly).
 
 use crate::scenario::{self, LoadedScenario, RunOutcome};
@@ -122,8 +122,9 @@ impl Variation {
         }
     }
 
-    /// Apply to a scene: walls and door moved rigidly about the opening's centre; the
-    /// robot drawn from the scene's `[plant]` ranges with the run's seed, or from the typical
+    /// Apply to a scene: the leaf's width and the lever's height set (the walls beyond the
+    /// leaf's free edge moved with it), then walls and door moved rigidly about the opening's
+    /// centre; the robot drawn from the scene's `[plant]` ranges with the run's seed, or from the typical
     /// spread where the scene has none.
     pub fn apply(&self, scene: &mut Scene) -> crate::Result<()> {
         scene.sim.seed = self.seed;
