@@ -109,8 +109,11 @@ pub enum FixtureSpec {
 /// linear equation for the offset `s` along it, `s·(d·u) = d·(m − c₀)` with `d = p − g0`,
 /// `m = (p + g0)/2`; their least-squares solution (running sums, no allocation) is weighted
 /// by `(d·u)²`, which grows with the arc's sagitta: a short arc says little about its centre.
-/// The fit is used once the sagitta `|d·u|` has reached `min_sagitta`, clamped to `range`
-/// (the door model's tolerance), and the centre moves toward it at most at `rate`. What the
+/// The fit is used once the sagitta `|d·u|` has reached `min_sagitta` and while it lies
+/// within `range` (the door model's tolerance: a fit beyond it says the hand's path is not
+/// the handle's circle about a hinge of the model, and the estimate stands), and the centre
+/// moves toward it at most at `rate`, from the hand's path over the state's first `window`
+/// seconds. What the
 /// fit found stays with the frame of `center` for the states after it.
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -126,6 +129,15 @@ pub struct RefineSpec {
     /// Largest speed at which the centre moves to the fit, m/s (the target moves with it).
     #[serde(default = "default_refine_rate")]
     pub rate: f64,
+    /// How long after the state began the hand's path is fitted, s: the path is taken in F
+    /// through odometry, whose error grows with the time the chair is pushed (a chair turned
+    /// on its tyres under a long push is not seen by its wheels); the fit then stands.
+    #[serde(default = "default_refine_window")]
+    pub window: f64,
+}
+
+fn default_refine_window() -> f64 {
+    20.0
 }
 
 fn default_min_sagitta() -> f64 {
@@ -298,6 +310,11 @@ pub struct StateSpec {
     /// shape the task was designed for and not in whatever shape the path left it in
     /// (default: none, the elbow task alone).
     pub posture: Option<Vec<f64>>,
+    /// On entry the door is looked at again: the camera's next detection from here
+    /// replaces the task's estimate (a nearer look, and the odometry's error since the first
+    /// one left behind), and `detected` fires once it has arrived (default: false).
+    #[serde(default)]
+    pub look: bool,
     /// The task ends here.
     pub end: Option<Outcome>,
     /// Transitions, checked in order.
@@ -518,6 +535,7 @@ impl TaskSpec {
                         pos(key("fixture.refine.range"), r.range)?;
                         pos(key("fixture.refine.min_sagitta"), r.min_sagitta)?;
                         pos(key("fixture.refine.rate"), r.rate)?;
+                        pos(key("fixture.refine.window"), r.window)?;
                         if !matches!(center.frame, FrameRef::Door | FrameRef::Pivot) {
                             return Err(format!(
                                 "{}: a refined centre is the door's hinge or the lever's pivot (frame \"door\" or \"pivot\")",
@@ -702,10 +720,15 @@ struct CentreFit {
     /// offset when the fit began (`c0` includes it).
     frame: usize,
     shift0: Vector3<f64>,
+    /// The correction found so far (moved toward the fit at `rate`), F, m.
+    shift: Vector3<f64>,
 }
 
 impl CentreFit {
-    /// Add the hand position `p` and return the clamped offset along `u` once it is usable.
+    /// Add the hand position `p` and return the offset along `u` once it is usable: the fit,
+    /// or 0 (the estimate) while the fit lies beyond `range`, where the path contradicts the
+    /// door model (a hand whose path is not the handle's circle: a jammed leaf pushed hard,
+    /// the chair turned under the push unseen by its wheels).
     fn add(&mut self, p: &Vector3<f64>, a: &Vector3<f64>) -> Option<f64> {
         let d = p - self.g0;
         let d = d - a * a.dot(&d);
@@ -717,7 +740,10 @@ impl CentreFit {
             self.sab += au * b;
             self.sagitta = self.sagitta.max(au.abs());
         }
-        (self.sagitta >= self.spec.min_sagitta && self.saa > 0.0).then(|| (self.sab / self.saa).clamp(-self.spec.range, self.spec.range))
+        (self.sagitta >= self.spec.min_sagitta && self.saa > 0.0).then(|| {
+            let s = self.sab / self.saa;
+            if s.abs() <= self.spec.range { s } else { 0.0 }
+        })
     }
 }
 
@@ -752,6 +778,8 @@ pub struct TaskRun {
     /// What refined arcs found of the door's hinge (0) and the lever's pivot (1), F, m:
     /// added to the estimate's points in those frames from then on.
     frame_shift: [Vector3<f64>; 2],
+    /// A `look` state waits for a fresh detection (false once it has arrived).
+    looking: bool,
 }
 
 /// Growth of the progress that counts as moving on (m along lines, rad along arcs).
@@ -782,6 +810,7 @@ impl TaskRun {
             started: false,
             aborted: false,
             frame_shift: [Vector3::zeros(); 2],
+            looking: false,
         }
     }
 
@@ -796,6 +825,17 @@ impl TaskRun {
         self.started = false;
         self.aborted = false;
         self.frame_shift = [Vector3::zeros(); 2];
+        self.looking = false;
+    }
+
+    /// Whether the running task waits for a fresh look at the door (a `look` state).
+    pub fn wants_look(&self) -> bool {
+        self.looking && self.outcome.is_none()
+    }
+
+    /// A detection has replaced the door estimate: a `look` state's wait is over.
+    pub fn door_arrived(&mut self) {
+        self.looking = false;
     }
 
     /// What refined arcs have found so far of the door estimate's hinge and lever pivot: the
@@ -859,6 +899,7 @@ impl TaskRun {
         self.presses_at_entry = inp.presses;
         self.progress = 0.0;
         self.best = (0.0, inp.tick);
+        self.looking = self.spec.state[i].look;
         let (fixture, platform, end) = {
             let s = &self.spec.state[i];
             (s.fixture, s.platform, s.end)
@@ -901,6 +942,7 @@ impl TaskRun {
                                 sagitta: 0.0,
                                 frame,
                                 shift0: self.frame_shift[frame],
+                                shift: Vector3::zeros(),
                             })
                         }
                         None => None,
@@ -946,7 +988,7 @@ impl TaskRun {
 
     fn condition(&self, c: &Condition, inp: &TaskInput) -> bool {
         match *c {
-            Condition::Detected => inp.door.is_some(),
+            Condition::Detected => inp.door.is_some() && !self.looking,
             Condition::HeadSwitch => inp.presses != self.presses_at_entry,
             Condition::Holding => inp.grasp == Grasp::Holding,
             Condition::Released => inp.grasp == Grasp::Open,
@@ -1039,18 +1081,21 @@ impl TaskRun {
             }
             Fixture::Arc { c, a, r0, theta, max, fit } => {
                 if let Some(f) = fit.as_mut() {
-                    if active && inp.grasp == Grasp::Holding {
+                    let fitting = (inp.tick.saturating_sub(self.entered_tick)) as f64 * dt <= f.spec.window;
+                    if active && inp.grasp == Grasp::Holding && fitting {
                         if let Some(s) = f.add(&inp.p_hand, &a.into_inner()) {
                             // The centre moves to the fit at a bounded rate, the arc's start
                             // with it (the hand's first point is on the true circle).
                             let goal = f.c0 + f.u * s;
-                            let step = goal - *c;
+                            let found = f.c0 + f.shift;
+                            let step = goal - found;
                             let n = step.norm();
                             let max_step = f.spec.rate * dt;
-                            *c += if n > max_step { step * (max_step / n) } else { step };
+                            f.shift += if n > max_step { step * (max_step / n) } else { step };
+                            *c = f.c0 + f.shift;
                             let g = f.g0 - *c;
                             *r0 = g - a.into_inner() * a.dot(&g);
-                            self.frame_shift[f.frame] = f.shift0 + (*c - f.c0);
+                            self.frame_shift[f.frame] = f.shift0 + f.shift;
                         }
                     }
                 }

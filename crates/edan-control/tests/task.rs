@@ -95,6 +95,42 @@ fn the_packaged_door_task_is_valid_and_every_state_reachable() {
 }
 
 #[test]
+fn a_look_state_waits_for_a_fresh_detection_even_with_an_estimate_at_hand() {
+    let plain = one_state(r#"{ kind = "carry" }"#, "auto", r#"{ kind = "stop" }"#, r#""detected""#);
+    let look = plain.replacen("hand = \"open\"\n[[state.transition]]", "hand = \"open\"\nlook = true\n[[state.transition]]", 1);
+    assert_ne!(look, plain);
+    let d = door();
+    let step = |run: &mut TaskRun, k: u64| {
+        run.update(&TaskInput {
+            tick: k,
+            dt: 1e-3,
+            x_fc: &Se3::identity(),
+            p_hand: d.grip,
+            axes: [0.0; 3],
+            grasp: Grasp::Open,
+            presses: 0,
+            door: Some(&d),
+        });
+        run.state_name().to_string()
+    };
+    // Without `look`, an estimate at hand is detection enough: the first update moves on.
+    let mut run = TaskRun::new(TaskSpec::parse(&plain, "t").unwrap(), d.grip);
+    assert_eq!(step(&mut run, 0), "end");
+    assert!(!run.wants_look());
+    // With it, the state asks for a fresh look and waits for it.
+    let mut run = TaskRun::new(TaskSpec::parse(&look, "t").unwrap(), d.grip);
+    for k in 0..500 {
+        assert_eq!(step(&mut run, k), "s", "tick {k}: left before a fresh detection");
+        assert!(run.wants_look());
+    }
+    run.door_arrived();
+    assert!(!run.wants_look());
+    assert_eq!(step(&mut run, 500), "end");
+    // An ended task asks for nothing.
+    assert!(!run.wants_look());
+}
+
+#[test]
 fn malformed_tasks_are_refused_naming_the_key() {
     let ok = one_state(r#"{ kind = "free" }"#, "project", r#"{ kind = "stop" }"#, r#"{ after = 1.0 }"#);
     TaskSpec::parse(&ok, "t.toml").unwrap();
@@ -281,9 +317,19 @@ fn a_refined_arc_finds_the_hinge_from_the_hands_path_and_keeps_it_for_later_stat
     assert_eq!(fix[1], Vector3::zeros(), "the pivot is not touched");
     assert!(worst < 2e-3, "the refined target is {worst} m off the handle's circle");
     assert!(progress > 1.0, "progress {progress}");
-    // The correction is bounded by the model's tolerance: with 5 cm allowed it stops there.
-    let (_, fix_small, _) = arc_on_a_wider_door(&refine.replace("range = 0.15", "range = 0.05"), 0);
-    assert!((fix_small[0].norm() - 0.05).abs() < 1e-9, "clamped correction {:?}", fix_small[0]);
+    // A fit beyond the model's tolerance contradicts the model and is not used: with 5 cm
+    // allowed, the 8 cm this path says leaves the estimate as it was (and the target off the
+    // handle's circle, as the plain arc's).
+    let (worst_small, fix_small, _) = arc_on_a_wider_door(&refine.replace("range = 0.15", "range = 0.05"), 0);
+    assert_eq!(fix_small[0], Vector3::zeros(), "a correction beyond the range was used: {:?}", fix_small[0]);
+    assert!(worst_small > 0.03, "{worst_small}");
+    // The path is fitted over the state's first `window` seconds only: a fit frozen before
+    // the arc has its 1 cm of sagitta (1.2 s at 0.1 m/s) leaves the estimate as it was.
+    let (_, fix_short, _) = arc_on_a_wider_door(&refine.replace("range = 0.15", "range = 0.15, window = 0.5"), 0);
+    assert_eq!(fix_short[0], Vector3::zeros(), "a fit from after its window was used: {:?}", fix_short[0]);
+    // With 10 cm allowed the 8 cm are inside and found.
+    let (_, fix_ten, _) = arc_on_a_wider_door(&refine.replace("range = 0.15", "range = 0.1"), 6_000);
+    assert!((fix_ten[0] - expect).norm() < 2e-3, "hinge correction {:?}", fix_ten[0]);
     // The states after it use the corrected hinge: a line to 0.9 m above the hinge ends above
     // the true one (this door's ẑ = x̂ × ŷ points down: 0.9 m up is z = −0.9 in D).
     let two = one_state(&door_arc("door", refine), "forward", r#"{ kind = "stop" }"#, "{ progress = 1.0 }").replace(

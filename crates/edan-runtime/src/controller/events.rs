@@ -44,6 +44,7 @@ impl Controller {
         let x_chair_in_floor = Se3::planar(xi);
         if let (Some(det), Some(i)) = (self.pending_door.take(), self.active_task) {
             self.door_in_floor = Some(det.transformed(&x_chair_in_floor).frames(&self.tasks[i].spec.door));
+            self.tasks[i].door_arrived();
         }
         UserCommand { axes, manual, xi, x_chair_in_floor }
     }

@@ -277,14 +277,16 @@ impl Controller {
         self.active_task.map(|i| &self.tasks[i])
     }
 
-    /// Whether the running task waits for a door detection (perception then runs on the
-    /// next depth image and hands the result over with [`Self::set_door`]); a task that has
-    /// ended waits for nothing, so failed detections are retried only until the task's
-    /// detection state gives up.
+    /// Whether the running task waits for a door detection, its first or a `look` state's
+    /// fresh one (perception then runs on the next depth image and hands the result over
+    /// with [`Self::set_door`]); a task that has ended waits for nothing, so failed
+    /// detections are retried only until the task's detection state gives up.
     pub fn wants_door(&self) -> bool {
         // Only while the task runs: one that has ended (no door found) retries nothing.
         let running = self.active_task.is_some_and(|i| self.tasks[i].outcome.is_none());
-        self.mode == Mode::Task && running && self.door_in_floor.is_none() && self.pending_door.is_none()
+        // A first detection, or a fresh one a `look` state asks for.
+        let wanted = self.door_in_floor.is_none() || self.active_task.is_some_and(|i| self.tasks[i].wants_look());
+        self.mode == Mode::Task && running && wanted && self.pending_door.is_none()
     }
 
     /// A door detection in C, taken at the coming tick: the tick expresses it in F with the
