@@ -79,54 +79,15 @@ fn bench(c: &mut Criterion) {
 /// The door task's `open` state alone: the arc's update with and without the hinge's
 /// refinement (the fit's running sums and the centre's move, each tick the hand holds).
 fn task(c: &mut Criterion) {
-    use edan_control::perception::DoorFrames;
     use edan_control::task::{Grasp, TaskInput, TaskRun, TaskSpec};
-    use nalgebra::{Matrix3, Vector3};
     let text = |refine: &str| {
-        format!(
-            r#"name = "t"
-initial = "s"
-speed = 0.1
-lead_max = 0.05
-[door]
-hinge_side = "right"
-grip_from_hinge = 0.79
-grip_standoff = 0.08
-grip_fraction = 0.7
-lever_radius = 0.012
-[drive]
-v_max = 0.3
-w_max = 0.4
-k_position = 0.8
-k_heading = 1.5
-k_lateral = 1.0
-turn_tolerance = 0.03
-position_tolerance = 0.015
-[[state]]
-name = "s"
-fixture = {{ kind = "arc", center = {{ frame = "door", at = [0.0, 0.0, 0.0] }}, axis = {{ frame = "door", dir = [0.0, 0.0, 1.0] }}, toward = {{ frame = "door", dir = [0.0, 1.0, 0.0] }}, max_angle = 1.65{refine} }}
-map = "forward"
-platform = {{ kind = "forward" }}
-hand = "keep"
-[[state.transition]]
-to = "end"
-when = {{ progress = 5.0 }}
-[[state.transition]]
-to = "end"
-when = {{ after = 1000.0 }}
-[[state]]
-name = "end"
-fixture = {{ kind = "hold" }}
-platform = {{ kind = "stop" }}
-hand = "open"
-end = "success"
-"#
-        )
+        let arc = format!(
+            r#"{{ kind = "arc", center = {{ frame = "door", at = [0.0, 0.0, 0.0] }}, axis = {{ frame = "door", dir = [0.0, 0.0, 1.0] }}, toward = {{ frame = "door", dir = [0.0, 1.0, 0.0] }}, max_angle = 1.65{refine} }}"#
+        );
+        common::one_state(&arc, "forward", r#"{ kind = "forward" }"#, "{ progress = 5.0 }")
     };
-    // The scene's door: hinge at (3.05, −0.3), leaf along +y, push toward +x.
-    let rot = Matrix3::from_columns(&[Vector3::y(), Vector3::x(), -Vector3::z()]);
-    let grip = Vector3::new(2.97, 0.489, 0.95);
-    let door = DoorFrames { door: Se3::new(rot, Vector3::new(3.05, -0.3, 0.0)), grip, pivot: grip + Vector3::y() * 0.091 };
+    let door = common::door();
+    let grip = door.grip;
     let chair = Se3::identity();
     for (name, refine) in [
         ("task_update_open_arc", ""),

@@ -2,64 +2,16 @@
 //! the key named, and the fixtures hold their geometry (a hand that follows its target
 //! exactly stays on the line or the circle; the chair's own approach converges).
 
-use edan_control::perception::{DoorFrames, DoorModel, HingeSide};
+mod common;
+
+use common::{door, one_state};
+use edan_control::perception::{DoorModel, HingeSide};
 use edan_control::task::*;
 use edan_model::Se3;
 use nalgebra::{Matrix3, Vector3};
 
 fn door_task_text() -> String {
     std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/tasks/door.toml")).unwrap()
-}
-
-/// A small task around one state under test.
-fn one_state(fixture: &str, map: &str, platform: &str, when: &str) -> String {
-    format!(
-        r#"name = "t"
-initial = "s"
-speed = 0.1
-lead_max = 0.05
-[door]
-hinge_side = "right"
-grip_from_hinge = 0.79
-grip_standoff = 0.08
-grip_fraction = 0.7
-lever_radius = 0.012
-[drive]
-v_max = 0.3
-w_max = 0.4
-k_position = 0.8
-k_heading = 1.5
-k_lateral = 1.0
-turn_tolerance = 0.03
-position_tolerance = 0.015
-[[state]]
-name = "s"
-fixture = {fixture}
-map = "{map}"
-platform = {platform}
-hand = "open"
-[[state.transition]]
-to = "end"
-when = {when}
-[[state.transition]]
-to = "end"
-when = {{ after = 1000.0 }}
-[[state]]
-name = "end"
-fixture = {{ kind = "hold" }}
-platform = {{ kind = "stop" }}
-hand = "open"
-end = "success"
-"#
-    )
-}
-
-/// The door of the scene: hinge at (3.05, −0.3), leaf along +y, push toward +x.
-fn door() -> DoorFrames {
-    let rot = Matrix3::from_columns(&[Vector3::y(), Vector3::x(), -Vector3::z()]);
-    let door = Se3::new(rot, Vector3::new(3.05, -0.3, 0.0));
-    let grip = Vector3::new(2.97, 0.489, 0.95);
-    DoorFrames { door, grip, pivot: grip + Vector3::y() * 0.091 }
 }
 
 #[test]

@@ -92,3 +92,55 @@ impl Platform {
         r.write_analog(&AnalogCommand { stamp: r.stamp(), volts, ..Default::default() }).unwrap();
     }
 }
+
+/// A small task around one state under test.
+pub fn one_state(fixture: &str, map: &str, platform: &str, when: &str) -> String {
+    format!(
+        r#"name = "t"
+initial = "s"
+speed = 0.1
+lead_max = 0.05
+[door]
+hinge_side = "right"
+grip_from_hinge = 0.79
+grip_standoff = 0.08
+grip_fraction = 0.7
+lever_radius = 0.012
+[drive]
+v_max = 0.3
+w_max = 0.4
+k_position = 0.8
+k_heading = 1.5
+k_lateral = 1.0
+turn_tolerance = 0.03
+position_tolerance = 0.015
+[[state]]
+name = "s"
+fixture = {fixture}
+map = "{map}"
+platform = {platform}
+hand = "open"
+[[state.transition]]
+to = "end"
+when = {when}
+[[state.transition]]
+to = "end"
+when = {{ after = 1000.0 }}
+[[state]]
+name = "end"
+fixture = {{ kind = "hold" }}
+platform = {{ kind = "stop" }}
+hand = "open"
+end = "success"
+"#
+    )
+}
+
+/// The door of the scene: hinge at (3.05, −0.3), leaf along +y, push toward +x.
+pub fn door() -> edan_control::perception::DoorFrames {
+    let (x, y, z) = (nalgebra::Vector3::x(), nalgebra::Vector3::y(), nalgebra::Vector3::z());
+    let rot = nalgebra::Matrix3::from_columns(&[y, x, -z]);
+    let door = edan_model::Se3::new(rot, nalgebra::Vector3::new(3.05, -0.3, 0.0));
+    let grip = nalgebra::Vector3::new(2.97, 0.489, 0.95);
+    edan_control::perception::DoorFrames { door, grip, pivot: grip + y * 0.091 }
+}
