@@ -259,11 +259,34 @@ pub struct TyreConfig {
     pub lateral_slip_scale: f64,
     /// Slip scale of the caster tyres (both directions), m/s.
     pub caster_slip_scale: f64,
+    /// Tread stiffness of the drive tyres in their rolling direction, N/m (the brush model
+    /// of [`crate::tyre`]; with the relaxation length it gives the longitudinal slip stiffness
+    /// `kσ`, 6 kN per unit slip ≈ 13 × the wheel's load, low for a car tyre as befits a
+    /// low-pressure 14" wheelchair tyre).
+    pub stiffness: f64,
+    /// Tread stiffness of the drive tyres sideways, N/m (`kσ` = 4 kN/rad ≈ 9 × the load per
+    /// radian of slip angle; car tyres have 15–20).
+    pub lateral_stiffness: f64,
+    /// Tread stiffness of the caster tyres (both directions), N/m.
+    pub caster_stiffness: f64,
+    /// Relaxation length of every tyre, m: how far it rolls for its deflection to follow a
+    /// change of slip (of the order of the contact patch's length to the wheel's radius).
+    pub relaxation_length: f64,
 }
 
 impl Default for TyreConfig {
     fn default() -> Self {
-        TyreConfig { friction: 0.9, rolling_radius_scale: 0.997, slip_scale: 0.05, lateral_slip_scale: 0.01, caster_slip_scale: 0.02 }
+        TyreConfig {
+            friction: 0.9,
+            rolling_radius_scale: 0.997,
+            slip_scale: 0.05,
+            lateral_slip_scale: 0.01,
+            caster_slip_scale: 0.02,
+            stiffness: 60e3,
+            lateral_stiffness: 40e3,
+            caster_stiffness: 60e3,
+            relaxation_length: 0.1,
+        }
     }
 }
 
@@ -548,6 +571,10 @@ impl Scene {
         pos("tyres.slip_scale", self.tyres.slip_scale)?;
         pos("tyres.lateral_slip_scale", self.tyres.lateral_slip_scale)?;
         pos("tyres.caster_slip_scale", self.tyres.caster_slip_scale)?;
+        nonneg("tyres.stiffness", self.tyres.stiffness)?;
+        nonneg("tyres.lateral_stiffness", self.tyres.lateral_stiffness)?;
+        nonneg("tyres.caster_stiffness", self.tyres.caster_stiffness)?;
+        pos("tyres.relaxation_length", self.tyres.relaxation_length)?;
         if !(self.tyres.rolling_radius_scale > 0.9 && self.tyres.rolling_radius_scale <= 1.1) {
             return err("tyres.rolling_radius_scale", self.tyres.rolling_radius_scale, "a ratio in (0.9, 1.1]");
         }

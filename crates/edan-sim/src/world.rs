@@ -256,6 +256,9 @@ impl SimWorld {
                 v_long: scene.tyres.slip_scale,
                 v_lat: scene.tyres.lateral_slip_scale,
                 v_caster: scene.tyres.caster_slip_scale,
+                k_drive: [scene.tyres.stiffness, scene.tyres.lateral_stiffness],
+                k_caster: scene.tyres.caster_stiffness,
+                relaxation: scene.tyres.relaxation_length,
             },
             geom: params,
             m_eff: [

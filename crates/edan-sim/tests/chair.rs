@@ -136,3 +136,51 @@ fn power_module_deadband_ramps_and_speed_dependent_response() {
     }
     assert!(w.power.fault && w.ground_truth().chair_eta[0].abs() < 0.02, "fault stop: {:?}", w.ground_truth().chair_eta);
 }
+
+/// A stopped chair under a sustained push (an arm leaning on a door, a closer leaning on the
+/// chair): what its wheels do not see — the ground truth's motion beyond the odometry of the
+/// exact wheel angles — is the tyres' deflection, millimetres that do not grow with time. A
+/// tyre whose force comes from its slip velocity alone creeps instead, at `v_s·F/μN`, for as
+/// long as the push lasts (6 cm and 0.16 rad in 30 s here). The drive wheels are braked, as a
+/// parked chair's are (the simulated power module has no parking brake of its own: its wheel
+/// loops alone let a wheel turn under a sustained torque, which the encoders do see).
+#[test]
+fn a_stopped_chair_under_a_sustained_push_holds_on_its_tyres() {
+    let mut w = SimWorld::from_scene_file(scene_path("open_floor.toml")).unwrap();
+    let params = PlatformParams::from_model(&w.robot.model).unwrap();
+    w.analog_volts = w.scene.analog_port.command_to_volts([0.0, 0.0]).0;
+    for _ in 0..1000 {
+        w.step();
+    }
+    let chair = w.robot.bodies[w.robot.model.frames[w.robot.model.frame_id(edan_model::edan::FRAME_CHAIR).unwrap()].parent];
+    let wheels = w.map.wheels;
+    w.robot.set_brakes(&wheels, true);
+    let mut odo = Odometry::new(params, w.ground_truth().chair, [w.joint(w.map.wheels[0]).0, w.joint(w.map.wheels[1]).0]);
+    // Unseen motion: ground truth against the wheels' odometry, position and heading.
+    let unseen = |w: &SimWorld, odo: &Odometry| {
+        let gt = w.ground_truth().chair;
+        ((gt[0] - odo.qb[0]).hypot(gt[1] - odo.qb[1]), (gt[2] - odo.qb[2]).abs())
+    };
+    let mut at = Vec::new();
+    for k in 1..=30_000 {
+        // 80 N sideways at the seat and 60 N forward 0.3 m to the right of the chair's
+        // centre (18 N·m of yaw): a push the tyres (μN ≈ 0.9 × 500 N each) hold.
+        let gt = w.ground_truth().chair;
+        let (s, c) = gt[2].sin_cos();
+        let p = |x: f64, y: f64| edan_sim::rapier::math::Vector::new(gt[0] + c * x - s * y, gt[1] + s * x + c * y, 0.5);
+        let d = |x: f64, y: f64| edan_sim::rapier::math::Vector::new(c * x - s * y, s * x + c * y, 0.0);
+        w.external_forces = vec![(chair, d(0.0, 80.0), p(0.0, 0.0)), (chair, d(60.0, 0.0), p(0.0, -0.3))];
+        w.step();
+        odo.update(w.joint(w.map.wheels[0]).0, w.joint(w.map.wheels[1]).0, w.scene.sim.dt);
+        if k % 10_000 == 0 {
+            at.push(unseen(&w, &odo));
+        }
+    }
+    println!("unseen motion after 10, 20, 30 s of the push (m, rad): {at:?}");
+    let (d30, y30) = at[2];
+    let (d10, y10) = at[0];
+    // The tread deflects F/k: 80 N over two drive tyres at 40 kN/m sideways is 1 mm, the
+    // yaw's ±35–65 N at 60 kN/m about 1 mm over a half-track of 0.26 m, 4 mrad: a few of them.
+    assert!(d30 < 5e-3 && y30 < 1e-2, "the tyres should hold within their deflection: {d30} m, {y30} rad");
+    assert!(d30 - d10 < 5e-4 && y30 - y10 < 5e-4, "the unseen motion grew from 10 s to 30 s: {at:?}");
+}
