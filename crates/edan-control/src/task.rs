@@ -249,6 +249,10 @@ pub enum Condition {
     /// The measured progress along the fixture has not grown (by 2 mm or 2 mrad) for this
     /// long, s: the hand is against something (a door against its frame).
     Stalled(f64),
+    /// `[p, s]`: the measured progress reached at least `p` (rad or m) and has then not grown
+    /// for `s` seconds: a guarded move ended on contact where it was expected (a lever at
+    /// its stop, a palm on the handle), not short of it.
+    StalledPast([f64; 2]),
 }
 
 /// A transition.
@@ -602,6 +606,7 @@ impl TaskSpec {
                         !(v.is_finite() && v >= 0.0)
                     }
                     Condition::Progress(v) => !v.is_finite(),
+                    Condition::StalledPast([p, t]) => !(p.is_finite() && t.is_finite() && t >= 0.0),
                     Condition::Aligned([p, h]) => !(p.is_finite() && p > 0.0 && h.is_finite() && h > 0.0),
                     _ => false,
                 };
@@ -613,7 +618,7 @@ impl TaskSpec {
                 if matches!(t.when, Condition::AtGoal(_)) && !matches!(s.fixture, FixtureSpec::Line { .. } | FixtureSpec::Hold) {
                     return Err(format!("{}.when: at_goal needs a line or hold fixture", key(&format!("transition[{j}]"))).into());
                 }
-                if matches!(t.when, Condition::Stalled(_) | Condition::Progress(_))
+                if matches!(t.when, Condition::Stalled(_) | Condition::StalledPast(_) | Condition::Progress(_))
                     && !matches!(s.fixture, FixtureSpec::Line { .. } | FixtureSpec::Ray { .. } | FixtureSpec::Arc { .. })
                 {
                     return Err(
@@ -1016,6 +1021,7 @@ impl TaskRun {
             },
             Condition::After(s) => (inp.tick.saturating_sub(self.entered_tick)) as f64 * inp.dt >= s,
             Condition::Stalled(s) => (inp.tick.saturating_sub(self.best.1)) as f64 * inp.dt >= s,
+            Condition::StalledPast([p, s]) => self.best.0 >= p && (inp.tick.saturating_sub(self.best.1)) as f64 * inp.dt >= s,
         }
     }
 

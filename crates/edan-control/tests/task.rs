@@ -442,6 +442,54 @@ fn a_hand_against_something_stalls_its_fixture() {
     assert!((2400..2600).contains(&k), "left at tick {k}");
 }
 
+/// A guarded move: the hand driven along a 1 m line stops against something at `wall` m;
+/// returns the tick at which the state was left under `when` (none in 6 s).
+fn leaves_at(when: &str, wall: f64) -> Option<u64> {
+    let text = one_state(r#"{ kind = "line", to = { frame = "floor", at = [3.0, 0.0, 0.9] } }"#, "forward", r#"{ kind = "stop" }"#, when);
+    let spec = TaskSpec::parse(&text, "stall").unwrap();
+    let mut run = TaskRun::new(spec, Vector3::new(2.0, 0.0, 0.9));
+    let chair = Se3::identity();
+    let d = door();
+    let mut p = Vector3::new(2.0, 0.0, 0.9);
+    for k in 0..6000u64 {
+        let o = run.update(&TaskInput {
+            tick: k,
+            dt: 1e-3,
+            x_fc: &chair,
+            p_hand: p,
+            axes: [1.0, 0.0, 0.0],
+            grasp: Grasp::Open,
+            presses: 0,
+            door: Some(&d),
+        });
+        p = o.target;
+        p.x = p.x.min(2.0 + wall);
+        if run.state_name() == "end" {
+            return Some(k);
+        }
+    }
+    None
+}
+
+#[test]
+fn a_guarded_move_ends_on_a_stall_only_past_where_contact_was_expected() {
+    // Stopped at 0.2 m, where 0.15 m was the least expected: left 0.5 s after the last 2 mm.
+    let k = leaves_at("{ stalled_past = [0.15, 0.5] }", 0.2).expect("a stall past 0.15 m ends the state");
+    assert!((2400..2600).contains(&k), "left at tick {k}");
+    // Stopped short, at 0.1 m: no end (a plain stall would end it).
+    assert_eq!(leaves_at("{ stalled_past = [0.15, 0.5] }", 0.1), None, "a stall short of 0.15 m must not end the state");
+    assert!(leaves_at("{ stalled = 0.5 }", 0.1).is_some());
+    // Bad values are named.
+    let text = one_state(
+        r#"{ kind = "line", to = { frame = "floor", at = [3.0, 0.0, 0.9] } }"#,
+        "forward",
+        r#"{ kind = "stop" }"#,
+        "{ stalled_past = [0.1, -1.0] }",
+    );
+    let e = TaskSpec::parse(&text, "bad").unwrap_err().to_string();
+    assert!(e.contains("transition[0]") && e.contains("StalledPast"), "{e}");
+}
+
 #[test]
 fn the_hand_axis_turns_by_the_smallest_rotation_at_the_rate() {
     // Tool z forward (F's x), asked to point down: a quarter turn about F's y, 0.4 rad/s.
