@@ -18,11 +18,13 @@
 //! slip velocity alone let a pushed chair creep at `v_s F / μN` for as long as the push lasted
 //! (measured: 6 cm and 0.16 rad in 30 s under 80 N sideways and 18 N·m of yaw).
 //!
-//! Integration at the control step: the drive wheels' rolling direction is linearly implicit
-//! in the wheel's own spin mode (backward Euler on `s' = −r(τ_m − r F)/J`, damping and spring
-//! both), so its physical slip stiffness holds at 1 ms; in the other directions the damping is
-//! explicit, with slip scales at least the stability bound `μN·dt / (½ m_eff)` of each contact
-//! direction, and the spring implicit in that direction's effective mass. Normal loads follow
+//! Integration at the control step: the deflection integrates the slip measured at the step's
+//! start (so a braked or rubbing wheel counts as it moved) and relaxes implicitly; the spring
+//! acts explicitly (√(k/m_eff)·dt ≤ ½ in every contact direction: a stiffer tread is capped
+//! there; the scenes' treads are far below, checked by `tests/chair.rs`); the damping of the drive wheels' rolling direction is linearly
+//! implicit in the wheel's own spin mode (backward Euler on `s' = −r(τ_m − r F)/J`), so its
+//! physical slip stiffness holds at 1 ms; in the other directions it is explicit, with slip
+//! scales at least the stability bound `μN·dt / (½ m_eff)` of each direction. Normal loads follow
 //! the static weight distribution of the whole robot (arm included) over the four contacts;
 //! dynamic load transfer and the chair's pitch and roll are not modelled (the chair moves in
 //! the plane).
@@ -180,7 +182,12 @@ impl Tyres {
             }
             // The tread's deflection integrates the slip the last step produced (measured, so that
             // a braked or rubbing wheel counts as it moved) and relaxes with the rolling speed.
+            // Each stiffness at most the explicit spring's safe bound ω·dt ≤ ½ in its direction
+            // (the scene's values are far below it; a stiffer tread cannot go unstable).
+            let mass = if k < 2 { [self.m_eff[0], self.m_eff[3]] } else { [self.m_eff[1], self.m_eff[2]] };
+            let k_max = |m: f64| 0.25 * m / (dt * dt);
             let kk = if k < 2 { self.p.k_drive } else { [self.p.k_caster; 2] };
+            let kk = [kk[0].min(k_max(mass[0])), kk[1].min(k_max(mass[1]))];
             // Rolling speed: the wheel centre's or the tread's, whichever is faster.
             let v_roll = v_along.abs().max((radius * spin).abs());
             let rho = 1.0 / (1.0 + dt * v_roll / self.p.relaxation.max(1e-6));
@@ -189,8 +196,7 @@ impl Tyres {
             let mut z = [rho * (z0[0] + dt * s_now[0]), rho * (z0[1] + dt * s_now[1])];
             let mut f = [0.0; 2];
             if n > 0.0 {
-                // Spring explicit (its frequency √(k/m_eff) is below 200 rad/s in every contact
-                // direction, a fifth of the step's bound), damping as described above.
+                // Spring explicit (see the module's notes), damping as described there.
                 f[1] = -kk[1] * z[1] - mu * n * s_now[1] / v_s[1];
                 if k < 2 {
                     // Linearly implicit in the wheel's spin mode: backward Euler on the damping

@@ -155,6 +155,14 @@ fn a_stopped_chair_under_a_sustained_push_holds_on_its_tyres() {
     let chair = w.robot.bodies[w.robot.model.frames[w.robot.model.frame_id(edan_model::edan::FRAME_CHAIR).unwrap()].parent];
     let wheels = w.map.wheels;
     w.robot.set_brakes(&wheels, true);
+    // The tread springs act explicitly: each contact direction's √(k/m_eff)·dt far below the
+    // bound of 2 (drive rolling and lateral, caster rolling and lateral).
+    let (p, m) = (w.tyres.p, w.tyres.m_eff);
+    for (k, m) in [(p.k_drive[0], m[0]), (p.k_drive[1], m[3]), (p.k_caster, m[1]), (p.k_caster, m[2])] {
+        let wdt = (k / m).sqrt() * w.scene.sim.dt;
+        println!("tread spring {k} N/m on {m:.3} kg: ω·dt = {wdt:.3}");
+        assert!(wdt < 0.5, "an explicit tread spring near its stability bound: ω·dt = {wdt}");
+    }
     let mut odo = Odometry::new(params, w.ground_truth().chair, [w.joint(w.map.wheels[0]).0, w.joint(w.map.wheels[1]).0]);
     // Unseen motion: ground truth against the wheels' odometry, position and heading.
     let unseen = |w: &SimWorld, odo: &Odometry| {
@@ -183,4 +191,26 @@ fn a_stopped_chair_under_a_sustained_push_holds_on_its_tyres() {
     // yaw's ±35–65 N at 60 kN/m about 1 mm over a half-track of 0.26 m, 4 mrad: a few of them.
     assert!(d30 < 5e-3 && y30 < 1e-2, "the tyres should hold within their deflection: {d30} m, {y30} rad");
     assert!(d30 - d10 < 5e-4 && y30 - y10 < 5e-4, "the unseen motion grew from 10 s to 30 s: {at:?}");
+}
+
+/// A scene's tread far stiffer than the explicit step can carry is capped at its bound: the
+/// chair still drives, stays finite and holds.
+#[test]
+fn an_overstiff_tread_stays_stable() {
+    let mut scene = edan_sim::scene::Scene::load(scene_path("open_floor.toml")).unwrap();
+    scene.tyres.stiffness = 1e12;
+    scene.tyres.lateral_stiffness = 1e12;
+    scene.tyres.caster_stiffness = 1e12;
+    let mut w = SimWorld::new(scene).unwrap();
+    w.analog_volts = w.scene.analog_port.command_to_volts([0.6, 0.4]).0;
+    for _ in 0..3000 {
+        w.step();
+    }
+    w.analog_volts = w.scene.analog_port.command_to_volts([0.0, 0.0]).0;
+    for _ in 0..2000 {
+        w.step();
+    }
+    let gt = w.ground_truth();
+    assert!(gt.chair.iter().all(|x| x.is_finite()) && gt.chair[0] > 0.3, "the chair should have driven on: {:?}", gt.chair);
+    assert!(gt.chair_eta[0].abs() < 0.01 && gt.chair_eta[1].abs() < 0.01, "and stopped: {:?}", gt.chair_eta);
 }
