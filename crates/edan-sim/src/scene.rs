@@ -261,11 +261,12 @@ pub struct TyreConfig {
     pub caster_slip_scale: f64,
     /// Tread stiffness of the drive tyres in their rolling direction, N/m (the brush model
     /// of [`crate::tyre`]; with the relaxation length it gives the longitudinal slip stiffness
-    /// `kσ`, 6 kN per unit slip ≈ 13 × the wheel's load, low for a car tyre as befits a
-    /// low-pressure 14" wheelchair tyre).
+    /// `kσ`, 6 kN per unit slip ≈ 6 × the drive wheel's load of about 1 kN, soft beside a car
+    /// tyre's 15–25 as a low-pressure 14" tyre is; not measured on a wheelchair tyre). At
+    /// standstill a push of F deflects the tread by F/k: a millimetre per 60 N.
     pub stiffness: f64,
-    /// Tread stiffness of the drive tyres sideways, N/m (`kσ` = 4 kN/rad ≈ 9 × the load per
-    /// radian of slip angle; car tyres have 15–20).
+    /// Tread stiffness of the drive tyres sideways, N/m (`kσ` = 4 kN/rad ≈ 4 × the load per
+    /// radian of slip angle; car tyres have 15–20, bicycle tyres about 10: a soft choice).
     pub lateral_stiffness: f64,
     /// Tread stiffness of the caster tyres (both directions), N/m.
     pub caster_stiffness: f64,
