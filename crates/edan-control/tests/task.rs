@@ -404,44 +404,6 @@ fn an_approach_with_a_heading_ends_facing_it() {
     assert!((th + std::f64::consts::FRAC_PI_2).abs() < 0.015, "heading {th}");
 }
 
-#[test]
-fn a_hand_against_something_stalls_its_fixture() {
-    // A line of 1 m driven at full command; the hand stops 0.2 m along it (a wall): after
-    // 0.5 s without progress the state is left, and not before.
-    let text = one_state(
-        r#"{ kind = "line", to = { frame = "floor", at = [3.0, 0.0, 0.9] } }"#,
-        "forward",
-        r#"{ kind = "stop" }"#,
-        "{ stalled = 0.5 }",
-    );
-    let spec = TaskSpec::parse(&text, "stall").unwrap();
-    let mut run = TaskRun::new(spec, Vector3::new(2.0, 0.0, 0.9));
-    let chair = Se3::identity();
-    let d = door();
-    let mut p = Vector3::new(2.0, 0.0, 0.9);
-    let mut left = None;
-    for k in 0..6000u64 {
-        let o = run.update(&TaskInput {
-            tick: k,
-            dt: 1e-3,
-            x_fc: &chair,
-            p_hand: p,
-            axes: [1.0, 0.0, 0.0],
-            grasp: Grasp::Open,
-            presses: 0,
-            door: Some(&d),
-        });
-        p = o.target;
-        p.x = p.x.min(2.2);
-        if run.state_name() == "end" && left.is_none() {
-            left = Some(k);
-        }
-    }
-    // 0.2 m at 0.1 m/s takes 2 s; stalled 0.5 s after the last 2 mm of progress.
-    let k = left.expect("the stalled hand leaves the state");
-    assert!((2400..2600).contains(&k), "left at tick {k}");
-}
-
 /// A guarded move: the hand driven along a 1 m line stops against something at `wall` m;
 /// returns the tick at which the state was left under `when` (none in 6 s).
 fn leaves_at(when: &str, wall: f64) -> Option<u64> {
@@ -469,6 +431,15 @@ fn leaves_at(when: &str, wall: f64) -> Option<u64> {
         }
     }
     None
+}
+
+#[test]
+fn a_hand_against_something_stalls_its_fixture() {
+    // A line of 1 m driven at full command; the hand stops 0.2 m along it (a wall): after
+    // 0.5 s without progress the state is left, and not before.
+    let k = leaves_at("{ stalled = 0.5 }", 0.2).expect("the stalled hand leaves the state");
+    // 0.2 m at 0.1 m/s takes 2 s; stalled 0.5 s after the last 2 mm of progress.
+    assert!((2400..2600).contains(&k), "left at tick {k}");
 }
 
 #[test]
