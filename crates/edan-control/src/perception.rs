@@ -35,6 +35,16 @@ pub struct PerceptionConfig {
     pub handle_min_pixels: u32,
     /// Seed of the RANSAC sampler (the result is a function of the image and this seed).
     pub seed: u64,
+    /// The leaf's plane is fitted on this much of the door beyond the lever's tip, toward
+    /// the hinge, m (see [`Self::hinge_side`]).
+    pub leaf_window: f64,
+    /// The hinge side of the door looked for, when known (the running task's door model sets
+    /// it for each image). Known, the door's plane is the leaf's own, fitted beside the lever
+    /// on the hinge side: the plane through wall and leaf together tilts by their step (a
+    /// leaf a centimetre behind the wall's face tilts it by about 12 mrad from 1.15 m, where
+    /// the view is uneven). Unknown, it is the plane of wall and leaf together.
+    #[serde(skip)]
+    pub hinge_side: Option<HingeSide>,
 }
 
 impl Default for PerceptionConfig {
@@ -49,6 +59,8 @@ impl Default for PerceptionConfig {
             handle_length: [0.06, 0.25],
             handle_min_pixels: 20,
             seed: 1,
+            leaf_window: 0.4,
+            hinge_side: None,
         }
     }
 }
@@ -73,7 +85,9 @@ pub enum PerceptionError {
 /// What the detector found, in the chair frame C at the image's time.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DoorDetection {
-    /// Unit normal of the door plane, horizontal, pointing toward the camera.
+    /// Unit normal of the door plane, horizontal, pointing toward the camera: the leaf's
+    /// own plane when the hinge side was known ([`PerceptionConfig::hinge_side`]), else the
+    /// plane of the door and its wall together.
     pub normal: Vector3<f64>,
     /// A point of the plane (the inliers' centroid), m.
     pub plane_point: Vector3<f64>,
@@ -225,40 +239,10 @@ pub fn detect_door(
     if best_count < 50 {
         return Err(PerceptionError::NoPlane(best_count));
     }
-    // Least squares on the inliers: the covariance's smallest eigenvector.
+    // Least squares on the inliers.
     let inliers: Vec<Vector3<f64>> = pts.iter().copied().filter(|p| (p - best_p).dot(&best_n).abs() < tol).collect();
-    let m = inliers.len() as f64;
-    let centroid = inliers.iter().sum::<Vector3<f64>>() / m;
-    let mut cov = Matrix3::zeros();
-    for p in &inliers {
-        let d = p - centroid;
-        cov += d * d.transpose();
-    }
-    cov /= m;
-    let eig = SymmetricEigen::new(cov);
-    let (mut imin, mut imax) = (0, 0);
-    for i in 1..3 {
-        if eig.eigenvalues[i] < eig.eigenvalues[imin] {
-            imin = i;
-        }
-        if eig.eigenvalues[i] > eig.eigenvalues[imax] {
-            imax = i;
-        }
-    }
-    let mut n: Vector3<f64> = eig.eigenvectors.column(imin).into();
-    // Doors are vertical: the normal is taken in the floor plane.
-    n.z = 0.0;
-    let n_norm = n.norm();
-    if n_norm < 1e-6 {
-        return Err(PerceptionError::NoPlane(best_count));
-    }
-    n /= n_norm;
-    if n.dot(&(x_c_k.trans - centroid)) < 0.0 {
-        n = -n; // toward the camera
-    }
-    let lmin = eig.eigenvalues[imin].max(0.0);
-    let plane_rms = inliers.iter().map(|p| (p - centroid).dot(&n).powi(2)).sum::<f64>().sqrt() / m.sqrt();
-    let normal_sigma = (lmin / (m * eig.eigenvalues[imax].max(1e-12))).sqrt();
+    let wall = PlaneFit::of(&inliers, &x_c_k.trans).ok_or(PerceptionError::NoPlane(best_count))?;
+    let (n, centroid) = (wall.normal, wall.centroid);
     // Handle: full-resolution pixels standing out of the plane, grouped into 4-connected
     // blobs; the largest blob of a handle's size wins.
     let mut cand = vec![false; w * h];
@@ -329,17 +313,89 @@ pub fn detect_door(
     let var = blob.iter().map(|p| (p - c).norm_squared()).sum::<f64>() / count as f64;
     let (lo, hi) = blob.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.dot(&along)), hi.max(p.dot(&along))));
     let end = |s: f64| c + along * (s - c.dot(&along));
+    // The leaf's own plane: the door's plane points beyond the lever's tip toward the hinge
+    // (the lever points from its pivot at the free edge toward the hinge), starting 2 cm past
+    // the tip. `along` = ẑ × n runs toward the right seen from the camera: a hinge on the
+    // right lies beyond the larger end.
+    let leaf = cfg.hinge_side.and_then(|side| {
+        let (from, to) = match side {
+            HingeSide::Right => (hi + 0.02, hi + 0.02 + cfg.leaf_window),
+            HingeSide::Left => (lo - 0.02 - cfg.leaf_window, lo - 0.02),
+        };
+        let on_leaf: Vec<Vector3<f64>> =
+            inliers.iter().copied().filter(|p| (from..=to).contains(&p.dot(&along)) && (p - centroid).dot(&n).abs() < tol).collect();
+        // As many points as the whole plane needs, and a width of the leaf seen that fixes
+        // its yaw (a strip of a few centimetres at the image's edge does not).
+        let (a, b) = on_leaf.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.dot(&along)), b.max(p.dot(&along))));
+        if on_leaf.len() < 50 || b - a < 0.5 * cfg.leaf_window {
+            return None;
+        }
+        PlaneFit::of(&on_leaf, &x_c_k.trans)
+    });
+    let plane = leaf.as_ref().unwrap_or(&wall);
     Ok(DoorDetection {
-        normal: n,
-        plane_point: centroid,
-        plane_rms,
-        plane_inliers: inliers.len(),
-        normal_sigma,
+        normal: plane.normal,
+        plane_point: plane.centroid,
+        plane_rms: plane.rms,
+        plane_inliers: plane.count,
+        normal_sigma: plane.sigma,
         handle_centroid: c,
         handle_ends: [end(lo), end(hi)],
         handle_pixels: count,
         handle_sigma: (var / count as f64).sqrt(),
     })
+}
+
+/// A vertical plane fitted by least squares: the covariance's smallest eigenvector, taken
+/// horizontal (doors are vertical) and toward the camera.
+struct PlaneFit {
+    normal: Vector3<f64>,
+    centroid: Vector3<f64>,
+    /// RMS distance of the points to the plane, m.
+    rms: f64,
+    /// Angular standard error of the normal, rad.
+    sigma: f64,
+    count: usize,
+}
+
+impl PlaneFit {
+    fn of(points: &[Vector3<f64>], camera: &Vector3<f64>) -> Option<PlaneFit> {
+        if points.len() < 3 {
+            return None;
+        }
+        let m = points.len() as f64;
+        let centroid = points.iter().sum::<Vector3<f64>>() / m;
+        let mut cov = Matrix3::zeros();
+        for p in points {
+            let d = p - centroid;
+            cov += d * d.transpose();
+        }
+        cov /= m;
+        let eig = SymmetricEigen::new(cov);
+        let (mut imin, mut imax) = (0, 0);
+        for i in 1..3 {
+            if eig.eigenvalues[i] < eig.eigenvalues[imin] {
+                imin = i;
+            }
+            if eig.eigenvalues[i] > eig.eigenvalues[imax] {
+                imax = i;
+            }
+        }
+        let mut n: Vector3<f64> = eig.eigenvectors.column(imin).into();
+        n.z = 0.0;
+        let n_norm = n.norm();
+        if n_norm < 1e-6 {
+            return None;
+        }
+        n /= n_norm;
+        if n.dot(&(camera - centroid)) < 0.0 {
+            n = -n; // toward the camera
+        }
+        let lmin = eig.eigenvalues[imin].max(0.0);
+        let rms = points.iter().map(|p| (p - centroid).dot(&n).powi(2)).sum::<f64>().sqrt() / m.sqrt();
+        let sigma = (lmin / (m * eig.eigenvalues[imax].max(1e-12))).sqrt();
+        Some(PlaneFit { normal: n, centroid, rms, sigma, count: points.len() })
+    }
 }
 
 impl DoorDetection {

@@ -22,7 +22,16 @@ fn model() -> DoorModel {
 
 /// Render one image from the chair at `start` and detect the door in it.
 fn detect_from(name: &str, start: [f64; 3], seed: u64) -> (Result<DoorDetection, PerceptionError>, SimWorld, Box<edan_hw::DepthImage>) {
-    let mut sc = scene(name);
+    detect_in_scene(scene(name), start, seed, &PerceptionConfig::default())
+}
+
+/// Render one image of `sc` from the chair at `start` and detect the door in it with `cfg`.
+fn detect_in_scene(
+    mut sc: edan_sim::scene::Scene,
+    start: [f64; 3],
+    seed: u64,
+    cfg: &PerceptionConfig,
+) -> (Result<DoorDetection, PerceptionError>, SimWorld, Box<edan_hw::DepthImage>) {
     sc.camera.enabled = true;
     sc.robot.start = start;
     sc.sim.seed = seed;
@@ -33,7 +42,7 @@ fn detect_from(name: &str, start: [f64; 3], seed: u64) -> (Result<DoorDetection,
         w.step();
     }
     let k = Pinhole { fx: img.intrinsics.fx, fy: img.intrinsics.fy, cx: img.intrinsics.cx, cy: img.intrinsics.cy };
-    let det = detect_door(&img.depth_m, img.width, img.height, &k, &se3_from(&img.x_camera_in_chair), &PerceptionConfig::default());
+    let det = detect_door(&img.depth_m, img.width, img.height, &k, &se3_from(&img.x_camera_in_chair), cfg);
     (det, w, img)
 }
 
@@ -70,6 +79,66 @@ fn the_door_plane_handle_and_hinge_match_the_simulated_door() {
         assert!(frames.door.rot.column(0).dot(&Vector3::y()) > 0.99);
         assert!(frames.door.rot.column(2).dot(&Vector3::z()) < -0.99);
     }
+}
+
+/// The packaged door's leaf sits in its wall like real leaves in their frames: its face 1 cm
+/// behind the wall's (a 4 cm leaf centred on the hinge line of a 6 cm wall). A plane through
+/// wall and leaf together tilts with how much of each the camera sees; told the hinge side,
+/// perception fits the leaf beside the lever, and the door's yaw is the leaf's. Tested on the
+/// packaged door and on its mirror image (hinge on the left), from the start of the door task
+/// and from 1.15 m before the door, where the view of the wall is uneven.
+#[test]
+fn the_door_plane_is_the_leaf_s_own_on_either_hinge_side() {
+    let right = scene("door.toml");
+    // The mirror image about the door's centre line y = c (the free edge's wall and the
+    // hinge's swap sides; the lever is placed by the simulator from the free edge).
+    let mut left = right.clone();
+    let d = left.door.as_mut().unwrap();
+    let c = d.hinge[1] + 0.5 * d.width * d.along[1];
+    d.hinge[1] = 2.0 * c - d.hinge[1];
+    d.along[1] = -d.along[1];
+    d.opening_sign = -d.opening_sign;
+    for w in &mut left.walls {
+        w.center[1] = 2.0 * c - w.center[1];
+    }
+    // Chair poses: the task's start, and the second look's (the chair centred on the
+    // passage 1.15 m before the hinge line), a little turned either way.
+    for (side, sc, y_mirror) in [(HingeSide::Right, &right, None), (HingeSide::Left, &left, Some(c))] {
+        let mirror = |p: [f64; 3]| match y_mirror {
+            Some(c) => [p[0], 2.0 * c - p[1], -p[2]],
+            None => p,
+        };
+        let m = DoorModel { hinge_side: side, ..model() };
+        for (start, seed) in [([1.2, 0.0, 0.0], 5), ([1.9, 0.29, 0.017], 6), ([1.9, 0.29, -0.05], 7)] {
+            let start = mirror(start);
+            let cfg = PerceptionConfig { hinge_side: Some(side), ..Default::default() };
+            let (det, w, _) = detect_in_scene(sc.clone(), start, seed, &cfg);
+            let (whole, _, _) = detect_in_scene(sc.clone(), start, seed, &PerceptionConfig::default());
+            let det_f = det.unwrap_or_else(|e| panic!("{side:?} from {start:?}: {e}")).transformed(&w.chair_pose());
+            let whole_f = whole.unwrap().transformed(&w.chair_pose());
+            let err = |d: &DoorDetection| d.normal.dot(&-Vector3::x()).clamp(-1.0, 1.0).acos();
+            let frames = det_f.frames(&m);
+            let g = w.door.as_ref().unwrap().grip_point(&w.world);
+            let grip_err = (frames.grip - Vector3::new(g.x, g.y, g.z)).norm();
+            println!(
+                "{side:?} from {start:?}: leaf normal {:.2} mrad off (wall and leaf together: {:.2} mrad), grip {:.1} mm",
+                err(&det_f) * 1e3,
+                err(&whole_f) * 1e3,
+                grip_err * 1e3
+            );
+            // 3 mrad: 2.4 mm at the grip point's 0.79 m from the hinge, a quarter of the
+            // centimetre the hand's grasp tolerates; the depth noise alone allows ~0.2 mrad.
+            assert!(err(&det_f) < 3e-3, "{side:?} from {start:?}: the leaf's normal is {:.2} mrad off", err(&det_f) * 1e3);
+            assert!(grip_err < 0.02, "{side:?} from {start:?}: grip {:?} vs truth {g:?}", frames.grip);
+            // x̂ of D runs from the hinge toward the free edge.
+            let toward_free = Vector3::new(d_along(sc)[0], d_along(sc)[1], 0.0);
+            assert!(frames.door.rot.column(0).dot(&toward_free) > 0.99, "{side:?}: door frame {:?}", frames.door.rot);
+        }
+    }
+}
+
+fn d_along(sc: &edan_sim::scene::Scene) -> [f64; 2] {
+    sc.door.as_ref().unwrap().along
 }
 
 #[test]

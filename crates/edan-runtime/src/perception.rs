@@ -50,7 +50,7 @@ impl Perception {
     /// Perception on its own thread, with normal scheduling (start it before the control
     /// thread raises its own priority; it lowers its own in any case).
     pub fn threaded(cfg: PerceptionConfig) -> Perception {
-        Perception { worker: Some(Worker::start(cfg)), ..Perception::inline(cfg) }
+        Perception { worker: Some(Worker::start()), ..Perception::inline(cfg) }
     }
 
     /// Whether an image is wanted now: the controller waits for a door, no detection is
@@ -65,12 +65,14 @@ impl Perception {
         if !self.wants_image(ctl) {
             return;
         }
+        // The running task's door model says which side the hinge is on.
+        let cfg = PerceptionConfig { hinge_side: ctl.door_model().map(|m| m.hinge_side), ..self.cfg };
         match &self.worker {
             None => {
-                let r = detect_in(img, &self.cfg);
+                let r = detect_in(img, &cfg);
                 self.hand_over(r);
             }
-            Some(w) => self.in_flight = w.submit(img),
+            Some(w) => self.in_flight = w.submit(img, cfg),
         }
     }
 
@@ -119,14 +121,14 @@ struct Worker {
     /// The scheduling policy the worker thread runs under, once it has started (-1 before).
     policy: std::sync::Arc<std::sync::atomic::AtomicI32>,
     free: Receiver<Box<DepthImage>>,
-    work: SyncSender<Box<DepthImage>>,
+    work: SyncSender<(Box<DepthImage>, PerceptionConfig)>,
     results: Receiver<Result<DoorDetection, PerceptionError>>,
 }
 
 impl Worker {
-    fn start(cfg: PerceptionConfig) -> Worker {
+    fn start() -> Worker {
         let (free_tx, free) = sync_channel(2);
-        let (work, work_rx) = sync_channel::<Box<DepthImage>>(2);
+        let (work, work_rx) = sync_channel::<(Box<DepthImage>, PerceptionConfig)>(2);
         let (res_tx, results) = sync_channel(2);
         for _ in 0..2 {
             let _ = free_tx.send(DepthImage::boxed());
@@ -139,7 +141,7 @@ impl Worker {
                 normal_scheduling();
                 // SAFETY: a query of the calling thread's policy.
                 seen.store(unsafe { libc::sched_getscheduler(0) }, std::sync::atomic::Ordering::SeqCst);
-                for img in work_rx {
+                for (img, cfg) in work_rx {
                     let r = detect_in(&img, &cfg);
                     if res_tx.send(r).is_err() || free_tx.send(img).is_err() {
                         break;
@@ -150,8 +152,9 @@ impl Worker {
         Worker { policy, free, work, results }
     }
 
-    /// Copy `img` to the worker; false when no buffer is free (then nothing is sent).
-    fn submit(&self, img: &DepthImage) -> bool {
+    /// Copy `img` to the worker, to be looked at with `cfg`; false when no buffer is free
+    /// (then nothing is sent).
+    fn submit(&self, img: &DepthImage, cfg: PerceptionConfig) -> bool {
         match self.free.try_recv() {
             Ok(mut buf) => {
                 buf.stamp = img.stamp;
@@ -161,7 +164,7 @@ impl Worker {
                 buf.x_camera_in_chair = img.x_camera_in_chair;
                 let n = (img.width as usize * img.height as usize).min(buf.depth_m.len());
                 buf.depth_m[..n].copy_from_slice(&img.depth_m[..n]);
-                self.work.try_send(buf).is_ok()
+                self.work.try_send((buf, cfg)).is_ok()
             }
             Err(_) => false,
         }

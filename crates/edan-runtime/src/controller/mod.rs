@@ -295,6 +295,11 @@ impl Controller {
         self.pending_door = Some(*det);
     }
 
+    /// What the running task knows of its door (None without a running task).
+    pub fn door_model(&self) -> Option<&edan_control::perception::DoorModel> {
+        self.active_task.map(|i| &self.tasks[i].spec.door)
+    }
+
     /// The arm model.
     pub fn model(&self) -> &Model {
         &self.model
