@@ -910,7 +910,11 @@ impl TaskRun {
             (s.fixture, s.platform, s.end)
         };
         self.outcome = end;
-        let p0 = self.target;
+        // A state continues from the last target, so that the hand's path is continuous; a
+        // state that ends the task in failure starts from where the hand is instead: the
+        // target may lead the hand into what stopped it (a jammed leaf, a lever at its stop),
+        // and holding that lead would go on pressing after the task has given up.
+        let p0 = if end == Some(Outcome::Failure) && inp.p_hand.iter().all(|x| x.is_finite()) { inp.p_hand } else { self.target };
         let door = inp.door;
         let built = (|| {
             Some(match fixture {

@@ -536,3 +536,47 @@ fn a_derived_task_patches_its_base_and_bad_patches_are_named() {
     assert!(e.contains("missing.toml"), "{e}");
     std::fs::remove_dir_all(&tmp).ok();
 }
+
+#[test]
+fn a_task_that_gives_up_stops_pressing_where_the_hand_is() {
+    // The user pushes along a ray while the hand is held back (by a jammed leaf, say): the
+    // target leads the hand by up to `lead_max`. After 1 s the state ends the task.
+    let ray = r#"{ kind = "ray", dir = { frame = "floor", dir = [1.0, 0.0, 0.0] }, length = 0.5 }"#;
+    let ok = one_state(ray, "forward", r#"{ kind = "stop" }"#, "{ after = 1.0 }");
+    let failed = ok.replace("end = \"success\"", "end = \"failure\"");
+    assert_ne!(ok, failed);
+    let hand = Vector3::new(1.0, 0.0, 1.0);
+    let end_target = |text: &str| {
+        let mut run = TaskRun::new(TaskSpec::parse(text, "t").unwrap(), hand);
+        let x = Se3::identity();
+        let (mut lead, mut target) = (0.0, hand);
+        for k in 0..1500 {
+            target = run
+                .update(&TaskInput {
+                    tick: k,
+                    dt: 1e-3,
+                    x_fc: &x,
+                    p_hand: hand,
+                    axes: [1.0, 0.0, 0.0],
+                    grasp: Grasp::Open,
+                    presses: 0,
+                    door: None,
+                })
+                .target;
+            if run.state_name() == "s" {
+                lead = (target - hand).norm();
+            }
+        }
+        assert_eq!(run.state_name(), "end");
+        (lead, (target - hand).norm())
+    };
+    // Ending in success, the path goes on from the target (the lead is kept: a state that
+    // follows a successful push continues it smoothly)...
+    let (lead, kept) = end_target(&ok);
+    assert!(lead > 0.04, "the target led the hand by {lead} m");
+    assert!((kept - lead).abs() < 1e-9, "{kept} vs {lead}");
+    // ...ending in failure, the target is the hand: nothing goes on pushing.
+    let (lead, left) = end_target(&failed);
+    assert!(lead > 0.04);
+    assert!(left < 1e-12, "the failed task still leads the hand by {left} m");
+}

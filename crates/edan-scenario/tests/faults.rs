@@ -206,7 +206,9 @@ fn a_jammed_door_bounds_the_hand_force_and_the_task_gives_up_safely() {
     assert!(gave_up - open <= 60.0 + 0.01, "ended within its bound: {:.2} s in open", gave_up - open);
     assert_eq!(m(&o, "task_success"), 0.0);
     assert!(m(&o, "final_speed") < 0.02);
-    // Nothing held: a resting touch at most (0.9 N measured, against the 44-50 N before).
+    // Nothing held: a resting touch at most (0.0 N measured, against the 44-50 N before: a
+    // state that ends the task starts from where the hand is, not from the target that led
+    // it into the leaf).
     assert!(m(&o, "final_world_force_n") < 2.0, "the robot still presses or holds: {} N", m(&o, "final_world_force_n"));
 }
 
