@@ -471,7 +471,7 @@ fn depth_images_arrive_over_iceoryx2_from_the_door_scene() {
     // The door task started through the CLI finds the door in the daemon's own images (the
     // daemon hands the next published image to perception) and moves on from `detect`.
     let state = d.start_door_task_and_wait_for_detection();
-    assert!(state == "stow" || state == "align", "the daemon's task left detect: {state:?}");
+    assert!(["stow", "approach"].contains(&state.as_str()), "the daemon's task left detect: {state:?}");
     let o = d.cmd(&["task", "cancel"]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     drop(sub);
@@ -531,7 +531,7 @@ fn on_the_wall_clock_the_door_is_detected_beside_the_loop_and_replays() {
     let rec = tmp("rtdoor.mcap");
     let mut d = Daemon::start_in("scenes/door.toml", "rtdoor", &["--realtime", "--record", rec.to_str().unwrap()]);
     let state = d.start_door_task_and_wait_for_detection();
-    assert!(state == "stow" || state == "align", "left detect on the wall clock: {state:?}: {}", d.status());
+    assert!(["stow", "approach"].contains(&state.as_str()), "left detect on the wall clock: {state:?}: {}", d.status());
     let o = d.cmd(&["shutdown"]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     d.wait_exit();

@@ -20,6 +20,9 @@ fn the_packaged_door_task_is_valid_and_every_state_reachable() {
     assert_eq!(t.name, "door");
     for s in [
         "detect",
+        "stow",
+        "approach",
+        "look",
         "align",
         "reach",
         "insert",

@@ -161,7 +161,7 @@ fn a_blind_or_lying_camera_ends_the_door_task_before_the_chair_moves() {
 
 #[test]
 fn losing_the_handle_while_opening_stops_the_chair_and_ends_the_task() {
-    let o = door("[[fault]]\nkind = \"grasp_lost\"\nat = 26.0\n", 32.0);
+    let o = door("[[fault]]\nkind = \"grasp_lost\"\nat = 30.5\n", 36.5);
     println!(
         "grasp_lost: states {:?}, final speed {:.3}, frame contact {:.1} N",
         states(&o),

@@ -205,7 +205,7 @@ fn the_door_task_succeeds_is_deterministic_and_replays_bit_exact() {
     for topic in ["/state", "/command", "/sensor", "/door", "/ground_truth"] {
         assert!(pa[topic] == pb[topic], "{topic}: payloads differ between two runs with the same seed");
     }
-    assert_eq!(pa["/door"].len(), 1, "one door detection taken");
+    assert_eq!(pa["/door"].len(), 2, "two door detections taken: `detect`'s and `look`'s");
     let rec = replay::read(&a).unwrap();
     assert_eq!(rec.info.tasks_toml.len(), sc.config.task_specs.len(), "the task files travel with the recording");
     assert!(rec.info.tasks_toml[1].contains("out_of_reach") && !rec.info.tasks_toml[1].contains("extends"), "recorded resolved");

@@ -125,9 +125,24 @@ fn the_door_task_allocates_nothing_in_any_of_its_states() {
     }
     let n = edan_test_support::allocations() - base;
     println!("{n} allocations through task states {states:?}");
-    for must in
-        ["detect", "align", "reach", "grasp", "press", "open", "pass", "onward", "point", "behind", "close", "press_shut", "leave", "done"]
-    {
+    for must in [
+        "detect",
+        "approach",
+        "look",
+        "align",
+        "reach",
+        "grasp",
+        "press",
+        "open",
+        "pass",
+        "onward",
+        "point",
+        "behind",
+        "close",
+        "press_shut",
+        "leave",
+        "done",
+    ] {
         assert!(states.contains(must), "the run reached {must}: {states:?}");
     }
     assert_eq!(n, 0, "the controller's tick allocated in the door task");
