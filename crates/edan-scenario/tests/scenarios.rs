@@ -249,8 +249,9 @@ fn the_door_task_succeeds_at_opposite_corners_of_the_sweep_ranges() {
             hinge_friction: 0.5,
             closer_torque: 0.0,
             width: 0.93,
-            // Not the range's low end: levers below ~0.92 m are not reached yet (the elbow
-            // meets the chair protection's margin, ARCHITECTURE.md "Doors it was not told about").
+            // Not the range's low end: levers below ~0.88 m are grasped but not opened yet
+            // (the arm's body meets the leaf in `open`, ARCHITECTURE.md "Doors it was not told
+            // about").
             handle_height: 0.95,
             door: true,
             plant: false,
