@@ -1,7 +1,8 @@
 //! Door perception on a depth image (paper Sec. IV-C.1, Fig. 6): the door plane by a robust
 //! fit (RANSAC over vertical planes, refined by least squares on its inliers), the handle as
-//! the largest compact blob standing out of that plane toward the camera, and the handle's
-//! grip point and the door frame from them.
+//! the largest compact blob standing out of that plane toward the camera, the leaf's own plane
+//! beside the handle on the hinge side when that side is known (a leaf is rarely flush with
+//! its wall), and the handle's grip point and the door frame from them.
 //!
 //! The paper finds the handle in the RGB image with a RetinaNet box detector trained on real
 //! images and intersects its ray with the door plane; here the handle is found geometrically
