@@ -21,10 +21,11 @@
 //! Integration at the control step: the deflection integrates the slip measured at the step's
 //! start (so a braked or rubbing wheel counts as it moved) and relaxes implicitly; the spring
 //! acts explicitly (√(k/m_eff)·dt ≤ ½ in every contact direction: a stiffer tread is capped
-//! there; the scenes' treads are far below, checked by `tests/chair.rs`); the damping of the drive wheels' rolling direction is linearly
-//! implicit in the wheel's own spin mode (backward Euler on `s' = −r(τ_m − r F)/J`), so its
-//! physical slip stiffness holds at 1 ms; in the other directions it is explicit, with slip
-//! scales at least the stability bound `μN·dt / (½ m_eff)` of each direction. Normal loads follow
+//! there; the scenes' treads are far below, checked by `tests/chair.rs`); the damping of the
+//! drive wheels' rolling direction is linearly implicit in the wheel's own spin mode
+//! (backward Euler on `s' = −r(τ_m − r F)/J`), so its physical slip stiffness holds at 1 ms;
+//! in the other directions it is explicit, with slip scales at least the stability bound
+//! `μN·dt / (½ m_eff)` of each direction. Normal loads follow
 //! the static weight distribution of the whole robot (arm included) over the four contacts;
 //! dynamic load transfer and the chair's pitch and roll are not modelled (the chair moves in
 //! the plane).

@@ -155,8 +155,9 @@ fn a_stopped_chair_under_a_sustained_push_holds_on_its_tyres() {
     let chair = w.robot.bodies[w.robot.model.frames[w.robot.model.frame_id(edan_model::edan::FRAME_CHAIR).unwrap()].parent];
     let wheels = w.map.wheels;
     w.robot.set_brakes(&wheels, true);
-    // The tread springs act explicitly: each contact direction's √(k/m_eff)·dt far below the
-    // bound of 2 (drive rolling and lateral, caster rolling and lateral).
+    // The tread springs act explicitly: each contact direction's √(k/m_eff)·dt below the cap
+    // of ½ the simulator enforces (the explicit step's own bound is 2), so the scene's values
+    // are the ones simulated (drive rolling and lateral, caster rolling and lateral).
     let (p, m) = (w.tyres.p, w.tyres.m_eff);
     for (k, m) in [(p.k_drive[0], m[0]), (p.k_drive[1], m[3]), (p.k_caster, m[1]), (p.k_caster, m[2])] {
         let wdt = (k / m).sqrt() * w.scene.sim.dt;
