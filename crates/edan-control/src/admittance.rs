@@ -57,6 +57,19 @@ impl Admittance {
         self.eta_d
     }
 
+    /// [`Admittance::update`] with the speeds also held within `±limit` (a state's own limit
+    /// below the configuration's `eta_max`), the admittance's state with them: when the
+    /// wrench falls, the speed falls from the limit at once, not from where an unlimited
+    /// state would have wound up to.
+    pub fn update_within(&mut self, tau: [f64; 2], dt: f64, limit: [f64; 2]) -> [f64; 2] {
+        self.update(tau, dt);
+        for k in 0..2 {
+            let l = if limit[k] >= 0.0 { limit[k] } else { 0.0 };
+            self.eta_d[k] = self.eta_d[k].clamp(-l, l);
+        }
+        self.eta_d
+    }
+
     /// Back to rest (mode change).
     pub fn reset(&mut self) {
         self.eta_d = [0.0; 2];
@@ -114,5 +127,26 @@ mod tests {
         assert_eq!(a.eta_d, [0.5, -0.3]);
         a.update([f64::NAN, 0.0], 0.01);
         assert!(a.eta_d.iter().all(|x| x.is_finite()) && a.eta_d[0] < 0.5);
+    }
+
+    #[test]
+    fn a_limit_within_holds_the_state_too_so_the_speed_falls_from_it_at_once() {
+        // EDAN's values (assets/edan.toml): a 61 N boundary spring drives 0.41 m/s unlimited.
+        let cfg = AdmittanceConfig { m_adm: [60.0, 15.0], d_adm: [150.0, 30.0], eta_max: [0.6, 0.6], rate_max: [0.8, 1.5] };
+        let (mut free, mut held) = (Admittance::new(cfg), Admittance::new(cfg));
+        let dt = 1e-3;
+        for _ in 0..3000 {
+            free.update([61.0, 0.0], dt);
+            held.update_within([61.0, 0.0], dt, [0.15, f64::INFINITY]);
+            assert!(held.eta_d[0] <= 0.15);
+        }
+        assert!((free.eta_d[0] - 61.0 / 150.0).abs() < 1e-3, "{:?}", free.eta_d);
+        assert_eq!(held.eta_d[0], 0.15);
+        // The spring lets go: the held speed falls from its limit on the first tick.
+        held.update_within([0.0, 0.0], dt, [0.15, f64::INFINITY]);
+        assert!(held.eta_d[0] < 0.15);
+        // A limit that is not a number stops that axis.
+        held.update_within([61.0, 0.0], dt, [f64::NAN, f64::INFINITY]);
+        assert_eq!(held.eta_d[0], 0.0);
     }
 }

@@ -174,7 +174,16 @@ pub enum PlatformSpec {
     Free,
     /// Forward and backward from the whole-body controller; the heading from an absolute
     /// orientation controller keeping the chair normal to the door on its passing line.
-    Forward,
+    Forward {
+        /// Largest forward and backward speed, m/s (default: the admittance's `eta_max`). A
+        /// chair that follows a hand on a fixture needs no more than the hand's own speed to
+        /// keep up with it; a state that begins with the hand beyond its boundary (the grasp
+        /// made standing, 0.1 m past `r_x`) would otherwise start the chair at the boundary
+        /// spring's full speed (0.35 m/s against the hand's 0.12), into the leaf the hand has
+        /// only begun to open.
+        #[serde(default)]
+        v_max: Option<f64>,
+    },
     /// Drives itself to the pose at `at` (rotate, drive, rotate), facing the door's push
     /// direction (the paper's alignment normal to the door, with the lateral placement a
     /// 0.95 m door needs) or `heading`.
@@ -314,6 +323,14 @@ pub struct StateSpec {
     /// shape the task was designed for and not in whatever shape the path left it in
     /// (default: none, the elbow task alone).
     pub posture: Option<Vec<f64>>,
+    /// The hand's roll about its approach axis, as the angle of the arm's last joint, rad
+    /// (this arm's last axis is the tool's z): the hand turns about that axis, at most at the
+    /// task's `turn_rate`, until the last joint is there (default: the roll is kept as it
+    /// is). A roll accumulated through the states before a turn of the hand can leave the
+    /// last joint at its limit when the turn comes; the wrist then cannot follow the target's
+    /// roll, the orientation error builds up, and at the wrist's singularity (A6 through 0,
+    /// where A5 and A7 line up) A5 takes it all at once.
+    pub wrist_roll: Option<f64>,
     /// On entry the door is looked at again: the camera's next detection from here
     /// replaces the task's estimate (a nearer look, and the odometry's error since the first
     /// one left behind), and `detected` fires once it has arrived (default: false).
@@ -559,6 +576,9 @@ impl TaskSpec {
                 }
                 FixtureSpec::Plane { normal } => dir("fixture.normal", normal)?,
             }
+            if let PlatformSpec::Forward { v_max: Some(v) } = s.platform {
+                pos(key("platform.v_max"), v)?;
+            }
             if let PlatformSpec::Approach { at, heading } = &s.platform {
                 finite3("platform.at.at", at.at)?;
                 if let Some(h) = heading {
@@ -587,6 +607,9 @@ impl TaskSpec {
             }
             if let Some(p) = s.posture.as_ref().filter(|p| !p.iter().all(|x| x.is_finite())) {
                 return Err(format!("{} = {p:?}: expected finite joint angles (rad)", key("posture")).into());
+            }
+            if let Some(v) = s.wrist_roll.filter(|v| !v.is_finite()) {
+                return Err(format!("{} = {v}: expected a finite joint angle (rad)", key("wrist_roll")).into());
             }
             if let Some(v) = s.contact_force.filter(|v| !(v.is_finite() && *v > 0.0)) {
                 return Err(format!("{} = {v}: expected a finite number > 0 (N)", key("contact_force")).into());
@@ -674,8 +697,9 @@ pub enum PlatformCmd {
     Stop,
     /// Whole-body control on both degrees of freedom.
     Wbc,
-    /// Whole-body control forward, this yaw rate from the orientation controller, rad/s.
-    Forward(f64),
+    /// Whole-body control forward, this yaw rate from the orientation controller, rad/s, the
+    /// forward speed at most this, m/s (infinite: the admittance's own limit).
+    Forward(f64, f64),
     /// Drive at this (forward m/s, yaw rad/s).
     Drive([f64; 2]),
 }
@@ -872,6 +896,15 @@ impl TaskRun {
         self.spec.state[self.state].posture.as_deref()
     }
 
+    /// The current state's wrist roll (the last joint's angle, rad) and the largest rate at
+    /// which the hand turns to it, rad/s (none once the task has ended).
+    pub fn wrist_roll(&self) -> Option<(f64, f64)> {
+        if self.outcome.is_some() {
+            return None;
+        }
+        self.spec.state[self.state].wrist_roll.map(|q| (q, self.spec.turn_rate))
+    }
+
     /// The current state's name.
     pub fn state_name(&self) -> &str {
         &self.spec.state[self.state].name
@@ -988,7 +1021,7 @@ impl TaskRun {
                 }
             }
         }
-        if matches!(platform, PlatformSpec::Forward) && self.line.is_none() {
+        if matches!(platform, PlatformSpec::Forward { .. }) && self.line.is_none() {
             let h = heading(inp.x_fc);
             let h = door.map(|d| d.door.rot.column(1)).map(|p| p.y.atan2(p.x)).unwrap_or(h);
             self.line = Some(([inp.x_fc.trans.x, inp.x_fc.trans.y], h));
@@ -1131,12 +1164,12 @@ impl TaskRun {
         let platform = match platform {
             PlatformSpec::Stop => PlatformCmd::Stop,
             PlatformSpec::Free => PlatformCmd::Wbc,
-            PlatformSpec::Forward => {
+            PlatformSpec::Forward { v_max } => {
                 let ([lx, ly], lh) = self.line.unwrap_or(([inp.x_fc.trans.x, inp.x_fc.trans.y], th));
                 // Signed lateral offset from the passing line (left positive), steered back.
                 let e = -(inp.x_fc.trans.x - lx) * lh.sin() + (inp.x_fc.trans.y - ly) * lh.cos();
                 let h_ref = lh - (d.k_lateral * e).atan();
-                PlatformCmd::Forward((d.k_heading * wrap_angle(h_ref - th)).clamp(-d.w_max, d.w_max))
+                PlatformCmd::Forward((d.k_heading * wrap_angle(h_ref - th)).clamp(-d.w_max, d.w_max), v_max.unwrap_or(f64::INFINITY))
             }
             PlatformSpec::Approach { .. } => match &mut self.goal {
                 None => PlatformCmd::Stop,

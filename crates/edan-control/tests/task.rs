@@ -142,6 +142,14 @@ fn malformed_tasks_are_refused_naming_the_key() {
     );
     has(err(ok.replace("map = \"project\"", "map = \"project\"\norient = \"sky\"")), &["sky"]);
     has(err(ok.replace("name = \"end\"", "name = \"s\"")), &["unique"]);
+    // A platform's speed limit is a speed; a wrist roll an angle.
+    let forward =
+        |v: &str| one_state(r#"{ kind = "free" }"#, "project", &format!("{{ kind = \"forward\", v_max = {v} }}"), "{ after = 1.0 }");
+    TaskSpec::parse(&forward("0.15"), "t.toml").unwrap();
+    has(err(forward("0.0")), &["state[0] (s).platform.v_max", "> 0"]);
+    has(err(forward("nan")), &["platform.v_max"]);
+    TaskSpec::parse(&ok.replace("map = \"project\"", "map = \"project\"\nwrist_roll = -0.4"), "t.toml").unwrap();
+    has(err(ok.replace("map = \"project\"", "map = \"project\"\nwrist_roll = inf")), &["state[0] (s).wrist_roll", "finite"]);
 }
 
 /// Run `spec` with a hand that reaches its target exactly each tick and a chair that stands
@@ -517,7 +525,11 @@ fn a_derived_task_patches_its_base_and_bad_patches_are_named() {
     assert_eq!(open.transition.len(), 2);
     assert!(t.state_index("out_of_reach").is_some(), "the added state is there");
     let base = load(dir.join("door.toml")).unwrap();
-    assert_eq!(base.state[base.state_index("open").unwrap()].platform, PlatformSpec::Forward, "the base is untouched");
+    assert_eq!(
+        base.state[base.state_index("open").unwrap()].platform,
+        PlatformSpec::Forward { v_max: Some(0.15) },
+        "the base is untouched"
+    );
     assert_eq!(t.state.len(), base.state.len() + 1);
     // Errors name the file and what is wrong.
     let tmp = std::env::temp_dir().join(format!("edan_task_{}", std::process::id()));

@@ -162,4 +162,12 @@ fn a_task_posture_outside_the_joint_limits_or_of_the_wrong_length_is_refused_by_
     t.state[reach].posture = Some(vec![f64::NAN; 8]);
     let e = t.validate().unwrap_err().to_string();
     assert!(e.contains("reach") && e.contains("posture"), "{e}");
+    // A wrist roll beyond the last joint's limits (±2.967 rad) is refused the same way; one
+    // within them is taken.
+    let mut c = sc.config.clone();
+    c.task_specs[0].state[reach].wrist_roll = Some(3.1);
+    let e = Controller::from_config(&c, &urdf, "edan.urdf").err().expect("refused").to_string();
+    assert!(e.contains("\"reach\"") && e.contains("wrist_roll = 3.1") && e.contains("last joint"), "{e}");
+    c.task_specs[0].state[reach].wrist_roll = Some(-2.9);
+    assert!(Controller::from_config(&c, &urdf, "edan.urdf").is_ok());
 }

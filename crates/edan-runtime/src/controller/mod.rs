@@ -241,6 +241,18 @@ impl Controller {
         let (lo, hi) = (ctl.model.lower_limits(), ctl.model.upper_limits());
         for t in &cfg.task_specs {
             for s in &t.state {
+                if let Some(q) = s.wrist_roll {
+                    let k = lo.len() - 1;
+                    if !(lo[k] <= q && q <= hi[k]) {
+                        return Err(Error::Robot {
+                            file: urdf_name.into(),
+                            what: format!(
+                                "task {:?}, state {:?}: wrist_roll = {q} rad is outside the last joint's limits [{}, {}]",
+                                t.name, s.name, lo[k], hi[k]
+                            ),
+                        });
+                    }
+                }
                 let Some(p) = &s.posture else { continue };
                 let at = format!("task {:?}, state {:?}: posture = {p:?}", t.name, s.name);
                 if p.len() != lo.len() {

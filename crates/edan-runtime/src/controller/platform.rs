@@ -57,11 +57,12 @@ impl Controller {
                     tau_b = platform_wrench(&bounds, p_w.x, p_w.y); // Eq. (23)
                     self.admittance.update(tau_b, dt) // Eq. (9)
                 }
-                PlatformCmd::Forward(w) => {
+                PlatformCmd::Forward(w, v_max) => {
                     // One degree of freedom from the whole-body controller, the heading from
-                    // the task's absolute orientation controller.
+                    // the task's absolute orientation controller; the forward speed within
+                    // the state's limit, the admittance's own state held to it (no windup).
                     tau_b = [platform_wrench(&bounds, p_w.x, p_w.y)[0], 0.0]; // Eq. (23)
-                    [self.admittance.update(tau_b, dt)[0], w]
+                    [self.admittance.update_within(tau_b, dt, [v_max, f64::INFINITY])[0], w]
                 }
                 PlatformCmd::Drive(eta) => {
                     self.admittance.reset();

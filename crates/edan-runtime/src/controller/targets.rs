@@ -10,7 +10,7 @@ use edan_control::task::{self, PlatformCmd, turn_axis_toward};
 use edan_control::{HandSpec, TaskInput, integrate_target};
 use edan_hw::{GraspCommand, GraspState, SensorFrame};
 use edan_model::{forward_kinematics, update_frame_placement};
-use nalgebra::{Vector3, Vector6};
+use nalgebra::{Matrix3, Rotation3, Vector3, Vector6};
 
 /// What the target stage hands on to the platform stage.
 #[derive(Clone, Copy, Debug)]
@@ -19,6 +19,20 @@ pub struct TargetOutput {
     pub platform: PlatformCmd,
     /// The running task's boundaries `[x_min, r_x, y_min, y_max]` in W, if its state sets them.
     pub boundaries: Option<[f64; 4]>,
+}
+
+/// The target's rotation `target` (F) turned about its own z (the last joint's axis) by at
+/// most `max_step` toward the roll at which the last joint, now at `q_last` with the hand at
+/// `measured` (F), is at `goal`. The target's roll beyond the measured hand counts as already
+/// turned, so a target leading the arm does not wind on past the goal.
+fn roll_toward(target: &Matrix3<f64>, measured: &Matrix3<f64>, q_last: f64, goal: f64, max_step: f64) -> Matrix3<f64> {
+    let rel = measured.transpose() * target;
+    let ahead = rel[(1, 0)].atan2(rel[(0, 0)]);
+    let step = (goal - (q_last + ahead)).clamp(-max_step, max_step);
+    if !step.is_finite() {
+        return *target;
+    }
+    target * Rotation3::from_axis_angle(&Vector3::z_axis(), step).matrix()
 }
 
 impl Controller {
@@ -96,6 +110,10 @@ impl Controller {
                     if let Some((d, rate)) = t.hand_axis {
                         self.target_in_floor.rot = turn_axis_toward(&self.target_in_floor.rot, &d, rate * dt);
                     }
+                    if let Some((goal, rate)) = self.tasks[i].wrist_roll() {
+                        self.target_in_floor.rot =
+                            roll_toward(&self.target_in_floor.rot, &(x_cf.rot * est.x_ee.rot), s.arm.q[7], goal, rate * dt);
+                    }
                     self.target.x_ee_d = x_cf.inverse().mul(&self.target_in_floor);
                     self.limit_lead(&est.x_ee.trans);
                     self.target_in_floor = x_cf.mul(&self.target.x_ee_d);
@@ -121,5 +139,48 @@ impl Controller {
             self.target_in_floor = x_cf.mul(&self.target.x_ee_d);
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::roll_toward;
+    use nalgebra::{Matrix3, Rotation3, Vector3};
+
+    fn rz(a: f64) -> Matrix3<f64> {
+        *Rotation3::from_axis_angle(&Vector3::z_axis(), a).matrix()
+    }
+
+    #[test]
+    fn the_roll_turns_about_the_tool_axis_at_the_rate_to_the_goal_and_not_past_it() {
+        // Any hand orientation: the roll is about the tool's own z, which stays put.
+        let hand = *Rotation3::from_euler_angles(0.3, -1.1, 2.0).matrix();
+        let (step, goal): (f64, f64) = (0.4e-3, -0.44);
+        let (mut target, mut q): (Matrix3<f64>, f64) = (hand, 2.7);
+        let mut ticks = 0;
+        while (q - goal).abs() > 1e-9 && ticks < 20_000 {
+            let next = roll_toward(&target, &(hand * rz(q - 2.7)), q, goal, step);
+            let turned = (target.transpose() * next).column(2).into_owned();
+            assert!((turned - Vector3::z()).norm() < 1e-12, "the tool axis moved");
+            target = next;
+            // An arm that lags: the last joint follows the target's roll by half each tick.
+            let ahead = {
+                let rel = (hand * rz(q - 2.7)).transpose() * target;
+                rel[(1, 0)].atan2(rel[(0, 0)])
+            };
+            assert!(ahead.abs() <= step * 2.0 + 1e-12, "the target leads by at most a step or two: {ahead}");
+            q += 0.5 * ahead;
+            ticks += 1;
+            if ticks == 1 {
+                assert!((ahead + step).abs() < 1e-12, "one step of the rate toward the goal: {ahead}");
+            }
+        }
+        assert!((q - goal).abs() < 1e-6, "reached: {q}");
+        assert!(ticks > ((2.7 - goal) / step) as usize, "no faster than the rate: {ticks}");
+        // At the goal, the target stays.
+        let at = roll_toward(&target, &(hand * rz(goal - 2.7)), goal, goal, step);
+        assert!((at - target).norm() < 1e-9);
+        // A joint reading that is not a number leaves the target as it is.
+        assert_eq!(roll_toward(&target, &hand, f64::NAN, goal, step), target);
     }
 }
