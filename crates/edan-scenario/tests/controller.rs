@@ -170,4 +170,13 @@ fn a_task_posture_outside_the_joint_limits_or_of_the_wrong_length_is_refused_by_
     assert!(e.contains("\"reach\"") && e.contains("wrist_roll = 3.1") && e.contains("last joint"), "{e}");
     c.task_specs[0].state[reach].wrist_roll = Some(-2.9);
     assert!(Controller::from_config(&c, &urdf, "edan.urdf").is_ok());
+    // On an arm whose tool is off its last axis, turning the last joint does not roll the
+    // hand in place: refused.
+    let tcp = "<origin xyz=\"0 0 0.15\" rpy=\"0 0 0\"/>\n  </joint>\n  <link name=\"tcp\">";
+    assert!(urdf.contains(tcp), "the URDF's tcp joint as this test expects it");
+    let off = urdf.replace(tcp, &tcp.replace("0 0 0.15", "0.04 0 0.15"));
+    let e = Controller::from_config(&c, &off, "off.urdf").err().expect("refused").to_string();
+    assert!(e.contains("off.urdf") && e.contains("wrist_roll") && e.contains("last arm joint's axis"), "{e}");
+    c.task_specs[0].state[reach].wrist_roll = None;
+    assert!(Controller::from_config(&c, &off, "off.urdf").is_ok(), "without a wrist roll that arm is fine");
 }

@@ -225,6 +225,22 @@ impl Controller {
         })
     }
 
+    /// Whether turning the last arm joint turns the tool frame about its own z and nothing
+    /// else (the tool on the last axis, its z along it), checked by forward kinematics at a
+    /// posture away from the zero and the same posture with the last joint turned.
+    fn last_axis_is_the_tools_z(&self) -> bool {
+        let mut data = Data::new(&self.model);
+        let mut q: [f64; ARM_DOF] = std::array::from_fn(|k| 0.3 + 0.1 * k as f64 * if k % 2 == 0 { 1.0 } else { -1.0 });
+        forward_kinematics(&self.model, &mut data, &q);
+        let a = update_frame_placement(&self.model, &mut data, self.ee);
+        q[ARM_DOF - 1] += 0.5;
+        forward_kinematics(&self.model, &mut data, &q);
+        let b = update_frame_placement(&self.model, &mut data, self.ee);
+        let rel = a.rot.transpose() * b.rot;
+        let expect = *nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), 0.5).matrix();
+        (rel - expect).norm() < 1e-9 && (a.trans - b.trans).norm() < 1e-9
+    }
+
     /// The controller a configuration describes, on the robot of `urdf` (the URDF's text;
     /// `urdf_name` names it in errors): its laws, its hardware, its head-switch debounce
     /// and its tasks. The one way the daemon, scenarios and replay build it.
@@ -239,6 +255,14 @@ impl Controller {
         )?;
         // A task state's posture is one angle per arm joint, inside the joint's limits.
         let (lo, hi) = (ctl.model.lower_limits(), ctl.model.upper_limits());
+        // `wrist_roll` turns the hand about the tool's z by turning the last joint: it needs
+        // this arm's tool frame on the last joint's axis, its z along it.
+        if cfg.task_specs.iter().any(|t| t.state.iter().any(|s| s.wrist_roll.is_some())) && !ctl.last_axis_is_the_tools_z() {
+            return Err(Error::Robot {
+                file: urdf_name.into(),
+                what: "a task state sets wrist_roll, but the tool frame's z is not the last arm joint's axis".into(),
+            });
+        }
         for t in &cfg.task_specs {
             for s in &t.state {
                 if let Some(q) = s.wrist_roll {
