@@ -253,7 +253,8 @@ impl Controller {
                 e => e,
             },
         )?;
-        // A task state's posture is one angle per arm joint, inside the joint's limits.
+        // A task state's posture is one angle per arm joint, inside the joint's limits; its
+        // wrist roll an angle of the last joint, inside that joint's limits.
         let (lo, hi) = (ctl.model.lower_limits(), ctl.model.upper_limits());
         // `wrist_roll` turns the hand about the tool's z by turning the last joint: it needs
         // this arm's tool frame on the last joint's axis, its z along it.
@@ -266,7 +267,7 @@ impl Controller {
         for t in &cfg.task_specs {
             for s in &t.state {
                 if let Some(q) = s.wrist_roll {
-                    let k = lo.len() - 1;
+                    let k = ARM_DOF - 1;
                     if !(lo[k] <= q && q <= hi[k]) {
                         return Err(Error::Robot {
                             file: urdf_name.into(),

@@ -8,7 +8,7 @@ use super::{Controller, Estimate, TARGET_LEAD_MAX, UserCommand};
 use crate::messages::Mode;
 use edan_control::task::{self, PlatformCmd, turn_axis_toward};
 use edan_control::{HandSpec, TaskInput, integrate_target};
-use edan_hw::{GraspCommand, GraspState, SensorFrame};
+use edan_hw::{ARM_DOF, GraspCommand, GraspState, SensorFrame};
 use edan_model::{forward_kinematics, update_frame_placement};
 use nalgebra::{Matrix3, Rotation3, Vector3, Vector6};
 
@@ -112,7 +112,7 @@ impl Controller {
                     }
                     if let Some((goal, rate)) = self.tasks[i].wrist_roll() {
                         self.target_in_floor.rot =
-                            roll_toward(&self.target_in_floor.rot, &(x_cf.rot * est.x_ee.rot), s.arm.q[7], goal, rate * dt);
+                            roll_toward(&self.target_in_floor.rot, &(x_cf.rot * est.x_ee.rot), s.arm.q[ARM_DOF - 1], goal, rate * dt);
                     }
                     self.target.x_ee_d = x_cf.inverse().mul(&self.target_in_floor);
                     self.limit_lead(&est.x_ee.trans);
