@@ -355,6 +355,9 @@ pub struct GroundTruth {
     pub user_contact_force: f64,
     /// Sum of contact force magnitudes between the arm and the chair's own volumes, N.
     pub chair_contact_force: f64,
+    /// Torque the hand transmits to the handle through the grasp, across the lever, N·m (0
+    /// when not holding; NaN in recordings made before the grasp carried torque).
+    pub hand_torque: f64,
 }
 
 #[cfg(test)]

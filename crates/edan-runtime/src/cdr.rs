@@ -43,12 +43,13 @@ pub trait Fields: Copy + Default {
     const TYPE: &'static str;
     /// Visit every field in order.
     fn visit(&mut self, v: &mut dyn Visitor);
-    /// The first of the fields appended to this message after recordings of it were made:
-    /// a buffer that ends exactly where this field would start is the older version of the
-    /// message, and decodes with the appended fields set by [`Fields::mark_missing`].
-    const APPENDED: Option<&'static str> = None;
-    /// Mark the appended fields as not recorded (NaN for measurements).
-    fn mark_missing(&mut self) {}
+    /// The first field of each group appended to this message after recordings of it were
+    /// made, oldest first: a buffer that ends exactly where one of them would start is an
+    /// older version of the message, and decodes with the fields from that group on set by
+    /// [`Fields::mark_missing`].
+    const APPENDED: &'static [&'static str] = &[];
+    /// Mark the fields from appended group `from` on as not recorded (NaN for measurements).
+    fn mark_missing(&mut self, _from: usize) {}
 }
 
 /// The `.msg` text of `T`.
@@ -233,8 +234,8 @@ pub fn decode<T: Fields>(buf: &[u8]) -> Result<T, DecodeError> {
     m.visit(&mut r);
     match r.err {
         // An older version of the message, recorded before fields were appended.
-        Some(DecodeError::Short(f)) if r.clean_end && T::APPENDED == Some(f.as_str()) => {
-            m.mark_missing();
+        Some(DecodeError::Short(f)) if r.clean_end && T::APPENDED.contains(&f.as_str()) => {
+            m.mark_missing(T::APPENDED.iter().position(|a| *a == f).unwrap_or(0));
             Ok(m)
         }
         Some(e) => Err(e),
@@ -350,7 +351,7 @@ impl Fields for RobotState {
         v.u8("contact_stop", &mut self.contact_stop);
     }
     // Recordings before the unexpected-contact stop end after `door`.
-    const APPENDED: Option<&'static str> = Some("contact_stop");
+    const APPENDED: &'static [&'static str] = &["contact_stop"];
 }
 
 impl Fields for DoorMsg {
@@ -405,13 +406,18 @@ impl Fields for edan_hw::GroundTruth {
         v.f64("user_distance", &mut self.user_distance);
         v.f64("user_contact_force", &mut self.user_contact_force);
         v.f64("chair_contact_force", &mut self.chair_contact_force);
+        v.f64("hand_torque", &mut self.hand_torque);
     }
-    // Recordings before the seated user's body end after `latched`.
-    const APPENDED: Option<&'static str> = Some("user_distance");
-    fn mark_missing(&mut self) {
-        self.user_distance = f64::NAN;
-        self.user_contact_force = f64::NAN;
-        self.chair_contact_force = f64::NAN;
+    // Recordings before the seated user's body end after `latched`; those before the
+    // torque-carrying grasp, after `chair_contact_force`.
+    const APPENDED: &'static [&'static str] = &["user_distance", "hand_torque"];
+    fn mark_missing(&mut self, from: usize) {
+        if from == 0 {
+            self.user_distance = f64::NAN;
+            self.user_contact_force = f64::NAN;
+            self.chair_contact_force = f64::NAN;
+        }
+        self.hand_torque = f64::NAN;
     }
 }
 
@@ -440,5 +446,32 @@ mod tests {
         let err = decode::<SensorFrame>(&buf[..buf.len().min(40)]).unwrap_err();
         assert!(matches!(err, DecodeError::Short(_)), "{err}");
         assert!(decode::<SensorFrame>(&[1, 0, 0, 0]).is_err(), "big-endian header refused");
+    }
+
+    #[test]
+    fn older_ground_truth_decodes_with_the_fields_it_lacks_marked_missing() {
+        let g = edan_hw::GroundTruth {
+            door_angle: 0.3,
+            latched: 1,
+            user_distance: 0.2,
+            user_contact_force: 1.5,
+            chair_contact_force: 2.5,
+            hand_torque: 3.1,
+            ..Default::default()
+        };
+        let mut buf = Vec::new();
+        encode(&g, &mut buf);
+        assert_eq!(decode::<edan_hw::GroundTruth>(&buf).unwrap(), g);
+        // Before the torque-carrying grasp: the buffer ends after `chair_contact_force`
+        // (8 bytes, 8-aligned); only `hand_torque` is missing.
+        let before_torque = decode::<edan_hw::GroundTruth>(&buf[..buf.len() - 8]).unwrap();
+        assert!(before_torque.hand_torque.is_nan());
+        assert_eq!((before_torque.user_distance, before_torque.chair_contact_force), (0.2, 2.5));
+        // Before the seated user: it ends after `latched`; all four are missing.
+        let before_user = decode::<edan_hw::GroundTruth>(&buf[..buf.len() - 32 - 7]).unwrap();
+        assert!(before_user.user_distance.is_nan() && before_user.chair_contact_force.is_nan() && before_user.hand_torque.is_nan());
+        assert_eq!((before_user.door_angle, before_user.latched), (0.3, 1));
+        // A buffer cut anywhere else is an error.
+        assert!(decode::<edan_hw::GroundTruth>(&buf[..buf.len() - 12]).is_err());
     }
 }

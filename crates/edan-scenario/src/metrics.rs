@@ -33,6 +33,7 @@ pub struct Metrics {
     door_window: [[f64; 2]; DOOR_WINDOW],
     max_door_contact_avg: [f64; 2],
     max_hand_force: f64,
+    max_hand_torque: f64,
     task_start: Option<u64>,
     task_end: Option<u64>,
     door_max: f64,
@@ -65,7 +66,7 @@ const DOOR_WINDOW: usize = 10;
 
 impl Metrics {
     /// Every metric's name (what scenarios' `expect` may name).
-    pub const NAMES: [&'static str; 43] = [
+    pub const NAMES: [&'static str; 44] = [
         "duration_s",
         "chair_travel_m",
         "chair_path_m",
@@ -97,6 +98,7 @@ impl Metrics {
         "max_hand_leaf_force_10ms_n",
         "max_body_leaf_force_10ms_n",
         "max_hand_force_n",
+        "max_hand_torque_nm",
         "fault_first_s",
         "fault_latency_ticks",
         "stop_after_fault_s",
@@ -189,6 +191,9 @@ impl Metrics {
                 *peak = peak.max(mean);
             }
             self.max_hand_force = self.max_hand_force.max(g.hand_force);
+            if !g.hand_torque.is_nan() {
+                self.max_hand_torque = self.max_hand_torque.max(g.hand_torque);
+            }
             if !g.user_distance.is_nan() {
                 let t = self.user_truth.get_or_insert([f64::INFINITY, 0.0, 0.0]);
                 *t = [t[0].min(g.user_distance), t[1].max(g.user_contact_force), t[2].max(g.chair_contact_force)];
@@ -255,6 +260,7 @@ impl Metrics {
         m.insert("max_hand_leaf_force_10ms_n".into(), gt(self.max_door_contact_avg[0]));
         m.insert("max_body_leaf_force_10ms_n".into(), gt(self.max_door_contact_avg[1]));
         m.insert("max_hand_force_n".into(), gt(self.max_hand_force));
+        m.insert("max_hand_torque_nm".into(), gt(self.max_hand_torque));
         // Faults: when the first latched, how many ticks after the first injected one, how
         // long the chair (ground truth) still moved after it, how far the hand drifted in C.
         let (fault_s, latency, stop, drift) = match self.fault_at {

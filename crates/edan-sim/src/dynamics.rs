@@ -185,6 +185,23 @@ impl RobotDynamics {
         }
     }
 
+    /// Add the world torque `m` (a pure couple) on body `i`: the wrench `[0; m]` projected on
+    /// every supporting joint.
+    pub fn add_body_torque(&mut self, i: usize, m: &Vector3<f64>) {
+        let w = Vector6::new(0.0, 0.0, 0.0, m.x, m.y, m.z);
+        let mut k = i;
+        while k > 0 {
+            self.tau[k - 1] += self.data.s[k].dot(&w);
+            k = self.model.joints[k].parent;
+        }
+    }
+
+    /// Angular velocity of body `i` (world axes).
+    pub fn angular_velocity(&self, i: usize) -> Vector3<f64> {
+        let t = &self.data.ov[i];
+        Vector3::new(t[3], t[4], t[5])
+    }
+
     /// Kinetic energy `½ q̇ᵀ M q̇` plus the rotors' (after a step or `mass_matrix_and_bias`).
     pub fn kinetic_energy(&self) -> f64 {
         let n = self.v.len();

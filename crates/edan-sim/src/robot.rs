@@ -249,6 +249,23 @@ impl RobotBodies {
         self.dynamics.add_point_force(i, &pm, &fm);
     }
 
+    /// Add the world torque `m` (a couple) on body `i`.
+    pub fn apply_body_torque(&mut self, i: usize, m: &Vector3<f64>) {
+        if i == 0 || i >= self.bodies.len() {
+            return;
+        }
+        let inv = self.root_pose.inverse();
+        self.dynamics.add_body_torque(i, &(inv.rot * m));
+    }
+
+    /// World angular velocity of body `i`.
+    pub fn angular_velocity(&self, i: usize) -> Vector3<f64> {
+        if i == 0 {
+            return Vector3::zeros();
+        }
+        self.root_pose.rot * self.dynamics.angular_velocity(i)
+    }
+
     /// World velocity of the world point `p` on body `i`.
     pub fn point_velocity(&self, i: usize, p: &Vector3<f64>) -> Vector3<f64> {
         if i == 0 {

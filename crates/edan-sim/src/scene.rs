@@ -131,6 +131,17 @@ pub struct GraspConfig {
     pub damping: f64,
     /// The force at which the lever slips out of the closed hand, N.
     pub breakaway_force: f64,
+    /// Rotational stiffness of the hold about the two axes across the lever, N·m/rad: the
+    /// closed fingers keep the lever at the angle in the hand at which they caught it (a bar
+    /// in a fist turns freely only about its own axis, which the hold leaves free: a round
+    /// lever rolls in the fingers).
+    pub rotational_stiffness: f64,
+    /// Rotational damping of the hold, N·m·s/rad.
+    pub rotational_damping: f64,
+    /// The torque across the lever at which it turns out of the closed hand, N·m (the
+    /// fingers' friction couple: about 100 N of grip on pads of friction 0.8 across a 6 cm
+    /// grip gives ≈ 5 N·m). With the default stiffness the hand lets go at ≈ 11° of twist.
+    pub breakaway_torque: f64,
     /// The fingers' closing time, s: the hold draws the lever from where the fingers caught
     /// it into the palm over this time (a gripper closes at a finite speed; an instant hold
     /// would snap at the stiffness times the catch offset).
@@ -145,6 +156,9 @@ impl Default for GraspConfig {
             stiffness: 5000.0,
             damping: 30.0,
             breakaway_force: 250.0,
+            rotational_stiffness: 25.0,
+            rotational_damping: 0.2,
+            breakaway_torque: 5.0,
             close_time: 0.3,
         }
     }
@@ -546,6 +560,9 @@ impl Scene {
         pos("grasp.stiffness", g.stiffness)?;
         nonneg("grasp.damping", g.damping)?;
         pos("grasp.breakaway_force", g.breakaway_force)?;
+        pos("grasp.rotational_stiffness", g.rotational_stiffness)?;
+        nonneg("grasp.rotational_damping", g.rotational_damping)?;
+        pos("grasp.breakaway_torque", g.breakaway_torque)?;
         nonneg("grasp.close_time", g.close_time)?;
         if !(1..=64).contains(&self.sim.solver_iterations) {
             return err("sim.solver_iterations", self.sim.solver_iterations as f64, "an iteration count in 1..=64");

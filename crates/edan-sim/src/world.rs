@@ -81,6 +81,13 @@ pub struct SimWorld {
     grasp_closing: Option<(nalgebra::Vector3<f64>, u64)>,
     /// The force the hold puts on the hand this step, N (world).
     pub grasp_force: Vector,
+    /// While holding: the hand body's orientation in the lever's frame when the fingers caught
+    /// it, which the hold's rotational spring keeps (about the two axes across the lever).
+    grasp_rot: Option<nalgebra::Matrix3<f64>>,
+    /// The torque the hold puts on the hand this step, N·m (world).
+    pub grasp_torque: nalgebra::Vector3<f64>,
+    /// Its reaction on the lever, applied in the next world step (as the hold's force is).
+    lever_torque: Option<(RigidBodyHandle, Vector)>,
     /// Edan-model body carrying the hand (the tcp's body).
     pub hand_body: usize,
     /// The lever is in the hand: held, or released and not yet out of the open fingers.
@@ -89,6 +96,13 @@ pub struct SimWorld {
     saved: Vec<(RigidBodyHandle, Vector, Vector)>,
     /// The person in the seat: the chair's body and the parts in its frame.
     pub user: Option<(usize, SeatedUser)>,
+}
+
+/// The rotation vector (axis × angle) of the rotation matrix `m`, through the quaternion
+/// (Shepperd's method): robust near the identity, where the matrix's own log takes the arccos
+/// of a trace that rounding can put above 3 (NaN).
+fn rotation_vector(m: &nalgebra::Matrix3<f64>) -> nalgebra::Vector3<f64> {
+    nalgebra::UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(*m)).scaled_axis()
 }
 
 /// The person of the scene's `[user]` in the seat: capsules on the chair's body that collide
@@ -335,6 +349,9 @@ impl SimWorld {
             grasp_anchor: None,
             grasp_closing: None,
             grasp_force: Vector::ZERO,
+            grasp_rot: None,
+            grasp_torque: nalgebra::Vector3::zeros(),
+            lever_torque: None,
             hand_body,
             lever_in_hand: false,
             tau_all: vec![0.0; nv],
@@ -395,6 +412,12 @@ impl SimWorld {
                 body.add_force_at_point(*f, *p, true);
             }
         }
+        if let Some((b, t)) = self.lever_torque
+            && let Some(body) = self.world.bodies.get_mut(b)
+        {
+            self.saved.push((b, body.user_force(), body.user_torque()));
+            body.add_torque(t, true);
+        }
         for (b, f, p) in &self.contacts.world_forces {
             if let Some(body) = self.world.bodies.get_mut(*b) {
                 self.saved.push((*b, body.user_force(), body.user_torque()));
@@ -442,9 +465,13 @@ impl SimWorld {
     }
 
     /// The grasp's compliant hold: a spring–damper between the anchor in the hand and the
-    /// anchor on the lever; beyond the breakaway force the lever slips out of the hand.
+    /// anchor on the lever, and a rotational one keeping the hand's orientation on the lever
+    /// about the two axes across it (its own axis is free); beyond the breakaway force or
+    /// torque the lever slips out of the hand.
     fn hold(&mut self) {
         self.grasp_force = Vector::ZERO;
+        self.grasp_torque = nalgebra::Vector3::zeros();
+        self.lever_torque = None;
         let (Some((a_hand, a_lever)), Some(d)) = (self.grasp_anchor, self.door.as_ref()) else { return };
         let g = self.scene.grasp;
         let x_hand = pose(&self.robot.body_pose(self.hand_body)) * a_hand;
@@ -466,11 +493,29 @@ impl SimWorld {
             _ => Vector::ZERO,
         };
         let f_hand = (x_lever - x_hand - rest) * g.stiffness + (vl - Vector::new(vh.x, vh.y, vh.z)) * g.damping;
-        if f_hand.length() > g.breakaway_force {
+        // The twist of the hand on the lever since the catch (world rotation vector), and the
+        // relative angular velocity, both without their part along the lever's own axis.
+        let r_lever = crate::convert::mat(&lever.position().rotation);
+        let u = r_lever.column(0).into_owned();
+        let across = |v: nalgebra::Vector3<f64>| v - u * u.dot(&v);
+        let tau_hand = match self.grasp_rot {
+            Some(rel) => {
+                let e = rotation_vector(&(x_body.rot * (r_lever * rel).transpose()));
+                let w_rel = self.robot.angular_velocity(self.hand_body) - crate::convert::nv3(lever.angvel());
+                -(across(e) * g.rotational_stiffness + across(w_rel) * g.rotational_damping)
+            }
+            None => nalgebra::Vector3::zeros(),
+        };
+        // Nothing that is not a number reaches the plant: a hold that cannot be evaluated lets go.
+        if f_hand.length() > g.breakaway_force || tau_hand.norm() > g.breakaway_torque || !tau_hand.iter().all(|v| v.is_finite()) {
             self.grasp_anchor = None;
+            self.grasp_rot = None;
             self.grasp = GraspState::ClosedEmpty;
             return;
         }
+        self.grasp_torque = tau_hand;
+        self.robot.apply_body_torque(self.hand_body, &tau_hand);
+        self.lever_torque = Some((d.handle, crate::convert::v3(&-tau_hand)));
         self.grasp_force = f_hand;
         self.robot.apply_point_force(self.hand_body, &xh, &nalgebra::Vector3::new(f_hand.x, f_hand.y, f_hand.z));
         self.contacts.world_forces.push((d.handle, -f_hand, x_lever));
@@ -511,6 +556,7 @@ impl SimWorld {
             user_distance: self.user_distance(),
             user_contact_force: self.contacts.summary.arm_user,
             chair_contact_force: self.contacts.summary.arm_chair,
+            hand_torque: self.grasp_torque.norm(),
         }
     }
 
@@ -610,6 +656,7 @@ impl SimWorld {
                         if let Some(lp) = lp {
                             let off = lp * a.1 - pose(&x_body) * a.0;
                             self.grasp_closing = Some((x_body.rot.transpose() * crate::convert::nv3(off), self.steps));
+                            self.grasp_rot = Some(crate::convert::mat(&lp.rotation).transpose() * x_body.rot);
                         }
                         self.grasp_anchor = Some(a);
                         self.grasp = GraspState::Holding;
@@ -621,6 +668,7 @@ impl SimWorld {
             (false, GraspState::Holding | GraspState::ClosedEmpty) => {
                 self.grasp_anchor = None;
                 self.grasp_closing = None;
+                self.grasp_rot = None;
                 self.grasp = GraspState::Open;
             }
             (true, GraspState::Holding | GraspState::ClosedEmpty) | (false, GraspState::Open) => {}
@@ -655,5 +703,27 @@ impl SimWorld {
             *nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), xi[2]).matrix(),
             nalgebra::Vector3::new(xi[0], xi[1], 0.0),
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::rotation_vector;
+    use nalgebra::{Rotation3, Vector3};
+
+    #[test]
+    fn the_rotation_vector_is_a_number_at_and_near_the_identity() {
+        // A small rotation in a matrix a little off orthonormal (a product of placements):
+        // its trace above 3.
+        let small = Vector3::new(1.0, 2.0, -0.5) * 1e-6;
+        let m = Rotation3::from_scaled_axis(small).matrix() * (1.0 + 1e-11);
+        assert!(m.trace() > 3.0);
+        // (`Rotation3::scaled_axis` gives NaN here: what reached the plant in sweep run 2.)
+        let e = rotation_vector(&m);
+        assert!(e.iter().all(|v| v.is_finite()) && (e - small).norm() < 1e-9, "{e:?}");
+        // And it is the rotation's: 0.3 rad about a tilted axis.
+        let axis = Vector3::new(0.2, -0.5, 0.8).normalize();
+        let r = Rotation3::from_scaled_axis(axis * 0.3);
+        assert!((rotation_vector(r.matrix()) - axis * 0.3).norm() < 1e-12);
     }
 }

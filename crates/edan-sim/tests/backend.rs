@@ -160,7 +160,9 @@ fn the_hand_grasps_the_handle_only_when_closed_on_it_and_lets_go_when_opened() {
     let grip = w.door.as_ref().unwrap().grip_point(&w.world);
     let arm = Model::from_urdf_file_with(edan_model::edan::default_urdf_path().unwrap(), &edan_model::edan::arm_options()).unwrap();
     let target = nalgebra::Vector3::new(grip.x - 2.35, grip.y - 0.3, grip.z);
-    let q = reach(&arm, target, &[0.0, 0.6, 0.0, -1.2, 0.0, 0.8, 0.0, 0.0]);
+    // From the door task's reach posture: the arm across to the handle, clear of the chair
+    // and the user (from a folded start the solution lay through the chair's volumes).
+    let q = reach(&arm, target, &[0.3, -1.66, 2.01, 0.91, 0.69, 0.46, -0.91, 1.44]);
     let mut w = w;
     let mut q_all = vec![0.0; w.robot.model.nv()];
     for k in 0..8 {
@@ -176,8 +178,10 @@ fn the_hand_grasps_the_handle_only_when_closed_on_it_and_lets_go_when_opened() {
     r.write_hand(&HandCommand { stamp: Stamp::default(), grasp: GraspCommand::Close as u8, reserved: [0; 7] }).unwrap();
     assert_eq!(GraspState::from_u8(r.read_hand().unwrap().state), Some(GraspState::Holding));
     // Held: the grasp is a compliant hold at the tcp. The arm in gravity compensation (from
-    // edan-model) with light joint damping, a 30 N downward push on the hand presses the
-    // lever through the grasp past the latch's release angle.
+    // edan-model) with light joint damping, a 40 N downward push on the hand presses the
+    // lever through the grasp past the latch's release angle (the return spring there is
+    // 2.1 N·m, 23 N across the lever at the grip; the hand turns with the lever, the hold
+    // carrying under 1 N·m of torque; 30 N came to rest at 29°).
     let mut d = Data::new(&arm);
     let hand_body = r.sim.robot.bodies[r.sim.robot.model.frames[r.sim.ee_frame].parent];
     let mut lever_max: f64 = 0.0;
@@ -191,13 +195,14 @@ fn the_hand_grasps_the_handle_only_when_closed_on_it_and_lets_go_when_opened() {
         r.write_arm(&cmd).unwrap();
         let p = r.sim.ee_pose().trans;
         r.sim.external_forces =
-            vec![(hand_body, rapier3d_f64::math::Vector::new(0.0, 0.0, -30.0), rapier3d_f64::math::Vector::new(p.x, p.y, p.z))];
+            vec![(hand_body, rapier3d_f64::math::Vector::new(0.0, 0.0, -40.0), rapier3d_f64::math::Vector::new(p.x, p.y, p.z))];
         r.step();
         lever_max = lever_max.max(r.sim.ground_truth().handle_angle);
     }
     r.sim.external_forces.clear();
     let gt = r.sim.ground_truth();
-    println!("lever pressed to {:.1}°, latched {}", lever_max.to_degrees(), gt.latched);
+    println!("lever pressed to {:.1}°, latched {}, hold torque {:.2} N·m", lever_max.to_degrees(), gt.latched, gt.hand_torque);
+    assert!(gt.chair_contact_force == 0.0 && gt.user_contact_force == 0.0, "the arm should be clear of the chair and the user");
     assert!(lever_max.to_degrees() > 31.0 && gt.latched == 0, "the lever reached only {:.1}°", lever_max.to_degrees());
     assert!(r.sim.grasp_anchors().is_some(), "held: the hold has its anchors");
     r.write_hand(&HandCommand { stamp: Stamp::default(), grasp: GraspCommand::Open as u8, reserved: [0; 7] }).unwrap();

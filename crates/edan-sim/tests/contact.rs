@@ -96,7 +96,8 @@ fn ik(target: nalgebra::Vector3<f64>, tilt: f64) -> [f64; 8] {
     let arm = Model::from_urdf_file_with(edan_model::edan::default_urdf_path().unwrap(), &edan_model::edan::arm_options()).unwrap();
     let fid = arm.frame_id("tcp").unwrap();
     let mut d = Data::new(&arm);
-    let mut q = [0.0, 0.6, 0.0, -1.2, 0.0, 0.8, 0.0, 0.0];
+    // From the door task's reach posture: the arm across, clear of the chair and the user.
+    let mut q = [0.3, -1.66, 2.01, 0.91, 0.69, 0.46, -0.91, 1.44];
     let mut j = nalgebra::Matrix6xX::zeros(8);
     let z_d = nalgebra::Vector3::new(tilt.cos(), tilt.sin(), 0.0);
     for _ in 0..400 {
@@ -194,4 +195,112 @@ fn an_open_hand_pushed_into_the_lever_meets_it() {
     let mut w = hand_near_lever([-0.045, 0.0, 0.0], 0.0);
     w.step();
     assert_eq!(w.ground_truth().hand_door_contact_force, 0.0);
+}
+
+/// Arm torques that carry the arm's weight where it is (edan-model's gravity on the robot).
+fn carry_weight(w: &mut SimWorld, data: &mut edan_model::Data) {
+    let q = w.robot.dynamics.q.clone();
+    let g = edan_model::gravity(&w.robot.dynamics.model, data, q.as_slice());
+    for k in 0..8 {
+        w.arm_tau[k] = g[w.map.arm[k] - 1];
+    }
+}
+
+/// The hand holding the lever, the fingers closed and settled, the arm's weight carried.
+fn holding() -> (SimWorld, edan_model::Data) {
+    let mut w = hand_near_lever([-0.012, 0.0, 0.0], 0.0);
+    let mut data = edan_model::Data::new(&w.robot.dynamics.model);
+    // The arm's brakes released, its weight carried by its motors (as on the running robot).
+    let arm = w.map.arm;
+    w.robot.set_brakes(&arm, false);
+    assert_eq!(close_hand(&mut w), GraspState::Holding);
+    for _ in 0..500 {
+        carry_weight(&mut w, &mut data);
+        w.step();
+        assert!(w.grasp_torque.iter().all(|v| v.is_finite()), "the hold's torque is a number");
+    }
+    assert_eq!(w.grasp, GraspState::Holding);
+    let gt = w.ground_truth();
+    assert!(gt.chair_contact_force == 0.0 && gt.user_contact_force == 0.0, "the arm should be clear of the chair and the user");
+    (w, data)
+}
+
+/// A couple `m` (world, N·m) on the hand body, as two opposite forces 5 cm either side of
+/// the tcp.
+fn couple_on_hand(w: &SimWorld, m: nalgebra::Vector3<f64>) -> Vec<(edan_sim::rapier::prelude::RigidBodyHandle, Vector, Vector)> {
+    let hand = w.robot.bodies[w.hand_body];
+    let p = w.ee_pose().trans;
+    let n = m.norm();
+    if n == 0.0 {
+        return Vec::new();
+    }
+    let axis = m / n;
+    let a = axis.cross(&if axis.x.abs() < 0.9 { nalgebra::Vector3::x() } else { nalgebra::Vector3::y() }).normalize() * 0.05;
+    // 2 a × f = m with f ⟂ a: f = (m × a) / (2 |a|²).
+    let f = m.cross(&a) / (2.0 * a.norm_squared());
+    let v = |x: nalgebra::Vector3<f64>| Vector::new(x.x, x.y, x.z);
+    vec![(hand, v(f), v(p + a)), (hand, v(-f), v(p - a))]
+}
+
+fn twist_angle(a: &nalgebra::Matrix3<f64>, b: &nalgebra::Matrix3<f64>) -> f64 {
+    nalgebra::Rotation3::from_matrix_unchecked(a * b.transpose()).angle()
+}
+
+#[test]
+fn a_twist_across_the_lever_beyond_the_breakaway_torque_turns_it_out_of_the_hand() {
+    let (mut w, mut data) = holding();
+    let g = w.scene.grasp;
+    let r0 = w.ee_pose().rot;
+    // A growing couple about the vertical, across the horizontal lever: +1 N·m per 200 ms.
+    let (mut held_at, mut twist_at) = (0.0, 0.0);
+    for k in 0..3000 {
+        let m = nalgebra::Vector3::new(0.0, 0.0, 0.005 * k as f64);
+        w.external_forces = couple_on_hand(&w, m);
+        carry_weight(&mut w, &mut data);
+        w.step();
+        if w.grasp != GraspState::Holding {
+            break;
+        }
+        held_at = w.grasp_torque.norm();
+        twist_at = twist_angle(&w.ee_pose().rot, &r0);
+    }
+    println!(
+        "the hold carried up to {held_at:.2} N·m at {:.1}° of twist, then the lever turned out (breakaway {} N·m, stiffness {} N·m/rad)",
+        twist_at.to_degrees(),
+        g.breakaway_torque,
+        g.rotational_stiffness
+    );
+    assert_eq!(w.grasp, GraspState::ClosedEmpty, "the lever turns out of the hand");
+    assert!(held_at > 0.8 * g.breakaway_torque && held_at <= g.breakaway_torque, "held to {held_at} N·m");
+    // The twist at breakaway is the spring's: torque over stiffness, within a fifth (the
+    // damping and the hold's force couple carry the rest).
+    let expected = g.breakaway_torque / g.rotational_stiffness;
+    assert!((twist_at - expected).abs() < 0.2 * expected, "twist {twist_at} rad against {expected} rad");
+}
+
+#[test]
+fn the_lever_rolls_freely_about_its_own_axis_in_the_closed_hand() {
+    let (mut w, mut data) = holding();
+    let g = w.scene.grasp;
+    let r0 = w.ee_pose().rot;
+    let d = w.door.as_ref().unwrap();
+    let lever_axis = edan_sim::convert::mat(&w.world.bodies[d.handle].position().rotation).column(0).into_owned();
+    // A couple above the breakaway torque about the lever's own axis: the hand rolls on it
+    // and keeps it, the hold's torque stays a fraction of the breakaway.
+    let mut worst: f64 = 0.0;
+    let mut rolled = 0.0;
+    for _ in 0..1000 {
+        w.external_forces = couple_on_hand(&w, lever_axis * 1.5 * g.breakaway_torque);
+        carry_weight(&mut w, &mut data);
+        w.step();
+        assert_eq!(w.grasp, GraspState::Holding, "the roll should not break the hold");
+        worst = worst.max(w.grasp_torque.norm());
+        rolled = twist_angle(&w.ee_pose().rot, &r0);
+        if rolled > 0.35 {
+            break;
+        }
+    }
+    println!("rolled {:.1}° about the lever, the hold's torque at most {worst:.2} N·m", rolled.to_degrees());
+    assert!(rolled > 0.35, "the hand should roll on the lever ({rolled} rad)");
+    assert!(worst < 0.3 * g.breakaway_torque, "a roll about the lever's axis met {worst} N·m");
 }

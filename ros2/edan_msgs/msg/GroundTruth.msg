@@ -16,3 +16,4 @@ uint8 latched
 float64 user_distance
 float64 user_contact_force
 float64 chair_contact_force
+float64 hand_torque
