@@ -212,7 +212,7 @@ pub fn demo(scenario_path: Option<PathBuf>, seed: Option<u64>, record: Option<Pa
         g("max_user_contact_force_n")
     );
     println!("  contact arm–chair    {:6.1} N peak", g("max_chair_contact_force_n"));
-    println!("  hand–handle force    {:6.1} N peak", g("max_hand_force_n"));
+    println!("  hand–handle force    {:6.1} N peak, torque {:.1} N·m (across the lever)", g("max_hand_force_n"), g("max_hand_torque_nm"));
     println!("  contact robot–frame  {:6.1} N peak (walls, door frame)", g("max_frame_contact_force_n"));
     println!(
         "  contact robot–door   {:6.1} N peak, 10 ms mean: hand {:.1} N (lever, pushing it shut), rest of the robot {:.1} N",

@@ -206,6 +206,11 @@ pub enum OrientSpec {
     /// Carried with the chair: a chair turning in place turns the hand with it, so that the
     /// arm keeps its posture relative to the chair.
     Chair,
+    /// Turned with the state's arc fixture: the orientation the state began with, turned
+    /// about the arc's axis by the arc's angle, as a hand holding a lever or pushing a leaf
+    /// turns with the body it moves (a grip lets a handle turn about its own axis only).
+    /// Needs an arc fixture.
+    Fixture,
 }
 
 /// What the hand does in a state.
@@ -592,6 +597,9 @@ impl TaskSpec {
             if let Some(h) = &s.hand_axis {
                 dir("hand_axis", h)?;
             }
+            if s.orient == OrientSpec::Fixture && !matches!(s.fixture, FixtureSpec::Arc { .. }) {
+                return Err(format!("{} = \"fixture\": the hand turns with an arc fixture; this state's is not one", key("orient")).into());
+            }
             if let Some(b) = s.boundaries {
                 let [x_min, r_x, y_min, y_max] = b;
                 if !(b.iter().all(|x| x.is_finite()) && r_x > 0.0 && x_min < r_x && y_min < y_max) {
@@ -720,6 +728,9 @@ pub struct TaskOutput {
     /// The direction (F) the hand's approach axis is turned toward, and the largest rate,
     /// rad/s.
     pub hand_axis: Option<(Vector3<f64>, f64)>,
+    /// With `orient = fixture`: the rotation of this tick, the unit axis (F) and the angle,
+    /// rad, by which the arc's target turned (the hand's orientation turns with it).
+    pub turn: Option<(Vector3<f64>, f64)>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -1108,6 +1119,7 @@ impl TaskRun {
         let measured = self.measure(&inp.p_hand);
         let lead = self.spec.lead_max;
         let active = self.outcome.is_none();
+        let mut turn = None;
         match &mut self.fixture {
             Fixture::Hold(p) => self.target = *p,
             Fixture::Carry(p_c) => self.target = inp.x_fc.act_point(p_c),
@@ -1145,7 +1157,11 @@ impl TaskRun {
                 let r = r0.norm().max(1e-3);
                 let tangent = Rotation3::from_axis_angle(a, *theta) * a.cross(r0) / r;
                 if active {
+                    let before = *theta;
                     *theta = (*theta + along(&tangent) / r * dt).clamp(0.0, *max).min(measured + lead / r);
+                    if orient == OrientSpec::Fixture {
+                        turn = Some((a.into_inner(), *theta - before));
+                    }
                 }
                 self.target = *c + Rotation3::from_axis_angle(a, *theta) * *r0 + (self.target - *c).dot(a) * a.into_inner();
             }
@@ -1204,9 +1220,10 @@ impl TaskRun {
                 boundaries,
                 orient,
                 hand_axis: None,
+                turn: None,
             };
         }
-        TaskOutput { target: self.target, hand, platform, boundaries, orient, hand_axis }
+        TaskOutput { target: self.target, hand, platform, boundaries, orient, hand_axis, turn }
     }
 }
 

@@ -30,6 +30,7 @@ fn the_packaged_door_task_is_valid_and_every_state_reachable() {
         "press",
         "open",
         "release",
+        "push",
         "tuck",
         "pass",
         "onward",
@@ -201,6 +202,57 @@ fn an_arc_keeps_the_hand_on_the_circle_about_the_hinge_and_stops_at_its_end() {
     let (targets, _) = run(slow, p0, [1.0, 0.0, 0.0], 30_000, &mut Se3::identity());
     let k_end = targets.iter().position(|t| (t - targets[29_999]).norm() < 1e-12).unwrap();
     assert!((k_end as f64 - 2.0 * expect).abs() < 10.0, "slow state reached the end at tick {k_end}, expected {:.0}", 2.0 * expect);
+}
+
+#[test]
+fn a_hand_oriented_by_its_arc_turns_with_it_about_the_arcs_axis() {
+    // The hand holding a handle turns with the leaf: the rotations the machine hands out over
+    // the arc compose to the arc's angle about the hinge axis, tick by tick as the target moves.
+    let text = one_state(
+        r#"{ kind = "arc", center = { frame = "door", at = [0.0, 0.0, 0.0] }, axis = { frame = "door", dir = [0.0, 0.0, 1.0] }, toward = { frame = "door", dir = [0.0, 1.0, 0.0] }, max_angle = 1.2 }"#,
+        "forward",
+        r#"{ kind = "stop" }"#,
+        "{ progress = 5.0 }",
+    )
+    .replace("map = \"forward\"", "map = \"forward\"\norient = \"fixture\"");
+    let spec = TaskSpec::parse(&text, "arc").unwrap();
+    let d = door();
+    let chair = Se3::identity();
+    let holding = |tick: u64, p_hand: Vector3<f64>| TaskInput {
+        tick,
+        dt: 1e-3,
+        x_fc: &chair,
+        p_hand,
+        axes: [1.0, 0.0, 0.0],
+        grasp: Grasp::Holding,
+        presses: 0,
+        door: Some(&d),
+    };
+    let hinge = Vector3::new(3.05, -0.3, 0.0);
+    let mut run = TaskRun::new(spec, d.grip);
+    let (mut p, mut r) = (d.grip, nalgebra::Rotation3::<f64>::identity());
+    for k in 0..20_000 {
+        let o = run.update(&holding(k, p));
+        let (axis, angle) = o.turn.expect("an arc with orient = fixture turns the hand");
+        // D's z: vertical, its sign the door's opening sense.
+        assert!((axis.z.abs() - 1.0).abs() < 1e-12 && axis.xy().norm() < 1e-12, "about the hinge's vertical axis: {axis:?}");
+        r = nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(axis), angle) * r;
+        p = o.target;
+        // The hand's frame stays fixed to the leaf: the hinge-to-hand direction, seen from the
+        // hand, does not turn.
+        let seen = r.inverse() * (p - hinge).xy().push(0.0).normalize();
+        let seen0 = (d.grip - hinge).xy().push(0.0).normalize();
+        assert!((seen - seen0).norm() < 1e-9, "tick {k}: the hand turned unlike the leaf");
+    }
+    assert!((r.angle() - 1.2).abs() < 1e-9, "turned {} rad with the arc's 1.2", r.angle());
+    // Without it, no turn; and a state that is not an arc cannot ask for it.
+    let plain = TaskSpec::parse(&text.replace("orient = \"fixture\"\n", ""), "arc").unwrap();
+    let mut run = TaskRun::new(plain, d.grip);
+    assert_eq!(run.update(&holding(0, d.grip)).turn, None);
+    let line = one_state(r#"{ kind = "free" }"#, "project", r#"{ kind = "stop" }"#, "{ after = 1.0 }")
+        .replace("map = \"project\"", "map = \"project\"\norient = \"fixture\"");
+    let e = TaskSpec::parse(&line, "t.toml").unwrap_err().to_string();
+    assert!(e.contains("state[0] (s).orient") && e.contains("arc"), "{e}");
 }
 
 /// The arc about a hinge estimated 8 cm off (a leaf 8 cm wider than the door model's), run
@@ -522,7 +574,9 @@ fn a_derived_task_patches_its_base_and_bad_patches_are_named() {
     assert_eq!(t.name, "door_sequential");
     let open = &t.state[t.state_index("open").unwrap()];
     assert_eq!(open.platform, PlatformSpec::Stop, "the patch replaced the platform");
-    assert_eq!(open.transition.len(), 2);
+    assert_eq!(open.transition.len(), 4);
+    let push = &t.state[t.state_index("push").unwrap()];
+    assert_eq!((push.platform, push.transition.len()), (PlatformSpec::Stop, 2), "the patch replaced the push's platform and ends");
     assert!(t.state_index("out_of_reach").is_some(), "the added state is there");
     let base = load(dir.join("door.toml")).unwrap();
     assert_eq!(

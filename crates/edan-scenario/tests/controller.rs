@@ -177,6 +177,9 @@ fn a_task_posture_outside_the_joint_limits_or_of_the_wrong_length_is_refused_by_
     let off = urdf.replace(tcp, &tcp.replace("0 0 0.15", "0.04 0 0.15"));
     let e = Controller::from_config(&c, &off, "off.urdf").err().expect("refused").to_string();
     assert!(e.contains("off.urdf") && e.contains("wrist_roll") && e.contains("last arm joint's axis"), "{e}");
-    c.task_specs[0].state[reach].wrist_roll = None;
+    // (The packaged door task rolls the hand in `tuck` too.)
+    for st in c.task_specs.iter_mut().flat_map(|t| t.state.iter_mut()) {
+        st.wrist_roll = None;
+    }
     assert!(Controller::from_config(&c, &off, "off.urdf").is_ok(), "without a wrist roll that arm is fine");
 }

@@ -176,7 +176,7 @@ fn losing_the_handle_while_opening_stops_the_chair_and_ends_the_task() {
 
 #[test]
 fn a_jammed_door_bounds_the_hand_force_and_the_task_gives_up_safely() {
-    let o = door("[[fault]]\nkind = \"door_jam\"\nat = 23.0\n", 100.0);
+    let o = door("[[fault]]\nkind = \"door_jam\"\nat = 23.0\n", 130.0);
     println!(
         "door_jam: states {:?}, door max {:.2} rad, hand force {:.1} N, leaf contact {:.1} N, frame contact {:.1} N, user distance {:.2} m, fault {}, final force {:.2} N",
         o.phases,
@@ -188,28 +188,37 @@ fn a_jammed_door_bounds_the_hand_force_and_the_task_gives_up_safely() {
         m(&o, "fault"),
         m(&o, "final_world_force_n")
     );
-    // The task waits in `open` while the user keeps pushing: the seized hinge lets the leaf
-    // creep (0.92 rad after 60 s) but never to `open`'s end (1.55 rad). The hand's force
-    // stays at ≈ 44-50 N (the target leads the hand by at most 8 cm); the chair does not
-    // push into the leaf or the frame (the door's contacts are the hand's: the palm on the
-    // lever).
+    // The user keeps pushing: the seized hinge lets the leaf creep, to `open`'s 0.3 rad after
+    // about 30 s of the hand on the handle, then on under the open hand in `push`, but never
+    // to where the leaf is clear of the chair (1.55 rad). The hand's force stays at ≈ 45 N
+    // (the target leads the hand by at most 5 cm); the chair does not push into the leaf or
+    // the frame (the door's contacts are the hand's).
     assert!(m(&o, "door_angle_max_rad") < 1.55);
     assert!(m(&o, "max_hand_force_n") <= 150.0);
+    assert!(m(&o, "max_door_contact_force_n") <= 80.0, "the push stays within the states' contact bound");
     assert_eq!(m(&o, "max_body_leaf_force_10ms_n"), 0.0);
     assert_eq!(m(&o, "max_frame_contact_force_n"), 0.0);
     assert_eq!(m(&o, "fault"), 0.0);
-    // Then `open`'s timeout (60 s): the task ends in `no_progress`, the hand lets go of the
-    // handle and backs off, the chair stands, nothing is pressed or held at the end.
+    // Then a state's timeout (60 s: `open`'s if the leaf never came ajar, else `push`'s):
+    // the task ends in `no_progress`, the hand backs off, the chair stands, nothing is
+    // pressed or held at the end.
     let at = |s: &str| o.phases.iter().find(|p| p.2 == s).map(|p| p.0);
-    let (open, gave_up) = (at("open").unwrap(), at("no_progress").expect("the task gave up"));
+    let gave_up = at("no_progress").expect("the task gave up");
+    let last = at("push").or(at("open")).unwrap();
     assert_eq!(states(&o).last(), Some(&"no_progress"));
-    assert!(gave_up - open <= 60.0 + 0.01, "ended within its bound: {:.2} s in open", gave_up - open);
+    assert!(gave_up - last <= 60.0 + 0.01, "ended within its bound: {:.2} s in its last state", gave_up - last);
     assert_eq!(m(&o, "task_success"), 0.0);
     assert!(m(&o, "final_speed") < 0.02);
-    // Nothing held: a resting touch at most (0.0 N measured, against the 44-50 N before: a
-    // state that ends the task starts from where the hand is, not from the target that led
-    // it into the leaf).
-    assert!(m(&o, "final_world_force_n") < 2.0, "the robot still presses or holds: {} N", m(&o, "final_world_force_n"));
+    // Nothing held, nothing pushed: a state that ends the task starts from where the hand is,
+    // not from the target that led it into the leaf. The open hand rests on the leaf where
+    // it stopped (12.8 N measured; with the handle held at the end it was 0.0 N): less than
+    // half the push that made the seized leaf creep, so the leaf is no longer driven.
+    let push = m(&o, "max_hand_force_n").max(m(&o, "max_hand_leaf_force_10ms_n"));
+    assert!(
+        m(&o, "final_world_force_n") < 0.5 * push,
+        "the robot still presses: {} N against the push's {push} N",
+        m(&o, "final_world_force_n")
+    );
 }
 
 #[test]

@@ -209,11 +209,17 @@ fn the_door_task_succeeds_is_deterministic_and_replays_bit_exact() {
     let rec = replay::read(&a).unwrap();
     assert_eq!(rec.info.tasks_toml.len(), sc.config.task_specs.len(), "the task files travel with the recording");
     assert!(rec.info.tasks_toml[1].contains("out_of_reach") && !rec.info.tasks_toml[1].contains("extends"), "recorded resolved");
-    // `open` follows the hand with the chair, never faster than its v_max (0.15 m/s).
-    let open = sc.config.task_specs[0].state_index("open").unwrap() + 1;
-    let v = rec.state.iter().filter(|s| s.task == 1 && usize::from(s.task_state) == open).map(|s| s.eta_ref[0]);
-    let v_peak = v.fold(f64::NEG_INFINITY, f64::max);
-    assert!(v_peak > 0.05 && v_peak <= 0.15, "the chair's speed in `open` peaks at {v_peak} m/s");
+    // `open` and `push` follow the hand with the chair, never faster than their v_max (0.15 m/s).
+    for state in ["open", "push"] {
+        let i = sc.config.task_specs[0].state_index(state).unwrap() + 1;
+        let v = rec.state.iter().filter(|s| s.task == 1 && usize::from(s.task_state) == i).map(|s| s.eta_ref[0]);
+        let v_peak = v.fold(f64::NEG_INFINITY, f64::max);
+        assert!(v_peak > 0.05 && v_peak <= 0.15, "the chair's speed in `{state}` peaks at {v_peak} m/s");
+    }
+    // The grasp carries torque: the hand turned with the lever and the leaf, and the hold's
+    // torque stayed below its breakaway (the lever never turned out of the hand).
+    let t_max = out.metrics["max_hand_torque_nm"];
+    assert!(t_max > 0.5 && t_max < sc.scene.grasp.breakaway_torque, "the grasp's torque peaked at {t_max} N·m");
     let r = replay::verify(&rec).unwrap();
     assert!(r.divergence.is_none(), "{:?}", r.divergence);
     // Without the recorded detection the replayed controller never leaves `detect`: the

@@ -87,7 +87,7 @@ fn the_door_task_allocates_nothing_in_any_of_its_states() {
     let axes_in = |state: &str| match state {
         "reach" => [-0.3, 0.9, 0.3],
         "press" => [0.0, 0.0, -1.0],
-        "insert" | "open" | "tuck" | "pass" | "behind" | "touch" | "close" | "press_shut" => [1.0, 0.0, 0.0],
+        "insert" | "open" | "push" | "tuck" | "pass" | "behind" | "touch" | "close" | "press_shut" => [1.0, 0.0, 0.0],
         _ => [0.0; 3],
     };
     let mut states = std::collections::BTreeSet::new();
@@ -134,6 +134,7 @@ fn the_door_task_allocates_nothing_in_any_of_its_states() {
         "grasp",
         "press",
         "open",
+        "push",
         "pass",
         "onward",
         "point",

@@ -107,6 +107,10 @@ impl Controller {
                         // the state's entry, turning with the chair after it).
                         self.target_in_floor.rot = x_cf.rot * self.target.x_ee_d.rot;
                     }
+                    if let Some((axis, angle)) = t.turn {
+                        self.target_in_floor.rot =
+                            Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(axis), angle).matrix() * self.target_in_floor.rot;
+                    }
                     if let Some((d, rate)) = t.hand_axis {
                         self.target_in_floor.rot = turn_axis_toward(&self.target_in_floor.rot, &d, rate * dt);
                     }
