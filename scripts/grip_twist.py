@@ -8,8 +8,12 @@ plant's kinematics are the model's; only its inertias, friction and tyres differ
     scripts/grip_twist.py door.mcap
 
 A real grip lets a bar turn about its own axis, not about one across it; the simulator's hold
-(a spring-damper on a point before the palm) lets it turn freely, so this is what a stiffer
-hold would have to carry. Needs the Python module (`scripts/test` builds it into .venv).
+resists a turn across the lever (ground truth's `hand_torque`, breakaway 5 N·m at about 11°),
+so a task that does not turn the hand with the handle loses it. Recordings made before the
+hold carried torque read 80-85° here; the demo now reads −13°, at the press's end: this is
+the approach axis's turn about the vertical, and the press turns the hand about the lever's
+pivot, which is not quite the approach axis (the hold's own torque then is 2.4 N·m). Needs the Python module (`scripts/test` builds it into
+.venv).
 """
 import sys
 import tomllib
