@@ -209,10 +209,12 @@ fn a_jammed_door_bounds_the_hand_force_and_the_task_gives_up_safely() {
     assert!(gave_up - last <= 60.0 + 0.01, "ended within its bound: {:.2} s in its last state", gave_up - last);
     assert_eq!(m(&o, "task_success"), 0.0);
     assert!(m(&o, "final_speed") < 0.02);
-    // Nothing held, nothing pushed: a state that ends the task starts from where the hand is,
-    // not from the target that led it into the leaf. The open hand rests on the leaf where
-    // it stopped (12.8 N measured; with the handle held at the end it was 0.0 N): less than
-    // half the push that made the seized leaf creep, so the leaf is no longer driven.
+    // Nothing held, and the push unloaded: a state that ends the task starts from where the
+    // hand is, not from the target that led it into the leaf. But the open hand still rests
+    // on the leaf where it stopped (12.7 N at the end, 25 N a second after giving up; with the
+    // handle held at the end it was 0.0 N), and the seized leaf creeps on under it (0.904 to
+    // 0.924 rad in the 10 s after `no_progress`): a failure state that backs the hand off the
+    // contact is still to be built. Bounded here at half the push.
     let push = m(&o, "max_hand_force_n").max(m(&o, "max_hand_leaf_force_10ms_n"));
     assert!(
         m(&o, "final_world_force_n") < 0.5 * push,
