@@ -111,6 +111,7 @@ fn task(c: &mut Criterion) {
                     grasp: Grasp::Holding,
                     presses: 0,
                     door: Some(&door),
+                    f_hand: nalgebra::Vector3::zeros(),
                 });
                 p = o.target;
                 k += 1;

@@ -122,6 +122,9 @@ pub struct ContactCheck {
     pub excess: f64,
     /// The fitted hand force's magnitude, N (before clipping).
     pub force: f64,
+    /// The fitted hand force, N, in the Jacobian's frame (before clipping): what the world
+    /// pushes the hand with, as far as the residual tells it (zero below the floors).
+    pub hand_force: [f64; 3],
 }
 
 impl ContactCheck {
@@ -170,6 +173,54 @@ impl ContactMonitor {
     /// Check residual `r` at `q` against the hand-wrench bound `force` (N), with the hand's
     /// Jacobian `j` (6×8, rows `[v; ω]`, in any one frame).
     pub fn check(&mut self, q: &[f64; 8], r: &[f64], j: &Matrix6xX<f64>, force: f64) -> ContactCheck {
+        let Some((used, mut w)) = self.fit(q, r, j, force) else {
+            self.run = 0;
+            self.last = ContactCheck::default();
+            return self.last;
+        };
+        let c = &self.cfg;
+        let n = r.len().min(8).min(j.ncols());
+        let fitted = w.fixed_rows::<3>(0).norm();
+        let hand_force = [w[0], w[1], w[2]];
+        for (at, max) in [(0, force), (3, force * c.moment_arm)] {
+            let m = w.fixed_rows::<3>(at).norm();
+            if m > max {
+                w.fixed_rows_mut::<3>(at).scale_mut(max / m);
+            }
+        }
+        let mut out = ContactCheck { joint: None, ticks: 0, excess: 0.0, force: fitted, hand_force };
+        let mut worst = (1.0, None);
+        for k in (0..n).filter(|&k| used[k]) {
+            let explained: f64 = (0..6).map(|row| j[(row, k)] * w[row]).sum();
+            let e = (r[k] - explained).abs();
+            if e / c.torque_floor[k] > worst.0 {
+                worst = (e / c.torque_floor[k], Some(k));
+                out.excess = e;
+            }
+        }
+        self.run = if worst.1.is_some() { self.run.saturating_add(1) } else { 0 };
+        out.ticks = self.run;
+        if self.run >= c.persist_ticks {
+            out.joint = worst.1;
+        }
+        self.last = out;
+        out
+    }
+
+    /// The hand force the residual tells, without judging it (an ended task's hand yields to
+    /// it): [`Self::check`]'s fit, in `last` as a check that found nothing unexpected.
+    pub fn sense(&mut self, q: &[f64; 8], r: &[f64], j: &Matrix6xX<f64>, force: f64) -> ContactCheck {
+        self.run = 0;
+        self.last = match self.fit(q, r, j, force) {
+            Some((_, w)) => ContactCheck { force: w.fixed_rows::<3>(0).norm(), hand_force: [w[0], w[1], w[2]], ..ContactCheck::default() },
+            None => ContactCheck::default(),
+        };
+        self.last
+    }
+
+    /// The weighted least-squares hand wrench of the residual (unclipped) and the joints it
+    /// used; none when every used joint's residual is within its floor.
+    fn fit(&self, q: &[f64; 8], r: &[f64], j: &Matrix6xX<f64>, force: f64) -> Option<([bool; 8], Vector6<f64>)> {
         let c = &self.cfg;
         let n = r.len().min(8).min(j.ncols());
         // Joints at a limit: the stop's torque, not the world's.
@@ -180,9 +231,7 @@ impl ContactMonitor {
         }
         // Only a residual beyond a floor can be a contact (w = 0 explains the rest).
         if !(0..n).any(|k| used[k] && r[k].abs() > c.torque_floor[k]) {
-            self.run = 0;
-            self.last = ContactCheck::default();
-            return self.last;
+            return None;
         }
         // Weighted least squares: w = (J W Jᵀ + λ I)⁻¹ J W r, W = diag(1/floor²).
         let mut a = Matrix6::<f64>::zeros();
@@ -206,31 +255,8 @@ impl ContactMonitor {
         for d in 0..6 {
             a[(d, d)] += RIDGE * if d < 3 { 1.0 / (fb * fb) } else { 1.0 / (nb * nb) };
         }
-        let mut w = a.cholesky().map(|ch| ch.solve(&b)).unwrap_or_else(Vector6::zeros);
-        let fitted = w.fixed_rows::<3>(0).norm();
-        for (at, max) in [(0, force), (3, force * c.moment_arm)] {
-            let m = w.fixed_rows::<3>(at).norm();
-            if m > max {
-                w.fixed_rows_mut::<3>(at).scale_mut(max / m);
-            }
-        }
-        let mut out = ContactCheck { joint: None, ticks: 0, excess: 0.0, force: fitted };
-        let mut worst = (1.0, None);
-        for k in (0..n).filter(|&k| used[k]) {
-            let explained: f64 = (0..6).map(|row| j[(row, k)] * w[row]).sum();
-            let e = (r[k] - explained).abs();
-            if e / c.torque_floor[k] > worst.0 {
-                worst = (e / c.torque_floor[k], Some(k));
-                out.excess = e;
-            }
-        }
-        self.run = if worst.1.is_some() { self.run.saturating_add(1) } else { 0 };
-        out.ticks = self.run;
-        if self.run >= c.persist_ticks {
-            out.joint = worst.1;
-        }
-        self.last = out;
-        out
+        let w = a.cholesky().map(|ch| ch.solve(&b)).unwrap_or_else(Vector6::zeros);
+        Some((used, w))
     }
 
     /// The chair's check, once per tick with its measured wheel rim speeds `rims` (right,

@@ -386,6 +386,14 @@ pub struct TaskSpec {
     /// Largest rate at which a state's `hand_axis` turns the hand, rad/s.
     #[serde(default = "default_turn_rate")]
     pub turn_rate: f64,
+    /// How far the hand may yield once the task has failed, m: a failure starts the hand's
+    /// target at the measured hand, and from then on the target moves along the external
+    /// force the arm senses on the hand (at `speed`, while that force is beyond the
+    /// residual's noise), up to this far in all, so that what the hand was pressing on (a
+    /// jammed leaf, a lever sprung back onto it, a closer's leaf) is let go of. 0: the hand
+    /// holds where it was.
+    #[serde(default = "default_back_off")]
+    pub back_off: f64,
     /// What is known of the door.
     pub door: DoorModel,
     /// The platform's own controllers.
@@ -397,6 +405,15 @@ pub struct TaskSpec {
 fn default_turn_rate() -> f64 {
     0.4
 }
+
+fn default_back_off() -> f64 {
+    0.05
+}
+
+/// A sensed hand force smaller than this, N, is not yielded to (the residual's share of the
+/// model's errors and friction: the contact check's floors are 1.5-5 N·m on joints about
+/// 0.5-1 m from the hand).
+pub const YIELD_FORCE: f64 = 5.0;
 
 /// The base file a task text derives from (`extends = "door.toml"`, relative to the
 /// task file), if it names one. `origin` names the text in errors.
@@ -504,6 +521,9 @@ impl TaskSpec {
         pos("speed".into(), self.speed)?;
         pos("lead_max".into(), self.lead_max)?;
         pos("turn_rate".into(), self.turn_rate)?;
+        if !(self.back_off.is_finite() && (0.0..=0.2).contains(&self.back_off)) {
+            return Err(format!("back_off = {}: expected a finite number in [0, 0.2] m", self.back_off).into());
+        }
         let d = &self.drive;
         for (k, v) in [
             ("v_max", d.v_max),
@@ -696,6 +716,9 @@ pub struct TaskInput<'a> {
     pub presses: u32,
     /// The door estimate.
     pub door: Option<&'a DoorFrames>,
+    /// The external force on the hand as the arm senses it (the momentum observer's residual
+    /// fitted to a hand wrench), F, N; zero when the residual is within its floors.
+    pub f_hand: Vector3<f64>,
 }
 
 /// What the platform is asked to do.
@@ -731,6 +754,10 @@ pub struct TaskOutput {
     /// With `orient = fixture`: the rotation of this tick, the unit axis (F) and the angle,
     /// rad, by which the arc's target turned (the hand's orientation turns with it).
     pub turn: Option<(Vector3<f64>, f64)>,
+    /// The task ended in failure this tick: the hand's orientation target is to be the
+    /// measured orientation (as the position target starts at the measured hand), so that no
+    /// lead of the orientation goes on pressing what stopped the task.
+    pub unload: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -820,6 +847,11 @@ pub struct TaskRun {
     frame_shift: [Vector3<f64>; 2],
     /// A `look` state waits for a fresh detection (false once it has arrived).
     looking: bool,
+    /// A failure end was entered and the next output has not said so yet.
+    unload: bool,
+    /// Once failed: how far the hand may still yield, m, and how far it has, F.
+    yield_left: f64,
+    yielded: Vector3<f64>,
 }
 
 /// Growth of the progress that counts as moving on (m along lines, rad along arcs).
@@ -851,6 +883,9 @@ impl TaskRun {
             aborted: false,
             frame_shift: [Vector3::zeros(); 2],
             looking: false,
+            unload: false,
+            yield_left: 0.0,
+            yielded: Vector3::zeros(),
         }
     }
 
@@ -866,6 +901,9 @@ impl TaskRun {
         self.aborted = false;
         self.frame_shift = [Vector3::zeros(); 2];
         self.looking = false;
+        self.unload = false;
+        self.yield_left = 0.0;
+        self.yielded = Vector3::zeros();
     }
 
     /// Whether the running task waits for a fresh look at the door (a `look` state).
@@ -892,6 +930,8 @@ impl TaskRun {
         self.fixture = Fixture::Hold(at);
         self.target = at;
         self.aborted = true;
+        self.yield_left = 0.0; // the stop's own retreat has backed the hand off
+        self.yielded = Vector3::zeros();
     }
 
     /// The hand force the current state expects to exert on the world, if it says.
@@ -941,6 +981,15 @@ impl TaskRun {
         })
     }
 
+    /// Where a failure starts the hand's target, and the yield it allows from there: the
+    /// measured hand (the last target if the hand is not measured).
+    fn fail_from(&mut self, inp: &TaskInput) -> Vector3<f64> {
+        self.unload = true;
+        self.yield_left = self.spec.back_off;
+        self.yielded = Vector3::zeros();
+        if inp.p_hand.iter().all(|x| x.is_finite()) { inp.p_hand } else { self.target }
+    }
+
     fn enter(&mut self, i: usize, inp: &TaskInput) {
         self.state = i;
         self.entered_tick = inp.tick;
@@ -955,10 +1004,11 @@ impl TaskRun {
         };
         self.outcome = end;
         // A state continues from the last target, so that the hand's path is continuous; a
-        // state that ends the task in failure starts from where the hand is instead: the
-        // target may lead the hand into what stopped it (a jammed leaf, a lever at its stop),
-        // and holding that lead would go on pressing after the task has given up.
-        let p0 = if end == Some(Outcome::Failure) && inp.p_hand.iter().all(|x| x.is_finite()) { inp.p_hand } else { self.target };
+        // state that ends the task in failure starts from where the hand is instead, and then
+        // yields to what it senses: the target may lead the hand into what stopped it (a
+        // jammed leaf, a lever at its stop), and holding that lead, or even the hand's place
+        // on it under the model's errors, would go on pressing after the task has given up.
+        let p0 = if end == Some(Outcome::Failure) { self.fail_from(inp) } else { self.target };
         let door = inp.door;
         let built = (|| {
             Some(match fixture {
@@ -1010,7 +1060,7 @@ impl TaskRun {
             None => {
                 self.error = Some("the state needs a door estimate and there is none");
                 self.outcome = Some(Outcome::Failure);
-                Fixture::Hold(p0)
+                Fixture::Hold(self.fail_from(inp))
             }
         };
         self.goal = None;
@@ -1029,6 +1079,7 @@ impl TaskRun {
                 _ => {
                     self.error = Some("the approach needs a door estimate and there is none");
                     self.outcome = Some(Outcome::Failure);
+                    self.fixture = Fixture::Hold(self.fail_from(inp));
                 }
             }
         }
@@ -1171,6 +1222,18 @@ impl TaskRun {
                 }
             }
         }
+        // A failed task's hand yields to the push it senses (see `TaskSpec::back_off`).
+        if self.outcome == Some(Outcome::Failure) {
+            let f = inp.f_hand;
+            let n = f.norm();
+            if self.yield_left > 0.0 && n > YIELD_FORCE && n.is_finite() {
+                let step = (self.spec.speed * dt).min(self.yield_left);
+                self.yielded += f * (step / n);
+                self.yield_left -= step;
+            }
+        }
+        // (Added to the output only: the fixtures that integrate `target` must not take it.)
+        let target = self.target + self.yielded;
         self.progress = measured;
         if measured > self.best.0 + STALL_STEP {
             self.best = (measured, inp.tick);
@@ -1214,16 +1277,18 @@ impl TaskRun {
         let platform = if self.outcome.is_some() && !matches!(platform, PlatformCmd::Stop) { PlatformCmd::Stop } else { platform };
         if self.aborted {
             return TaskOutput {
-                target: self.target,
+                target,
                 hand: HandSpec::Open,
                 platform: PlatformCmd::Stop,
                 boundaries,
                 orient,
                 hand_axis: None,
                 turn: None,
+                unload: std::mem::take(&mut self.unload),
             };
         }
-        TaskOutput { target: self.target, hand, platform, boundaries, orient, hand_axis, turn }
+        let unload = std::mem::take(&mut self.unload);
+        TaskOutput { target, hand, platform, boundaries, orient, hand_axis, turn, unload }
     }
 }
 

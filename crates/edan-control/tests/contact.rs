@@ -130,3 +130,30 @@ fn the_chair_check_tells_a_held_chair_from_ramps_and_a_stuck_encoder() {
     // Reversing: the same held case backward.
     assert!(run(&|t| ([-slow(t), -slow(t)], -0.3)), "a chair held while reversing");
 }
+
+#[test]
+fn the_sensed_hand_force_points_along_the_push_and_never_trips() {
+    // What an ended task's hand yields to: the fit of a pure hand force, in its direction.
+    let (_, q, j, limits) = arm();
+    let cfg = ContactConfig::default();
+    let mut mon = ContactMonitor::new(cfg, limits);
+    for dir in [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [0.6, -0.6, 0.53]] {
+        let d = nalgebra::Vector3::from(dir).normalize();
+        // Three times the bound, long past the persistence: sensed, not judged.
+        let w = Vector6::new(d.x, d.y, d.z, 0.0, 0.0, 0.0) * (3.0 * cfg.force);
+        for _ in 0..(2 * cfg.persist_ticks) {
+            let c = mon.sense(&q, &residual(&j, &w), &j, cfg.force);
+            assert!(!c.tripped() && c.ticks == 0);
+            let f = nalgebra::Vector3::from(c.hand_force);
+            assert!(f.normalize().dot(&d) > 0.95, "{dir:?}: sensed along {f:?}");
+            assert!((f.norm() / (3.0 * cfg.force) - 1.0).abs() < 0.3, "{dir:?}: {} N of {} N", f.norm(), 3.0 * cfg.force);
+        }
+        // The check itself reports the same force.
+        let c = mon.check(&q, &residual(&j, &w), &j, cfg.force);
+        assert!(nalgebra::Vector3::from(c.hand_force).normalize().dot(&d) > 0.95);
+        mon.reset();
+    }
+    // Within the floors: nothing sensed.
+    let c = mon.sense(&q, &[0.1; 8], &j, cfg.force);
+    assert_eq!(c.hand_force, [0.0; 3]);
+}

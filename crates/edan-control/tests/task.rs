@@ -66,6 +66,7 @@ fn a_look_state_waits_for_a_fresh_detection_even_with_an_estimate_at_hand() {
             grasp: Grasp::Open,
             presses: 0,
             door: Some(&d),
+            f_hand: Vector3::zeros(),
         });
         run.state_name().to_string()
     };
@@ -109,6 +110,8 @@ fn malformed_tasks_are_refused_naming_the_key() {
     );
     has(err(ok.replace("map = \"project\"", "map = \"sideways\"")), &["t.toml", "sideways"]);
     has(err(ok.replace("lead_max = 0.05", "lead_max = 0.05\ncolour = 1")), &["colour"]);
+    has(err(ok.replace("lead_max = 0.05", "lead_max = 0.05\nback_off = -0.01")), &["t.toml", "back_off", "-0.01"]);
+    has(err(ok.replace("lead_max = 0.05", "lead_max = 0.05\nback_off = inf")), &["back_off"]);
     // at_goal needs a goal; aligned needs the approach.
     has(err(one_state(r#"{ kind = "free" }"#, "project", r#"{ kind = "stop" }"#, "{ at_goal = 0.01 }")), &["at_goal"]);
     has(err(one_state(r#"{ kind = "free" }"#, "project", r#"{ kind = "stop" }"#, "{ aligned = [0.03, 0.02] }")), &["aligned"]);
@@ -161,7 +164,17 @@ fn run(spec: TaskSpec, p0: Vector3<f64>, axes: [f64; 3], ticks: u64, chair: &mut
     let mut p = p0;
     let mut out = Vec::new();
     for k in 0..ticks {
-        let o = run.update(&TaskInput { tick: k, dt: 1e-3, x_fc: chair, p_hand: p, axes, grasp: Grasp::Open, presses: 0, door: Some(&d) });
+        let o = run.update(&TaskInput {
+            tick: k,
+            dt: 1e-3,
+            x_fc: chair,
+            p_hand: p,
+            axes,
+            grasp: Grasp::Open,
+            presses: 0,
+            door: Some(&d),
+            f_hand: Vector3::zeros(),
+        });
         p = o.target;
         out.push(o.target);
         if let PlatformCmd::Drive([v, w]) = o.platform {
@@ -227,6 +240,7 @@ fn a_hand_oriented_by_its_arc_turns_with_it_about_the_arcs_axis() {
         grasp: Grasp::Holding,
         presses: 0,
         door: Some(&d),
+        f_hand: Vector3::zeros(),
     };
     let hinge = Vector3::new(3.05, -0.3, 0.0);
     let mut run = TaskRun::new(spec, d.grip);
@@ -300,6 +314,7 @@ fn hold_the_handle_on_a_wider_door(text: &str, settle: usize, ticks: u64) -> (f6
             grasp: Grasp::Holding,
             presses: 0,
             door: Some(&d),
+            f_hand: Vector3::zeros(),
         });
         if run.state == 0 {
             if k as usize >= settle {
@@ -422,6 +437,7 @@ fn a_line_guides_only_toward_its_goal_and_the_lead_is_bounded() {
             grasp: Grasp::Open,
             presses: 0,
             door: Some(&d),
+            f_hand: Vector3::zeros(),
         });
         lead = lead.max((o.target - p0).norm());
     }
@@ -486,6 +502,7 @@ fn leaves_at(when: &str, wall: f64) -> Option<u64> {
             grasp: Grasp::Open,
             presses: 0,
             door: Some(&d),
+            f_hand: Vector3::zeros(),
         });
         p = o.target;
         p.x = p.x.min(2.0 + wall);
@@ -630,6 +647,7 @@ fn a_task_that_gives_up_stops_pressing_where_the_hand_is() {
                     grasp: Grasp::Open,
                     presses: 0,
                     door: None,
+                    f_hand: Vector3::zeros(),
                 })
                 .target;
             if run.state_name() == "s" {
@@ -648,4 +666,63 @@ fn a_task_that_gives_up_stops_pressing_where_the_hand_is() {
     let (lead, left) = end_target(&failed);
     assert!(lead > 0.04);
     assert!(left < 1e-12, "the failed task still leads the hand by {left} m");
+}
+
+#[test]
+fn a_failed_task_yields_to_what_it_senses_up_to_its_back_off() {
+    // The hand pushes along a ray into a body at x = 1 (a leaf); the state gives up after
+    // 1 s. Then the body comes on toward the hand at 2 cm/s (a closer's leaf leaning on it):
+    // the hand yields along the sensed force, at the task's speed while that force is beyond
+    // the residual's noise, `back_off` in all, and holds from there on.
+    let ray = r#"{ kind = "ray", dir = { frame = "floor", dir = [1.0, 0.0, 0.0] }, length = 0.5 }"#;
+    let text = one_state(ray, "forward", r#"{ kind = "stop" }"#, "{ after = 1.0 }").replace("end = \"success\"", "end = \"failure\"");
+    let spec = TaskSpec::parse(&text, "t").unwrap();
+    let (back_off, speed) = (spec.back_off, spec.speed);
+    assert_eq!(back_off, 0.05, "the default");
+    let k = 800.0; // N/m, the impedance's stiffness: the contact force is its pull past the body
+    let mut run = TaskRun::new(spec, Vector3::new(0.97, 0.0, 1.0));
+    let x = Se3::identity();
+    let (mut target, mut body): (Vector3<f64>, f64) = (Vector3::new(0.97, 0.0, 1.0), 1.0);
+    let (mut failed_at, mut unloads, mut last_x) = (None, 0, f64::NAN);
+    for tick in 0..6000u64 {
+        if let Some(t0) = failed_at {
+            body -= 0.02e-3 * if tick - t0 < 4000 { 1.0 } else { 0.0 };
+        }
+        // The hand follows its target up to the body; the body pushes back on what passes it.
+        let hand = Vector3::new(target.x.min(body), target.y, target.z);
+        let push = k * (target.x - body).max(0.0);
+        let o = run.update(&TaskInput {
+            tick,
+            dt: 1e-3,
+            x_fc: &x,
+            p_hand: hand,
+            axes: [1.0, 0.0, 0.0],
+            grasp: Grasp::Open,
+            presses: 0,
+            door: None,
+            f_hand: Vector3::new(-push, 0.0, 0.0),
+        });
+        unloads += o.unload as u32;
+        if o.unload {
+            failed_at = Some(tick);
+            assert!(push > 30.0, "it pressed on the body when it gave up: {push} N");
+            assert!((o.target - hand).norm() <= speed * 1e-3 + 1e-12, "the failure starts at the hand (and yields from this tick on)");
+        } else if failed_at.is_some() {
+            let step = last_x - o.target.x;
+            assert!((-1e-12..=speed * 1e-3 + 1e-12).contains(&step), "yields away from the push, at most at the task's speed: {step}");
+            assert!(o.target.y.abs() < 1e-12 && (o.target.z - 1.0).abs() < 1e-12, "only along the push");
+            if push > 0.0 && push < 5.0 {
+                assert!(step.abs() < 1e-12, "no yield to {push} N, the residual's noise");
+            }
+        }
+        last_x = o.target.x;
+        target = o.target;
+    }
+    assert_eq!(unloads, 1, "the orientation is released once");
+    let t0 = failed_at.expect("the task failed");
+    let start = 1.0; // the hand at the body when it gave up
+    assert!((start - target.x - back_off).abs() < 1e-9, "yielded {} m in all, back_off {back_off}", start - target.x);
+    assert!((999..=1001).contains(&t0), "gave up at {t0}");
+    // The body came on 8 cm and the hand yielded 5: the yield is bounded in length, so a body
+    // that keeps coming meets a hand that holds (24 N here), and the operator's stop is next.
 }

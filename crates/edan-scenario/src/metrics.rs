@@ -37,6 +37,8 @@ pub struct Metrics {
     task_start: Option<u64>,
     task_end: Option<u64>,
     door_max: f64,
+    /// The leaf's angle when the task ended, and how far it has moved from there since, rad.
+    door_after_end: Option<(f64, f64)>,
     /// First tick a fault was injected (scenario runs with `[[fault]]`).
     pub injected_at: Option<u64>,
     /// Tracking (the velocity RMS metrics) is measured from this tick on (a scenario's
@@ -66,7 +68,7 @@ const DOOR_WINDOW: usize = 10;
 
 impl Metrics {
     /// Every metric's name (what scenarios' `expect` may name).
-    pub const NAMES: [&'static str; 44] = [
+    pub const NAMES: [&'static str; 45] = [
         "duration_s",
         "chair_travel_m",
         "chair_path_m",
@@ -111,6 +113,7 @@ impl Metrics {
         "contact_stop_time_s",
         "contact_stop_latency_s",
         "contact_stop_force_n",
+        "door_moved_after_task_end_rad",
     ];
 
     /// Empty.
@@ -163,6 +166,10 @@ impl Metrics {
         }
         if let Some(g) = g {
             self.door_max = self.door_max.max(g.door_angle);
+            if self.task_end.is_some() {
+                let (at_end, moved) = self.door_after_end.get_or_insert((g.door_angle, 0.0));
+                *moved = moved.max((g.door_angle - *at_end).abs());
+            }
             if self.start.is_none() {
                 self.start = Some(g.chair);
                 self.start_ee = Some(g.ee);
@@ -251,6 +258,7 @@ impl Metrics {
         };
         m.insert("door_angle_max_rad".into(), if self.last.is_some() { self.door_max } else { nan });
         m.insert("door_angle_final_rad".into(), door_final);
+        m.insert("door_moved_after_task_end_rad".into(), self.door_after_end.map_or(nan, |d| d.1));
         m.insert("door_latched_final".into(), latched);
         m.insert("chair_final_x_m".into(), x);
         let gt = |v: f64| if self.last.is_some() { v } else { nan };

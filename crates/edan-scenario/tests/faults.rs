@@ -163,22 +163,27 @@ fn a_blind_or_lying_camera_ends_the_door_task_before_the_chair_moves() {
 fn losing_the_handle_while_opening_stops_the_chair_and_ends_the_task() {
     let o = door("[[fault]]\nkind = \"grasp_lost\"\nat = 30.5\n", 36.5);
     println!(
-        "grasp_lost: states {:?}, final speed {:.3}, frame contact {:.1} N",
+        "grasp_lost: states {:?}, final speed {:.3}, frame contact {:.1} N, final force {:.2} N, leaf moved {:.3} rad after",
         states(&o),
         m(&o, "final_speed"),
-        m(&o, "max_frame_contact_force_n")
+        m(&o, "max_frame_contact_force_n"),
+        m(&o, "final_world_force_n"),
+        m(&o, "door_moved_after_task_end_rad")
     );
     assert_eq!(states(&o).last(), Some(&"lost"));
     assert_eq!(m(&o, "task_success"), 0.0);
     assert!(m(&o, "final_speed") < 0.02);
     assert_eq!(m(&o, "max_frame_contact_force_n"), 0.0);
+    // The lever sprung back and the closer's leaf rest on nothing: the open hand yielded to
+    // them (the task's back-off), and the leaf lies in its frame.
+    assert!(m(&o, "final_world_force_n") < 2.0, "the robot still presses: {} N", m(&o, "final_world_force_n"));
 }
 
 #[test]
 fn a_jammed_door_bounds_the_hand_force_and_the_task_gives_up_safely() {
     let o = door("[[fault]]\nkind = \"door_jam\"\nat = 23.0\n", 130.0);
     println!(
-        "door_jam: states {:?}, door max {:.2} rad, hand force {:.1} N, leaf contact {:.1} N, frame contact {:.1} N, user distance {:.2} m, fault {}, final force {:.2} N",
+        "door_jam: states {:?}, door max {:.2} rad, hand force {:.1} N, leaf contact {:.1} N, frame contact {:.1} N, user distance {:.2} m, fault {}, final force {:.2} N, leaf moved {:.4} rad after",
         o.phases,
         m(&o, "door_angle_max_rad"),
         m(&o, "max_hand_force_n"),
@@ -186,7 +191,8 @@ fn a_jammed_door_bounds_the_hand_force_and_the_task_gives_up_safely() {
         m(&o, "max_frame_contact_force_n"),
         m(&o, "min_arm_user_distance_m"),
         m(&o, "fault"),
-        m(&o, "final_world_force_n")
+        m(&o, "final_world_force_n"),
+        m(&o, "door_moved_after_task_end_rad")
     );
     // The user keeps pushing: the seized hinge lets the leaf creep, to `open`'s 0.3 rad after
     // about 30 s of the hand on the handle, then on under the open hand in `push`, but never
@@ -209,17 +215,16 @@ fn a_jammed_door_bounds_the_hand_force_and_the_task_gives_up_safely() {
     assert!(gave_up - last <= 60.0 + 0.01, "ended within its bound: {:.2} s in its last state", gave_up - last);
     assert_eq!(m(&o, "task_success"), 0.0);
     assert!(m(&o, "final_speed") < 0.02);
-    // Nothing held, and the push unloaded: a state that ends the task starts from where the
-    // hand is, not from the target that led it into the leaf. But the open hand still rests
-    // on the leaf where it stopped (12.7 N at the end, 25 N a second after giving up; with the
-    // handle held at the end it was 0.0 N), and the seized leaf creeps on under it (0.904 to
-    // 0.924 rad in the 10 s after `no_progress`): a failure state that backs the hand off the
-    // contact is still to be built. Bounded here at half the push.
-    let push = m(&o, "max_hand_force_n").max(m(&o, "max_hand_leaf_force_10ms_n"));
+    // Nothing held, nothing pressed, and the leaf no longer moved by the hand: a failure starts
+    // the hand's target where the hand is, then yields to the force the arm senses on it (the
+    // leaf's and the sprung lever's, 49 N at the giving up) by up to the task's back-off
+    // (5 cm). Before the yield, the open hand stayed pressed under the lever at 9-11 N, and
+    // the seized leaf crept on 0.02 rad in 10 s under it.
+    assert!(m(&o, "final_world_force_n") < 2.0, "the robot still presses: {} N", m(&o, "final_world_force_n"));
     assert!(
-        m(&o, "final_world_force_n") < 0.5 * push,
-        "the robot still presses: {} N against the push's {push} N",
-        m(&o, "final_world_force_n")
+        m(&o, "door_moved_after_task_end_rad") < 0.005,
+        "the leaf moved {:.4} rad after the task ended",
+        m(&o, "door_moved_after_task_end_rad")
     );
 }
 

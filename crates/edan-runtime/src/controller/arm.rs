@@ -113,7 +113,10 @@ impl Controller {
         }
         let task = self.active_task.filter(|_| self.mode == Mode::Task);
         if task.is_some_and(|i| self.tasks[i].outcome.is_some()) {
-            return; // an ended task holds still; nothing of it moves into anything
+            // An ended task holds still, nothing of it moves into anything; a failed one's
+            // hand yields to what it senses (the task's `back_off`).
+            self.contact.sense(&s.arm.q, self.observer.r_fast.as_slice(), self.impedance.jacobian(), c.force);
+            return;
         }
         let force = match (self.mode, task) {
             (Mode::Following, _) => c.following_force,

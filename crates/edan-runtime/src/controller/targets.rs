@@ -100,8 +100,16 @@ impl Controller {
                         grasp,
                         presses: self.head_switch_presses,
                         door: self.door_in_floor.as_ref(),
+                        f_hand: x_cf.rot * Vector3::from(self.contact.last.hand_force),
                     });
                     self.target_in_floor.trans = t.target;
+                    if t.unload && est.x_ee.rot.iter().all(|x| x.is_finite()) {
+                        // The task gave up: the orientation is held as the hand is, not as
+                        // the state led it (a lead of the orientation presses as one of the
+                        // position does: a palm turned into the leaf it was pushing).
+                        self.target.x_ee_d.rot = est.x_ee.rot;
+                        self.target_in_floor.rot = x_cf.rot * est.x_ee.rot;
+                    }
                     if t.orient == task::OrientSpec::Chair {
                         // Keep last tick's orientation relative to the chair (continuous at
                         // the state's entry, turning with the chair after it).
