@@ -41,6 +41,11 @@ pub struct PointSpec {
     pub frame: FrameRef,
     /// Coordinates, m.
     pub at: [f64; 3],
+    /// The point's height above the floor (F's z), m, in place of the one `at` gives: a push
+    /// on a leaf's face is made at the arm's height, not at whatever height the door's handle
+    /// has (the closing's hand at a lever 0.85-0.91 m high put A2 and A4 on their limits).
+    #[serde(default)]
+    pub height: Option<f64>,
 }
 
 /// A direction in a frame.
@@ -213,6 +218,17 @@ pub enum OrientSpec {
     Fixture,
 }
 
+/// Where a state's fixture starts.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StartSpec {
+    /// At the last target.
+    #[default]
+    Target,
+    /// At the measured hand.
+    Hand,
+}
+
 /// What the hand does in a state.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -318,6 +334,12 @@ pub struct StateSpec {
     /// Largest speed along the fixture in this state, m/s (default: the task's `speed`): a
     /// fixture that ends at a hard stop whose place is only estimated is driven slowly.
     pub speed: Option<f64>,
+    /// Where the state's fixture starts (default: `target`, the last target, so that the
+    /// hand's path is continuous). `hand`: at the measured hand, the lead dropped: a state
+    /// entered as the hand lets go of what it was pushing must not leave the opened hand a
+    /// target ahead of it (the hand lunged 5 cm at 0.3 m/s into the leaf's face: 78 N).
+    #[serde(default)]
+    pub start: StartSpec,
     /// Largest hand force this state expects to exert on the world, N (default: the
     /// configuration's `contact.force`): a state that pushes a lever or a leaf says how hard
     /// it may push; a contact beyond it stops the robot and fails the task.
@@ -556,6 +578,15 @@ impl TaskSpec {
             let finite3 = |k: &str, v: [f64; 3]| {
                 if v.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(format!("{} = {v:?}: expected finite numbers", key(k))) }
             };
+            let point = |k: &str, p: &PointSpec| {
+                finite3(&format!("{k}.at"), p.at)?;
+                match p.height {
+                    Some(h) if !(h.is_finite() && (0.0..=3.0).contains(&h)) => {
+                        Err(format!("{} = {h}: expected a height above the floor in [0, 3] m", key(&format!("{k}.height"))))
+                    }
+                    _ => Ok(()),
+                }
+            };
             let dir = |k: &str, v: &DirSpec| {
                 finite3(k, v.dir)?;
                 if Vector3::from(v.dir).norm() < 1e-9 {
@@ -566,13 +597,13 @@ impl TaskSpec {
             };
             match &s.fixture {
                 FixtureSpec::Hold | FixtureSpec::Carry | FixtureSpec::Free => {}
-                FixtureSpec::Line { to } => finite3("fixture.to.at", to.at)?,
+                FixtureSpec::Line { to } => point("fixture.to", to)?,
                 FixtureSpec::Ray { dir: d, length } => {
                     dir("fixture.dir", d)?;
                     pos(key("fixture.length"), *length)?;
                 }
                 FixtureSpec::Arc { center, axis, toward, max_angle, refine } => {
-                    finite3("fixture.center.at", center.at)?;
+                    point("fixture.center", center)?;
                     dir("fixture.axis", axis)?;
                     dir("fixture.toward", toward)?;
                     pos(key("fixture.max_angle"), *max_angle)?;
@@ -605,7 +636,7 @@ impl TaskSpec {
                 pos(key("platform.v_max"), v)?;
             }
             if let PlatformSpec::Approach { at, heading } = &s.platform {
-                finite3("platform.at.at", at.at)?;
+                point("platform.at", at)?;
                 if let Some(h) = heading {
                     dir("platform.heading", h)?;
                     // Every frame's z is vertical (D's and the grip's too): a heading needs x or y.
@@ -963,13 +994,17 @@ impl TaskRun {
 
     fn point(&self, p: &PointSpec, door: Option<&DoorFrames>) -> Option<Vector3<f64>> {
         let v = Vector3::from(p.at);
-        Some(match p.frame {
+        let mut x = match p.frame {
             FrameRef::Floor => v,
             FrameRef::Chair => self.entry_chair.act_point(&v),
             FrameRef::Door => door?.door.act_point(&v) + self.frame_shift[0],
             FrameRef::Grip => door?.grip + door?.door.rot * v,
             FrameRef::Pivot => door?.pivot + door?.door.rot * v + self.frame_shift[1],
-        })
+        };
+        if let Some(h) = p.height {
+            x.z = h;
+        }
+        Some(x)
     }
 
     fn dir(&self, d: &DirSpec, door: Option<&DoorFrames>) -> Option<Vector3<f64>> {
@@ -1008,7 +1043,14 @@ impl TaskRun {
         // yields to what it senses: the target may lead the hand into what stopped it (a
         // jammed leaf, a lever at its stop), and holding that lead, or even the hand's place
         // on it under the model's errors, would go on pressing after the task has given up.
-        let p0 = if end == Some(Outcome::Failure) { self.fail_from(inp) } else { self.target };
+        let from_hand = self.spec.state[i].start == StartSpec::Hand && inp.p_hand.iter().all(|x| x.is_finite());
+        let p0 = if end == Some(Outcome::Failure) {
+            self.fail_from(inp)
+        } else if from_hand {
+            inp.p_hand
+        } else {
+            self.target
+        };
         let door = inp.door;
         let built = (|| {
             Some(match fixture {

@@ -666,6 +666,56 @@ fn a_task_that_gives_up_stops_pressing_where_the_hand_is() {
     let (lead, left) = end_target(&failed);
     assert!(lead > 0.04);
     assert!(left < 1e-12, "the failed task still leads the hand by {left} m");
+    // A state that starts at the hand (one entered as the hand lets go) drops the lead too.
+    let from_hand = ok.replace("name = \"end\"\n", "name = \"end\"\nstart = \"hand\"\n");
+    assert_ne!(ok, from_hand);
+    let (lead, left) = end_target(&from_hand);
+    assert!(lead > 0.04);
+    assert!(left < 1e-12, "the state started at the hand still leads it by {left} m");
+}
+
+#[test]
+fn a_point_with_a_height_is_at_that_height_above_the_floor_whatever_its_frame_says() {
+    // A line to a point of the grip frame, and to the same point with `height`: the second ends at that height, its x and y the same.
+    let d = door();
+    let goal = |height: &str| {
+        let line = format!(r#"{{ kind = "line", to = {{ frame = "grip", at = [-0.3, -0.4, 0.3]{height} }} }}"#);
+        let mut run = TaskRun::new(
+            TaskSpec::parse(&one_state(&line, "auto", r#"{ kind = "stop" }"#, "{ at_goal = 0.001 }"), "t").unwrap(),
+            Vector3::new(2.6, 0.0, 1.0),
+        );
+        let x = Se3::identity();
+        let mut p = Vector3::new(2.6, 0.0, 1.0);
+        for k in 0..40_000 {
+            p = run
+                .update(&TaskInput {
+                    tick: k,
+                    dt: 1e-3,
+                    x_fc: &x,
+                    p_hand: p,
+                    axes: [0.0; 3],
+                    grasp: Grasp::Open,
+                    presses: 0,
+                    door: Some(&d),
+                    f_hand: Vector3::zeros(),
+                })
+                .target;
+        }
+        assert_eq!(run.state_name(), "end", "{height}: reached");
+        p
+    };
+    let (framed, level) = (goal(""), goal(", height = 0.98"));
+    let expected = d.grip + d.door.rot * Vector3::new(-0.3, -0.4, 0.3);
+    assert!((framed - expected).norm() < 2e-3, "{framed:?} vs {expected:?}");
+    assert!((framed.z - 0.98).abs() > 0.1, "the frame's own height is another");
+    assert!((level.z - 0.98).abs() < 2e-3, "{level:?}");
+    assert!((level.xy() - framed.xy()).norm() < 2e-3);
+    // Refused: a height that is not one.
+    for bad in ["nan", "-0.5", "7.0"] {
+        let line = format!(r#"{{ kind = "line", to = {{ frame = "grip", at = [0.0, 0.0, 0.0], height = {bad} }} }}"#);
+        let e = TaskSpec::parse(&one_state(&line, "auto", r#"{ kind = "stop" }"#, "{ at_goal = 0.01 }"), "t.toml").unwrap_err().to_string();
+        assert!(e.contains("fixture.to.height") && e.contains("t.toml"), "{e}");
+    }
 }
 
 #[test]
