@@ -623,6 +623,12 @@ fn a_derived_task_patches_its_base_and_bad_patches_are_named() {
     std::fs::remove_dir_all(&tmp).ok();
 }
 
+/// The user's full forward command, the hand open, no door: at `tick`, the hand at `p_hand`
+/// sensing `f_hand`.
+fn forward<'a>(tick: u64, x_fc: &'a Se3, p_hand: Vector3<f64>, f_hand: Vector3<f64>) -> TaskInput<'a> {
+    TaskInput { tick, dt: 1e-3, x_fc, p_hand, axes: [1.0, 0.0, 0.0], grasp: Grasp::Open, presses: 0, door: None, f_hand }
+}
+
 #[test]
 fn a_task_that_gives_up_stops_pressing_where_the_hand_is() {
     // The user pushes along a ray while the hand is held back (by a jammed leaf, say): the
@@ -637,19 +643,7 @@ fn a_task_that_gives_up_stops_pressing_where_the_hand_is() {
         let x = Se3::identity();
         let (mut lead, mut target) = (0.0, hand);
         for k in 0..1500 {
-            target = run
-                .update(&TaskInput {
-                    tick: k,
-                    dt: 1e-3,
-                    x_fc: &x,
-                    p_hand: hand,
-                    axes: [1.0, 0.0, 0.0],
-                    grasp: Grasp::Open,
-                    presses: 0,
-                    door: None,
-                    f_hand: Vector3::zeros(),
-                })
-                .target;
+            target = run.update(&forward(k, &x, hand, Vector3::zeros())).target;
             if run.state_name() == "s" {
                 lead = (target - hand).norm();
             }
@@ -741,17 +735,7 @@ fn a_failed_task_yields_to_what_it_senses_up_to_its_back_off() {
         // The hand follows its target up to the body; the body pushes back on what passes it.
         let hand = Vector3::new(target.x.min(body), target.y, target.z);
         let push = k * (target.x - body).max(0.0);
-        let o = run.update(&TaskInput {
-            tick,
-            dt: 1e-3,
-            x_fc: &x,
-            p_hand: hand,
-            axes: [1.0, 0.0, 0.0],
-            grasp: Grasp::Open,
-            presses: 0,
-            door: None,
-            f_hand: Vector3::new(-push, 0.0, 0.0),
-        });
+        let o = run.update(&forward(tick, &x, hand, Vector3::new(-push, 0.0, 0.0)));
         unloads += o.unload as u32;
         if o.unload {
             failed_at = Some(tick);
