@@ -186,14 +186,20 @@ fn run(spec: TaskSpec, p0: Vector3<f64>, axes: [f64; 3], ticks: u64, chair: &mut
     (out, run)
 }
 
-#[test]
-fn an_arc_keeps_the_hand_on_the_circle_about_the_hinge_and_stops_at_its_end() {
-    let text = one_state(
+/// One state on the circle about the hinge, opening (1.2 rad at most), the user's forward
+/// command along it.
+fn opening_arc() -> String {
+    one_state(
         r#"{ kind = "arc", center = { frame = "door", at = [0.0, 0.0, 0.0] }, axis = { frame = "door", dir = [0.0, 0.0, 1.0] }, toward = { frame = "door", dir = [0.0, 1.0, 0.0] }, max_angle = 1.2 }"#,
         "forward",
         r#"{ kind = "stop" }"#,
         "{ progress = 5.0 }",
-    );
+    )
+}
+
+#[test]
+fn an_arc_keeps_the_hand_on_the_circle_about_the_hinge_and_stops_at_its_end() {
+    let text = opening_arc();
     let spec = TaskSpec::parse(&text, "arc").unwrap();
     let p0 = door().grip;
     let hinge = Vector3::new(3.05, -0.3, 0.0);
@@ -221,13 +227,7 @@ fn an_arc_keeps_the_hand_on_the_circle_about_the_hinge_and_stops_at_its_end() {
 fn a_hand_oriented_by_its_arc_turns_with_it_about_the_arcs_axis() {
     // The hand holding a handle turns with the leaf: the rotations the machine hands out over
     // the arc compose to the arc's angle about the hinge axis, tick by tick as the target moves.
-    let text = one_state(
-        r#"{ kind = "arc", center = { frame = "door", at = [0.0, 0.0, 0.0] }, axis = { frame = "door", dir = [0.0, 0.0, 1.0] }, toward = { frame = "door", dir = [0.0, 1.0, 0.0] }, max_angle = 1.2 }"#,
-        "forward",
-        r#"{ kind = "stop" }"#,
-        "{ progress = 5.0 }",
-    )
-    .replace("map = \"forward\"", "map = \"forward\"\norient = \"fixture\"");
+    let text = opening_arc().replace("map = \"forward\"", "map = \"forward\"\norient = \"fixture\"");
     let spec = TaskSpec::parse(&text, "arc").unwrap();
     let d = door();
     let chair = Se3::identity();
