@@ -334,6 +334,11 @@ pub struct StateSpec {
     /// Largest speed along the fixture in this state, m/s (default: the task's `speed`): a
     /// fixture that ends at a hard stop whose place is only estimated is driven slowly.
     pub speed: Option<f64>,
+    /// Largest lead of the target over the measured hand along the fixture in this state, m
+    /// (default: the task's `lead_max`). The lead times the hand's stiffness along the path is
+    /// the most the hand pushes with: a state that opens a door against its closer needs
+    /// more than one that only guides the hand.
+    pub lead_max: Option<f64>,
     /// Where the state's fixture starts (default: `target`, the last target, so that the
     /// hand's path is continuous). `hand`: at the measured hand, the lead dropped: a state
     /// entered as the hand lets go of what it was pushing must not leave the opened hand a
@@ -663,6 +668,9 @@ impl TaskSpec {
             }
             if let Some(v) = s.speed.filter(|v| !(v.is_finite() && *v > 0.0)) {
                 return Err(format!("{} = {v}: expected a finite number > 0", key("speed")).into());
+            }
+            if let Some(v) = s.lead_max.filter(|v| !(v.is_finite() && *v > 0.0 && *v <= 0.2)) {
+                return Err(format!("{} = {v}: expected a finite number in (0, 0.2] m", key("lead_max")).into());
             }
             if let Some(p) = s.posture.as_ref().filter(|p| !p.iter().all(|x| x.is_finite())) {
                 return Err(format!("{} = {p:?}: expected finite joint angles (rad)", key("posture")).into());
@@ -1210,7 +1218,7 @@ impl TaskRun {
             CommandMap::Auto => speed,
         };
         let measured = self.measure(&inp.p_hand);
-        let lead = self.spec.lead_max;
+        let lead = s.lead_max.unwrap_or(self.spec.lead_max);
         let active = self.outcome.is_none();
         let mut turn = None;
         match &mut self.fixture {

@@ -90,8 +90,15 @@ pub struct Parties {
     /// The robot body carrying the hand.
     pub hand: usize,
     /// The lever is in the hand (held, or just released and not yet out of the open
-    /// fingers): their contact is the grasp's, not this model's.
+    /// fingers).
     pub lever_in_hand: bool,
+    /// The closed hand holds it: their contact is the grasp's hold, not this model's.
+    pub lever_held: bool,
+    /// The stiffness of the hand's pads and wrist against a lever released but still in
+    /// the opened fingers, N/m (the hold's own, `grasp.stiffness`): the hold's push on the lever
+    /// carries on through the palm where the hold left it, instead of the lever passing into
+    /// the palm until it has left the hand, or meeting the rigid hand box at once.
+    pub palm_stiffness: f64,
 }
 
 impl Contacts {
@@ -158,11 +165,18 @@ impl Contacts {
                 if m_penetrating(pair) {
                     sum.hand_lever_overlap = true;
                 }
-                if who.lever_in_hand {
+                if who.lever_held {
                     continue;
                 }
             }
             let (k, c, mu) = self.pair(tag_material(rc.user_data), tag_material(wc.user_data));
+            // Released, still in the opened fingers: the lever bears on the palm's pads at
+            // the hold's compliance, so that the force the hold had in compression (the hand
+            // pushing a door through its lever, a closer pushing the lever back) goes on
+            // through the palm continuously; the overlap the hold's compliance left would be a
+            // snap at the pads' own stiffness against the hand's rigid box.
+            let in_fingers = rb == who.hand && world_body.is_some() && world_body == who.lever && who.lever_in_hand;
+            let k = if in_fingers { who.palm_stiffness } else { k };
             let wb = world_body.and_then(|h| world.bodies.get(h));
             let (p1, p2) = (c1.position(), c2.position());
             for m in pair.manifolds() {

@@ -449,6 +449,8 @@ impl SimWorld {
             lever: self.door.as_ref().map(|d| d.handle),
             hand: self.hand_body,
             lever_in_hand: self.lever_in_hand,
+            lever_held: self.grasp == GraspState::Holding,
+            palm_stiffness: self.scene.grasp.stiffness,
         };
         self.contacts.compute(&self.world, &mut self.robot, who);
         // Released, the lever leaves the open fingers; from the first step the hand and the

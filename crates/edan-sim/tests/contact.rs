@@ -304,3 +304,48 @@ fn the_lever_rolls_freely_about_its_own_axis_in_the_closed_hand() {
     assert!(rolled > 0.35, "the hand should roll on the lever ({rolled} rad)");
     assert!(worst < 0.3 * g.breakaway_torque, "a roll about the lever's axis met {worst} N·m");
 }
+
+#[test]
+fn a_lever_pressed_into_the_palm_stays_on_it_when_the_fingers_open() {
+    // The hand pushes the latched door through its lever with 30 N (what a closer's leaf
+    // presses back with at the handle), then the fingers open while it still pushes. The
+    // push must carry on through the palm: no force step and no snap at the release, and the
+    // palm must not pass into the lever (it used to, until the lever had left the hand's box,
+    // and the leaf then met the hand 7 cm later at 70-90 N).
+    let (mut w, mut data) = holding();
+    let hand = w.robot.bodies[w.hand_body];
+    let push = 30.0;
+    let press = |w: &SimWorld| {
+        let p = w.ee_pose().trans;
+        vec![(hand, Vector::new(push, 0.0, 0.0), Vector::new(p.x, p.y, p.z))]
+    };
+    for _ in 0..500 {
+        w.external_forces = press(&w);
+        carry_weight(&mut w, &mut data);
+        w.step();
+    }
+    assert_eq!(w.grasp, GraspState::Holding);
+    let held = -w.grasp_force.x; // on the lever (`grasp_force` is the hold's force on the hand)
+    let x_held = w.ee_pose().trans.x;
+    w.set_hand(false);
+    let (mut peak, mut last, mut x_max) = (0.0f64, 0.0, x_held);
+    for _ in 0..500 {
+        w.external_forces = press(&w);
+        carry_weight(&mut w, &mut data);
+        w.step();
+        let f = w.ground_truth().hand_door_contact_force;
+        peak = peak.max(f);
+        last = f;
+        x_max = x_max.max(w.ee_pose().trans.x);
+    }
+    println!(
+        "held: the hold pushed the lever with {held:.1} N; opened: palm–lever contact {last:.1} N (peak {peak:.1} N), the palm {:.1} mm further in",
+        (x_max - x_held) * 1e3
+    );
+    assert_eq!(w.grasp, GraspState::Open);
+    // The hold carried the push (its compression, 6 mm at 5 kN/m), then the palm does.
+    assert!((held - push).abs() < 0.1 * push, "the hold carried {held} N of the {push} N push");
+    assert!((last - push).abs() < 0.15 * push, "the palm carries {last} N of the {push} N push");
+    assert!(peak < 1.5 * push, "the release met the lever with {peak} N");
+    assert!(x_max - x_held < 0.005, "the palm went {} m into the lever", x_max - x_held);
+}
