@@ -411,37 +411,44 @@ fn a_line_guides_only_toward_its_goal_and_the_lead_is_bounded() {
     }
     assert_eq!(run.state_name(), "end", "at_goal fired");
     assert!((t.last().unwrap() - goal).norm() < 0.006);
-    // A hand held back (it stays at the start): the target leads it by at most lead_max.
-    let mut held = TaskRun::new(
-        TaskSpec::parse(
-            &one_state(
-                r#"{ kind = "line", to = { frame = "grip", at = [0.0, -0.1, 0.0] } }"#,
-                "project",
-                r#"{ kind = "stop" }"#,
-                "{ at_goal = 0.005 }",
-            ),
-            "line",
-        )
-        .unwrap(),
-        p0,
+    // A hand held back (it stays at the start): the target leads it by at most lead_max,
+    // the task's or the state's own.
+    let held_lead = |text: &str| {
+        let mut held = TaskRun::new(TaskSpec::parse(text, "line").unwrap(), p0);
+        let d = door();
+        let mut lead: f64 = 0.0;
+        for k in 0..5000 {
+            let o = held.update(&TaskInput {
+                tick: k,
+                dt: 1e-3,
+                x_fc: &Se3::identity(),
+                p_hand: p0,
+                axes: [dir.x, dir.y, dir.z],
+                grasp: Grasp::Open,
+                presses: 0,
+                door: Some(&d),
+                f_hand: Vector3::zeros(),
+            });
+            lead = lead.max((o.target - p0).norm());
+        }
+        lead
+    };
+    let text = one_state(
+        r#"{ kind = "line", to = { frame = "grip", at = [0.0, -0.1, 0.0] } }"#,
+        "project",
+        r#"{ kind = "stop" }"#,
+        "{ at_goal = 0.005 }",
     );
-    let d = door();
-    let mut lead: f64 = 0.0;
-    for k in 0..5000 {
-        let o = held.update(&TaskInput {
-            tick: k,
-            dt: 1e-3,
-            x_fc: &Se3::identity(),
-            p_hand: p0,
-            axes: [dir.x, dir.y, dir.z],
-            grasp: Grasp::Open,
-            presses: 0,
-            door: Some(&d),
-            f_hand: Vector3::zeros(),
-        });
-        lead = lead.max((o.target - p0).norm());
-    }
+    let lead = held_lead(&text);
     assert!((lead - 0.05).abs() < 1e-9, "lead {lead}");
+    let own = text.replace("hand = \"open\"", "hand = \"open\"\nlead_max = 0.08");
+    assert_ne!(own, text);
+    let lead = held_lead(&own);
+    assert!((lead - 0.08).abs() < 1e-9, "the state's own lead {lead}");
+    for bad in ["0.0", "0.3", "nan"] {
+        let e = TaskSpec::parse(&own.replace("lead_max = 0.08", &format!("lead_max = {bad}")), "t.toml").unwrap_err().to_string();
+        assert!(e.contains("state[0]") && e.contains("lead_max") && e.contains("(0, 0.2]"), "{e}");
+    }
 }
 
 #[test]

@@ -147,7 +147,7 @@ impl SimRobot {
             }
         }
         if self.faults.any(FaultKind::GraspLost, k) {
-            self.sim.set_hand(false);
+            self.sim.lose_grasp();
         }
     }
 
@@ -326,7 +326,7 @@ impl Hand for SimRobot {
     fn write_hand(&mut self, cmd: &HandCommand) -> Result<WriteReport> {
         self.life.check_write(NAME)?;
         match GraspCommand::from_u8(cmd.grasp) {
-            Some(GraspCommand::Close) if self.faults.any(FaultKind::GraspLost, self.tick()) => self.sim.set_hand(false),
+            Some(GraspCommand::Close) if self.faults.any(FaultKind::GraspLost, self.tick()) => self.sim.lose_grasp(),
             Some(GraspCommand::Close) => self.sim.set_hand(true),
             Some(GraspCommand::Open) => self.sim.set_hand(false),
             None => return Ok(WriteReport { clamped: false, rejected: true }),

@@ -92,12 +92,14 @@ pub struct Parties {
     /// The lever is in the hand (held, or just released and not yet out of the open
     /// fingers).
     pub lever_in_hand: bool,
-    /// The closed hand holds it: their contact is the grasp's hold, not this model's.
-    pub lever_held: bool,
-    /// The stiffness of the hand's pads and wrist against a lever released but still in
-    /// the opened fingers, N/m (the hold's own, `grasp.stiffness`): the hold's push on the lever
-    /// carries on through the palm where the hold left it, instead of the lever passing into
-    /// the palm until it has left the hand, or meeting the rigid hand box at once.
+    /// The share of a lever in the hand that bears on the palm's pads rather than on the
+    /// closed fingers' hold: 0 while the hand holds it (their contact is the hold's), rising
+    /// to 1 as the fingers open, 1 once they are (the lever not yet out of the hand).
+    pub palm_share: f64,
+    /// The stiffness of the hand's pads and wrist against a lever in the hand, N/m (the
+    /// hold's own, `grasp.stiffness`): the hold's push on the lever carries on through the
+    /// palm where the hold left it, instead of the lever passing into the palm until it has
+    /// left the hand, or meeting the rigid hand box at once.
     pub palm_stiffness: f64,
 }
 
@@ -165,7 +167,7 @@ impl Contacts {
                 if m_penetrating(pair) {
                     sum.hand_lever_overlap = true;
                 }
-                if who.lever_held {
+                if who.lever_in_hand && who.palm_share <= 0.0 {
                     continue;
                 }
             }
@@ -176,7 +178,7 @@ impl Contacts {
             // through the palm continuously; the overlap the hold's compliance left would be a
             // snap at the pads' own stiffness against the hand's rigid box.
             let in_fingers = rb == who.hand && world_body.is_some() && world_body == who.lever && who.lever_in_hand;
-            let k = if in_fingers { who.palm_stiffness } else { k };
+            let k = if in_fingers { who.palm_stiffness * who.palm_share.min(1.0) } else { k };
             let wb = world_body.and_then(|h| world.bodies.get(h));
             let (p1, p2) = (c1.position(), c2.position());
             for m in pair.manifolds() {

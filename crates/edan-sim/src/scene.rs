@@ -146,6 +146,12 @@ pub struct GraspConfig {
     /// it into the palm over this time (a gripper closes at a finite speed; an instant hold
     /// would snap at the stiffness times the catch offset).
     pub close_time: f64,
+    /// The fingers' opening time, s: opened, the hold's force and torque fade to nothing
+    /// over this time while the palm takes over the push it carried (a hand's fingers take
+    /// 0.2-0.5 s to open; a hold dropped in one step left the wrist with its 4-5 N·m twist
+    /// at once, and A7 went past its speed limit within milliseconds). The hand reports
+    /// the lever held until they are open.
+    pub open_time: f64,
 }
 
 impl Default for GraspConfig {
@@ -160,6 +166,7 @@ impl Default for GraspConfig {
             rotational_damping: 0.2,
             breakaway_torque: 5.0,
             close_time: 0.3,
+            open_time: 0.3,
         }
     }
 }
@@ -564,6 +571,7 @@ impl Scene {
         nonneg("grasp.rotational_damping", g.rotational_damping)?;
         pos("grasp.breakaway_torque", g.breakaway_torque)?;
         nonneg("grasp.close_time", g.close_time)?;
+        nonneg("grasp.open_time", g.open_time)?;
         if !(1..=64).contains(&self.sim.solver_iterations) {
             return err("sim.solver_iterations", self.sim.solver_iterations as f64, "an iteration count in 1..=64");
         }

@@ -79,6 +79,8 @@ pub struct SimWorld {
     /// While the fingers close: the lever's offset from the palm's anchor when they caught it
     /// (in the hand body's frame) and the step they did.
     grasp_closing: Option<(nalgebra::Vector3<f64>, u64)>,
+    /// While the fingers open: the step they began to (the hold fades over `open_time`).
+    grasp_opening: Option<u64>,
     /// The force the hold puts on the hand this step, N (world).
     pub grasp_force: Vector,
     /// While holding: the hand body's orientation in the lever's frame when the fingers caught
@@ -348,6 +350,7 @@ impl SimWorld {
             contacts: Contacts::new(&scene_contact),
             grasp_anchor: None,
             grasp_closing: None,
+            grasp_opening: None,
             grasp_force: Vector::ZERO,
             grasp_rot: None,
             grasp_torque: nalgebra::Vector3::zeros(),
@@ -449,7 +452,7 @@ impl SimWorld {
             lever: self.door.as_ref().map(|d| d.handle),
             hand: self.hand_body,
             lever_in_hand: self.lever_in_hand,
-            lever_held: self.grasp == GraspState::Holding,
+            palm_share: if self.grasp == GraspState::Holding { 1.0 - self.hold_share() } else { 1.0 },
             palm_stiffness: self.scene.grasp.stiffness,
         };
         self.contacts.compute(&self.world, &mut self.robot, who);
@@ -470,10 +473,31 @@ impl SimWorld {
     /// anchor on the lever, and a rotational one keeping the hand's orientation on the lever
     /// about the two axes across it (its own axis is free); beyond the breakaway force or
     /// torque the lever slips out of the hand.
+    /// The share of the hold still closed: 1 while holding, falling to 0 over the fingers'
+    /// `open_time` once they open.
+    fn hold_share(&self) -> f64 {
+        match self.grasp_opening {
+            Some(at) if self.scene.grasp.open_time > 0.0 => {
+                (1.0 - (self.steps - at) as f64 * self.scene.sim.dt / self.scene.grasp.open_time).clamp(0.0, 1.0)
+            }
+            Some(_) => 0.0,
+            None => 1.0,
+        }
+    }
+
     fn hold(&mut self) {
         self.grasp_force = Vector::ZERO;
         self.grasp_torque = nalgebra::Vector3::zeros();
         self.lever_torque = None;
+        // The fingers are open: the hold is gone, what is left is the palm's contact.
+        if self.grasp_opening.is_some() && self.hold_share() <= 0.0 {
+            self.grasp_anchor = None;
+            self.grasp_closing = None;
+            self.grasp_opening = None;
+            self.grasp_rot = None;
+            self.grasp = GraspState::Open;
+            return;
+        }
         let (Some((a_hand, a_lever)), Some(d)) = (self.grasp_anchor, self.door.as_ref()) else { return };
         let g = self.scene.grasp;
         let x_hand = pose(&self.robot.body_pose(self.hand_body)) * a_hand;
@@ -515,6 +539,9 @@ impl SimWorld {
             self.grasp = GraspState::ClosedEmpty;
             return;
         }
+        // Opening, the fingers' grip fades (the palm's contact takes the rest, `Parties::palm_share`).
+        let share = self.hold_share();
+        let (f_hand, tau_hand) = (f_hand * share, tau_hand * share);
         self.grasp_torque = tau_hand;
         self.robot.apply_body_torque(self.hand_body, &tau_hand);
         self.lever_torque = Some((d.handle, crate::convert::v3(&-tau_hand)));
@@ -667,14 +694,33 @@ impl SimWorld {
                     None => self.grasp = GraspState::ClosedEmpty,
                 }
             }
-            (false, GraspState::Holding | GraspState::ClosedEmpty) => {
+            // The fingers open over `open_time` (the hold fades in `hold`); the hand holds
+            // the lever until they are open.
+            (false, GraspState::Holding) => {
+                if self.grasp_opening.is_none() {
+                    self.grasp_opening = Some(self.steps);
+                }
+            }
+            (false, GraspState::ClosedEmpty) => {
                 self.grasp_anchor = None;
                 self.grasp_closing = None;
                 self.grasp_rot = None;
                 self.grasp = GraspState::Open;
             }
-            (true, GraspState::Holding | GraspState::ClosedEmpty) | (false, GraspState::Open) => {}
+            // Closed again while opening: the fingers grip again where they are.
+            (true, GraspState::Holding) => self.grasp_opening = None,
+            (true, GraspState::ClosedEmpty) | (false, GraspState::Open) => {}
         }
+    }
+
+    /// The lever slips out of the hand at once (the injected lost-grasp fault): the hold is
+    /// gone this step, not faded over the fingers' opening time, and the hand reports open.
+    pub fn lose_grasp(&mut self) {
+        self.grasp_anchor = None;
+        self.grasp_closing = None;
+        self.grasp_opening = None;
+        self.grasp_rot = None;
+        self.grasp = GraspState::Open;
     }
 
     /// The world points of the hold's two anchors (hand, lever), while holding.

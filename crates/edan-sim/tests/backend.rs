@@ -206,6 +206,12 @@ fn the_hand_grasps_the_handle_only_when_closed_on_it_and_lets_go_when_opened() {
     assert!(lever_max.to_degrees() > 31.0 && gt.latched == 0, "the lever reached only {:.1}°", lever_max.to_degrees());
     assert!(r.sim.grasp_anchors().is_some(), "held: the hold has its anchors");
     r.write_hand(&HandCommand { stamp: Stamp::default(), grasp: GraspCommand::Open as u8, reserved: [0; 7] }).unwrap();
+    // The fingers take their opening time: the lever is held until they are open.
+    assert_eq!(GraspState::from_u8(r.read_hand().unwrap().state), Some(GraspState::Holding));
+    let open_steps = (r.sim.scene.grasp.open_time / r.sim.scene.sim.dt).round() as usize;
+    for _ in 0..open_steps + 1 {
+        r.step();
+    }
     assert_eq!(GraspState::from_u8(r.read_hand().unwrap().state), Some(GraspState::Open));
     assert!(r.sim.grasp_anchors().is_none(), "opening lets go of the lever");
     r.step();

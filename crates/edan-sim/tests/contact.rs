@@ -311,7 +311,8 @@ fn a_lever_pressed_into_the_palm_stays_on_it_when_the_fingers_open() {
     // presses back with at the handle), then the fingers open while it still pushes. The
     // push must carry on through the palm: no force step and no snap at the release, and the
     // palm must not pass into the lever (it used to, until the lever had left the hand's box,
-    // and the leaf then met the hand 7 cm later at 70-90 N).
+    // and the leaf then met the hand 7 cm later at 70-90 N). The fingers open over their
+    // opening time, the hold fading as the palm takes the push.
     let (mut w, mut data) = holding();
     let hand = w.robot.bodies[w.hand_body];
     let push = 30.0;
@@ -328,11 +329,18 @@ fn a_lever_pressed_into_the_palm_stays_on_it_when_the_fingers_open() {
     let held = -w.grasp_force.x; // on the lever (`grasp_force` is the hold's force on the hand)
     let x_held = w.ee_pose().trans.x;
     w.set_hand(false);
+    let open_steps = (w.scene.grasp.open_time / w.scene.sim.dt).round() as usize;
     let (mut peak, mut last, mut x_max) = (0.0f64, 0.0, x_held);
-    for _ in 0..500 {
+    for i in 0..500 {
         w.external_forces = press(&w);
         carry_weight(&mut w, &mut data);
         w.step();
+        if i + 1 == open_steps / 2 {
+            // Half-way through the fingers' opening: half the push is still the hold's.
+            assert_eq!(w.grasp, GraspState::Holding, "the fingers take their opening time");
+            let f = -w.grasp_force.x;
+            assert!(f > 0.35 * held && f < 0.65 * held, "half-way open, the hold carries {f} N of {held} N");
+        }
         let f = w.ground_truth().hand_door_contact_force;
         peak = peak.max(f);
         last = f;

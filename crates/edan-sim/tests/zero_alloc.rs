@@ -60,7 +60,14 @@ fn a_driving_chair_with_a_moving_arm_allocates_nothing_in_the_simulators_own_cod
         });
         ours += count(|| {
             r.sim.tyres.apply(&mut r.sim.robot, &map, [0.0; 2], dt);
-            let who = edan_sim::contact::Parties { leaf: None, lever: None, hand: r.sim.hand_body, lever_in_hand: false, lever_held: false, palm_stiffness: 5000.0 };
+            let who = edan_sim::contact::Parties {
+                leaf: None,
+                lever: None,
+                hand: r.sim.hand_body,
+                lever_in_hand: false,
+                palm_share: 1.0,
+                palm_stiffness: 5000.0,
+            };
             r.sim.contacts.compute(&r.sim.world, &mut r.sim.robot, who);
             r.sim.robot.reset_forces();
         });
