@@ -469,10 +469,6 @@ impl SimWorld {
         self.steps += 1;
     }
 
-    /// The grasp's compliant hold: a spring–damper between the anchor in the hand and the
-    /// anchor on the lever, and a rotational one keeping the hand's orientation on the lever
-    /// about the two axes across it (its own axis is free); beyond the breakaway force or
-    /// torque the lever slips out of the hand.
     /// The share of the hold still closed: 1 while holding, falling to 0 over the fingers'
     /// `open_time` once they open.
     fn hold_share(&self) -> f64 {
@@ -485,6 +481,11 @@ impl SimWorld {
         }
     }
 
+    /// The grasp's compliant hold: a spring–damper between the anchor in the hand and the
+    /// anchor on the lever, and a rotational one keeping the hand's orientation on the lever
+    /// about the two axes across it (its own axis is free); beyond the breakaway force or
+    /// torque the lever slips out of the hand (while the fingers open, both fade with the
+    /// hold's share, so a weakening grip slips at that share of them).
     fn hold(&mut self) {
         self.grasp_force = Vector::ZERO;
         self.grasp_torque = nalgebra::Vector3::zeros();
