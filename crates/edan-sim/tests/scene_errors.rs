@@ -39,6 +39,9 @@ fn unknown_keys_wrong_types_and_bad_values_are_named() {
     has(&err("[[walls]]\ncenter = [0.0, 0.0, 1.0]\nsize = [1.0, -1.0, 1.0]\n"), &["walls[0].size[1]"]);
     has(&err("[camera]\nwidth = 100000\n"), &["camera.width"]);
     has(&err("[camera]\nmin_range = 5.0\nmax_range = 3.0\n"), &["camera.min_range"]);
+    has(&err("[grasp]\nopen_time = -0.3\n"), &["bad.toml", "grasp.open_time", "-0.3"]);
+    has(&err("[grasp]\nopen_time = nan\n"), &["grasp.open_time"]);
+    Scene::parse("[grasp]\nopen_time = 0.0\n", "ok.toml").unwrap(); // 0: the fingers let go at once
     let door = "[door]\nhinge = [3.0, 0.5]\nalong = [0.0, -1.0]\nopening_sign = 1.0\nwidth = 0.95\nheight = 2.0\nthickness = 0.04\nmass = 30.0\nmax_angle = 1.7\nhinge_friction = 1.0\ncloser_torque = 0.0\nhandle_height = 0.95\nhandle_inset = 0.07\nhandle_length = 0.13\nhandle_travel_deg = 45.0\nlatch_release_deg = 30.0\nhandle_spring = 1.0\n";
     Scene::parse(door, "ok.toml").unwrap();
     has(&err(&door.replace("latch_release_deg = 30.0", "latch_release_deg = 50.0")), &["door.latch_release_deg", "handle_travel_deg"]);
