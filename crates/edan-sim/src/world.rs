@@ -492,11 +492,7 @@ impl SimWorld {
         self.lever_torque = None;
         // The fingers are open: the hold is gone, what is left is the palm's contact.
         if self.grasp_opening.is_some() && self.hold_share() <= 0.0 {
-            self.grasp_anchor = None;
-            self.grasp_closing = None;
-            self.grasp_opening = None;
-            self.grasp_rot = None;
-            self.grasp = GraspState::Open;
+            self.lose_grasp();
             return;
         }
         let (Some((a_hand, a_lever)), Some(d)) = (self.grasp_anchor, self.door.as_ref()) else { return };
@@ -702,20 +698,16 @@ impl SimWorld {
                     self.grasp_opening = Some(self.steps);
                 }
             }
-            (false, GraspState::ClosedEmpty) => {
-                self.grasp_anchor = None;
-                self.grasp_closing = None;
-                self.grasp_rot = None;
-                self.grasp = GraspState::Open;
-            }
+            (false, GraspState::ClosedEmpty) => self.lose_grasp(),
             // Closed again while opening: the fingers grip again where they are.
             (true, GraspState::Holding) => self.grasp_opening = None,
             (true, GraspState::ClosedEmpty) | (false, GraspState::Open) => {}
         }
     }
 
-    /// The lever slips out of the hand at once (the injected lost-grasp fault): the hold is
-    /// gone this step, not faded over the fingers' opening time, and the hand reports open.
+    /// The hand lets go at once and reports open: the hold is gone this step, not faded over
+    /// the fingers' opening time (the injected lost-grasp fault; also the end of that
+    /// opening, and an empty closed hand opening).
     pub fn lose_grasp(&mut self) {
         self.grasp_anchor = None;
         self.grasp_closing = None;

@@ -66,7 +66,7 @@ fn a_driving_chair_with_a_moving_arm_allocates_nothing_in_the_simulators_own_cod
                 hand: r.sim.hand_body,
                 lever_in_hand: false,
                 palm_share: 1.0,
-                palm_stiffness: 5000.0,
+                palm_stiffness: r.sim.scene.grasp.stiffness,
             };
             r.sim.contacts.compute(&r.sim.world, &mut r.sim.robot, who);
             r.sim.robot.reset_forces();
